@@ -1,0 +1,258 @@
+//! Walls and obstacles.
+//!
+//! Two models, usable together:
+//!
+//! * **Box walls** (Müller 2003, §5): a particle that leaves the container box is pushed back
+//!   onto its face and the normal component of its velocity is reflected, scaled by a
+//!   restitution factor. Cheap, but the fluid next to a wall lacks neighbours and is
+//!   under-dense there.
+//! * **Boundary particles** (Akinci, Ihmsen, Akinci, Solenthaler & Teschner 2012, "Versatile
+//!   rigid-fluid coupling for incompressible SPH"): solids are sampled as static particles that
+//!   add ψ_b W(x_i − x_b) to the fluid density and push back through the pressure force
+//!   a_i = −Σ_b ψ_b (p_i/ρ_i²) ∇W(x_i − x_b) (the fluid pressure mirrored onto the boundary).
+//!   Walls are sampled in layers as thick as the support radius on the fluid's own lattice, so
+//!   ψ_b = ρ0·V_b with V_b the lattice cell volume calibrated like the fluid mass: a fluid
+//!   particle next to a wall sees exactly the neighbourhood it would see in the bulk and sits at
+//!   ρ0 with no density deficit. (Akinci's ψ_b = ρ0 / Σ_k W_bk is meant for a single layer of
+//!   samples; on a thick layer it over-weights the layer that faces the fluid.)
+
+use crate::vector::Vector;
+
+/// A solid region.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Shape<V: Vector> {
+    /// An axis-aligned box from `lo` to `hi`.
+    Box {
+        /// Lower corner.
+        lo: V,
+        /// Upper corner.
+        hi: V,
+    },
+    /// A ball (a disc in 2D).
+    Sphere {
+        /// Centre.
+        center: V,
+        /// Radius.
+        radius: f32,
+    },
+}
+
+impl<V: Vector> Shape<V> {
+    /// Signed distance to the surface: negative inside the solid.
+    pub fn signed_distance(&self, p: V) -> f32 {
+        match *self {
+            Shape::Box { lo, hi } => {
+                let center = (lo + hi) * 0.5;
+                let half = (hi - lo) * 0.5;
+                let mut outside = 0.0f32;
+                let mut inside = f32::NEG_INFINITY;
+                for a in 0..V::DIM {
+                    let q = (p.get(a) - center.get(a)).abs() - half.get(a);
+                    outside += q.max(0.0).powi(2);
+                    inside = inside.max(q);
+                }
+                outside.sqrt() + inside.min(0.0)
+            }
+            Shape::Sphere { center, radius } => (p - center).length() - radius,
+        }
+    }
+}
+
+/// Müller's box walls: keep particles inside `lo..hi`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxWalls<V: Vector> {
+    /// Lower corner of the container.
+    pub lo: V,
+    /// Upper corner of the container.
+    pub hi: V,
+    /// Fraction of the normal velocity kept (and reversed) on contact, 0..=1.
+    pub restitution: f32,
+}
+
+impl<V: Vector> BoxWalls<V> {
+    /// Pushes `x` back inside and reflects the normal velocity; returns whether it touched.
+    #[inline(always)]
+    pub fn collide(&self, x: &mut V, v: &mut V) -> bool {
+        let mut touched = false;
+        for a in 0..V::DIM {
+            let (lo, hi) = (self.lo.get(a), self.hi.get(a));
+            let p = x.get(a);
+            if p < lo {
+                x.set(a, lo);
+                if v.get(a) < 0.0 {
+                    v.set(a, -self.restitution * v.get(a));
+                }
+                touched = true;
+            } else if p > hi {
+                x.set(a, hi);
+                if v.get(a) > 0.0 {
+                    v.set(a, -self.restitution * v.get(a));
+                }
+                touched = true;
+            }
+        }
+        touched
+    }
+}
+
+/// Static boundary particles.
+#[derive(Debug, Clone, Default)]
+pub struct BoundaryParticles<V: Vector> {
+    /// Positions.
+    pub position: Vec<V>,
+    /// ψ_b = ρ0 V_b [kg], the mass each boundary particle stands for.
+    pub psi: Vec<f32>,
+}
+
+impl<V: Vector> BoundaryParticles<V> {
+    /// Number of boundary particles.
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+
+    /// True when there are none.
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+
+    /// Adds samples with ψ = `psi` each.
+    pub fn extend(&mut self, positions: impl IntoIterator<Item = V>, psi: f32) {
+        for p in positions {
+            self.position.push(p);
+            self.psi.push(psi);
+        }
+    }
+}
+
+/// The lattice coordinates along one axis of a container `lo..hi` with spacing `dx`:
+/// the interior points `lo + (i + ½)dx` and `layers` points beyond each face
+/// (`lo − (k + ½)dx`, `hi + (k + ½)dx`), with a flag telling which are outside.
+fn axis_samples(lo: f32, hi: f32, dx: f32, layers: usize) -> Vec<(f32, bool)> {
+    let interior = (((hi - lo) / dx) + 1e-3).floor().max(0.0) as usize;
+    let mut out = Vec::with_capacity(interior + 2 * layers);
+    for k in (0..layers).rev() {
+        out.push((lo - (k as f32 + 0.5) * dx, true));
+    }
+    out.extend((0..interior).map(|i| (lo + (i as f32 + 0.5) * dx, false)));
+    out.extend((0..layers).map(|k| (hi + (k as f32 + 0.5) * dx, true)));
+    out
+}
+
+/// Samples the walls of the container `lo..hi` (all faces closed) as `layers` layers of
+/// particles on the lattice of spacing `dx` that the fluid uses (`lo + (i + ½)dx`), so the
+/// first layer sits `dx` from the first fluid row.
+pub fn sample_container_walls<V: Vector>(lo: V, hi: V, dx: f32, layers: usize) -> Vec<V> {
+    let axes: Vec<Vec<(f32, bool)>> = (0..V::DIM).map(|a| axis_samples(lo.get(a), hi.get(a), dx, layers)).collect();
+    let mut out = Vec::new();
+    let nz = if V::DIM == 3 { axes[2].len() } else { 1 };
+    for k in 0..nz {
+        for (y, y_out) in &axes[1] {
+            for (x, x_out) in &axes[0] {
+                let z_out = V::DIM == 3 && axes[2][k].1;
+                if *x_out || *y_out || z_out {
+                    out.push(V::from_fn(|a| match a {
+                        0 => *x,
+                        1 => *y,
+                        _ => axes[2][k].0,
+                    }));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Points of the lattice `origin + (i + ½)dx` inside the box `lo..hi` (closed), for which
+/// `keep` is true.
+pub fn lattice_points<V: Vector>(origin: V, dx: f32, lo: V, hi: V, mut keep: impl FnMut(V) -> bool) -> Vec<V> {
+    let range = |a: usize| {
+        let first = ((lo.get(a) - origin.get(a)) / dx - 0.5 - 1e-4).ceil() as i64;
+        let last = ((hi.get(a) - origin.get(a)) / dx - 0.5 + 1e-4).floor() as i64;
+        first..=last
+    };
+    let coord = |a: usize, i: i64| origin.get(a) + (i as f32 + 0.5) * dx;
+    let mut out = Vec::new();
+    let zs = if V::DIM == 3 { range(2) } else { 0..=0 };
+    for k in zs {
+        for j in range(1) {
+            for i in range(0) {
+                let p = V::from_fn(|a| match a {
+                    0 => coord(0, i),
+                    1 => coord(1, j),
+                    _ => coord(2, k),
+                });
+                if keep(p) {
+                    out.push(p);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Samples the solid `shape` as the lattice points (`origin + (i + ½)dx`) inside it that lie
+/// within `thickness` of its surface: a shell the fluid's kernel cannot see through.
+pub fn sample_solid<V: Vector>(shape: &Shape<V>, origin: V, dx: f32, thickness: f32) -> Vec<V> {
+    let (lo, hi) = match *shape {
+        Shape::Box { lo, hi } => (lo, hi),
+        Shape::Sphere { center, radius } => (center - V::splat(radius), center + V::splat(radius)),
+    };
+    lattice_points(origin, dx, lo, hi, |p| {
+        let d = shape.signed_distance(p);
+        d <= 0.0 && d > -thickness
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::{Vec2, Vec3A};
+
+    #[test]
+    fn signed_distances() {
+        let b = Shape::Box { lo: Vec2::ZERO, hi: Vec2::ONE };
+        assert!((b.signed_distance(Vec2::splat(0.5)) + 0.5).abs() < 1e-6);
+        assert!((b.signed_distance(Vec2::new(2.0, 0.5)) - 1.0).abs() < 1e-6);
+        assert!((b.signed_distance(Vec2::new(2.0, 2.0)) - 2f32.sqrt()).abs() < 1e-6);
+        let s = Shape::Sphere { center: Vec3A::ZERO, radius: 1.0 };
+        assert!((s.signed_distance(Vec3A::new(0.0, 3.0, 0.0)) - 2.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn container_walls_continue_the_fluid_lattice() {
+        let dx = 0.1;
+        let walls = sample_container_walls(Vec2::ZERO, Vec2::new(1.0, 0.5), dx, 2);
+        // (10 + 4) x (5 + 4) lattice minus the 10 x 5 interior.
+        assert_eq!(walls.len(), 14 * 9 - 50);
+        assert!(walls.iter().all(|p| p.x < 0.0 || p.x > 1.0 || p.y < 0.0 || p.y > 0.5));
+        let min = walls.iter().fold(Vec2::splat(9.0), |m, &p| m.min(p));
+        assert!((min - Vec2::splat(-0.15)).abs().max_element() < 1e-6);
+        let walls3 = sample_container_walls(Vec3A::ZERO, Vec3A::ONE, 0.25, 1);
+        assert_eq!(walls3.len(), 6 * 6 * 6 - 4 * 4 * 4);
+    }
+
+    #[test]
+    fn sphere_shell_is_thick_and_inside() {
+        let s = Shape::Sphere { center: Vec3A::splat(0.5), radius: 0.3 };
+        let pts = sample_solid(&s, Vec3A::ZERO, 0.02, 0.04);
+        assert!(!pts.is_empty());
+        for p in &pts {
+            let d = s.signed_distance(*p);
+            assert!(d <= 0.0 && d > -0.04);
+        }
+        let grid = lattice_points(Vec2::ZERO, 0.1, Vec2::ZERO, Vec2::ONE, |_| true);
+        assert_eq!(grid.len(), 100);
+    }
+
+    #[test]
+    fn box_walls_reflect() {
+        let w = BoxWalls { lo: Vec2::ZERO, hi: Vec2::ONE, restitution: 0.5 };
+        let mut x = Vec2::new(-0.1, 0.5);
+        let mut v = Vec2::new(-2.0, 1.0);
+        assert!(w.collide(&mut x, &mut v));
+        assert_eq!(x, Vec2::new(0.0, 0.5));
+        assert_eq!(v, Vec2::new(1.0, 1.0));
+        let mut y = Vec2::splat(0.5);
+        assert!(!w.collide(&mut y, &mut v));
+    }
+}

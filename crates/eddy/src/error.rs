@@ -1,0 +1,137 @@
+//! Typed errors of the library: bad set-ups and simulations that fail.
+
+use crate::neighbors::GridError;
+
+/// A scene that cannot be turned into a simulation.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SetupError {
+    /// A parameter outside its allowed range.
+    #[error("{field} = {value} is not allowed: {allowed}")]
+    InvalidParameter {
+        /// The parameter's name.
+        field: &'static str,
+        /// The value given.
+        value: f32,
+        /// What is allowed.
+        allowed: &'static str,
+    },
+    /// No fluid particle could be placed.
+    #[error("the scene has no fluid particles: every fluid block is empty, outside the domain or inside an obstacle (spacing {spacing})")]
+    NoFluid {
+        /// Particle spacing.
+        spacing: f32,
+    },
+    /// A fluid block reaches outside the domain.
+    #[error("fluid block {index} ({lo:?} to {hi:?}) reaches outside the domain ({domain_lo:?} to {domain_hi:?})")]
+    FluidOutsideDomain {
+        /// Index of the block.
+        index: usize,
+        /// Lower corner of the block.
+        lo: [f32; 3],
+        /// Upper corner of the block.
+        hi: [f32; 3],
+        /// Lower corner of the domain.
+        domain_lo: [f32; 3],
+        /// Upper corner of the domain.
+        domain_hi: [f32; 3],
+    },
+    /// More particles than the safety limit.
+    #[error("the scene would have {count} particles, more than the limit of {limit}: use a larger spacing")]
+    TooManyParticles {
+        /// Requested particles.
+        count: u64,
+        /// The limit.
+        limit: u64,
+    },
+    /// The neighbour grid cannot be built.
+    #[error(transparent)]
+    Grid(#[from] GridError),
+}
+
+/// A simulation that stopped because its state became invalid. Each variant says what happened,
+/// at which step and simulated time, and what to change.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// A position or velocity became NaN or infinite.
+    #[error(
+        "step {step} (t = {time:.6} s): particle {particle} has a non-finite {quantity}; the \
+         simulation blew up. {hint}"
+    )]
+    NonFinite {
+        /// Step number.
+        step: u64,
+        /// Simulated time [s].
+        time: f64,
+        /// Id of the first bad particle.
+        particle: u32,
+        /// "position" or "velocity".
+        quantity: &'static str,
+        /// What to change.
+        hint: &'static str,
+    },
+    /// Particles moved more than the allowed fraction of the support radius in one step.
+    #[error(
+        "step {step} (t = {time:.6} s): CFL condition violated, the fastest particle moves \
+         {speed:.3} m/s × dt {dt:.3e} s = {fraction:.2} support radii per step (at most \
+         {limit} allowed). {hint}"
+    )]
+    CflViolation {
+        /// Step number.
+        step: u64,
+        /// Simulated time [s].
+        time: f64,
+        /// Time step [s].
+        dt: f32,
+        /// Largest speed [m/s].
+        speed: f32,
+        /// Displacement in support radii.
+        fraction: f32,
+        /// Allowed displacement.
+        limit: f32,
+        /// What to change.
+        hint: &'static str,
+    },
+    /// The adaptive step fell below its lower limit.
+    #[error(
+        "step {step} (t = {time:.6} s): the stable time step {required:.3e} s fell below the \
+         minimum of {minimum:.3e} s (max speed {speed:.3} m/s, max acceleration {acceleration:.3e} \
+         m/s²); the fluid is blowing up. {hint}"
+    )]
+    TimeStepTooSmall {
+        /// Step number.
+        step: u64,
+        /// Simulated time [s].
+        time: f64,
+        /// The stable step [s].
+        required: f32,
+        /// The allowed minimum [s].
+        minimum: f32,
+        /// Largest speed [m/s].
+        speed: f32,
+        /// Largest acceleration [m/s²].
+        acceleration: f32,
+        /// What to change.
+        hint: &'static str,
+    },
+    /// Particles left the domain (only possible with open walls).
+    #[error(
+        "step {step} (t = {time:.6} s): {count} particle(s) left the domain, e.g. particle \
+         {particle} at {position:?}. Close the domain's walls or enlarge it."
+    )]
+    Escaped {
+        /// Step number.
+        step: u64,
+        /// Simulated time [s].
+        time: f64,
+        /// Number of particles outside.
+        count: usize,
+        /// Id of one of them.
+        particle: u32,
+        /// Its position.
+        position: [f32; 3],
+    },
+}
+
+/// The advice given when a weakly compressible run blows up.
+pub const BLOW_UP_HINT: &str = "Lower the time step (or the CFL number), raise the viscosity, \
+     clamp negative pressures, or use the Tait equation of state.";

@@ -1,0 +1,82 @@
+//! The fluid's per-particle arrays, as a structure of arrays.
+
+use crate::vector::Vector;
+
+/// Fluid particles. Every array has one entry per particle, in the neighbour grid's cell order
+/// (which changes every step); [`Fluid::id`] is the particle's original index and never changes.
+#[derive(Debug, Clone)]
+pub struct Fluid<V: Vector> {
+    /// Positions x [m].
+    pub position: Vec<V>,
+    /// Velocities v [m/s].
+    pub velocity: Vec<V>,
+    /// Accelerations a [m/s²] of the last step.
+    pub acceleration: Vec<V>,
+    /// SPH densities ρ [kg/m³] of the last step.
+    pub density: Vec<f32>,
+    /// Pressures p [Pa] of the last step.
+    pub pressure: Vec<f32>,
+    /// Original index of each particle.
+    pub id: Vec<u32>,
+    /// Mass of every particle [kg].
+    pub mass: f32,
+}
+
+impl<V: Vector> Fluid<V> {
+    /// Particles at rest at `positions`, each of mass `mass`, at density `rest_density`.
+    pub fn new(positions: Vec<V>, mass: f32, rest_density: f32) -> Self {
+        let n = positions.len();
+        Self {
+            position: positions,
+            velocity: vec![V::ZERO; n],
+            acceleration: vec![V::ZERO; n],
+            density: vec![rest_density; n],
+            pressure: vec![0.0; n],
+            id: (0..n as u32).collect(),
+            mass,
+        }
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+
+    /// True when there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+
+    /// Total mass, particle count × particle mass (exactly conserved: neither changes).
+    pub fn total_mass(&self) -> f64 {
+        self.len() as f64 * self.mass as f64
+    }
+
+    /// Kinetic energy Σ ½ m |v|² [J].
+    pub fn kinetic_energy(&self) -> f64 {
+        0.5 * self.mass as f64 * self.velocity.iter().map(|v| v.length_squared() as f64).sum::<f64>()
+    }
+
+    /// Potential energy −Σ m g·x in the acceleration field `gravity` [J].
+    pub fn potential_energy(&self, gravity: V) -> f64 {
+        -(self.mass as f64) * self.position.iter().map(|&x| gravity.dot(x) as f64).sum::<f64>()
+    }
+
+    /// Positions in the original particle order (by id).
+    pub fn positions_by_id(&self) -> Vec<V> {
+        let mut out = vec![V::ZERO; self.len()];
+        for (&id, &x) in self.id.iter().zip(&self.position) {
+            out[id as usize] = x;
+        }
+        out
+    }
+
+    /// Velocities in the original particle order (by id).
+    pub fn velocities_by_id(&self) -> Vec<V> {
+        let mut out = vec![V::ZERO; self.len()];
+        for (&id, &v) in self.id.iter().zip(&self.velocity) {
+            out[id as usize] = v;
+        }
+        out
+    }
+}

@@ -1,0 +1,95 @@
+//! The kernel pair a solver uses: one function for density sums, one for the pressure
+//! gradient. Chosen once at the top ([`KernelChoice`]) and dispatched statically, so inner
+//! loops stay monomorphic.
+
+use super::{CubicSpline, Poly6, Spiky, WendlandC2};
+
+/// Which kernels a solver uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum KernelChoice {
+    /// Müller 2003: poly6 for density, the spiky gradient for pressure. The two do not belong to
+    /// one function, so the pressure force is not the gradient of an energy: with low viscosity
+    /// the scheme can feed energy into the fluid (measured: a tank at rest starts to boil).
+    Muller2003,
+    /// The cubic spline for both (Monaghan 1992).
+    CubicSpline,
+    /// Wendland C2 for both (Wendland 1995; Dehnen & Aly 2012): no pairing instability.
+    WendlandC2,
+}
+
+/// A density kernel W and the gradient factor (dW/dr)/r used for forces.
+pub trait KernelPair: Copy + Send + Sync {
+    /// W at squared distance r² (zero outside the support).
+    fn density(&self, r2: f32) -> f32;
+    /// (dW/dr)/r at distance r > 0 (so that ∇W = factor·(x_i − x_j)); finite at r → 0.
+    fn gradient_factor(&self, r: f32) -> f32;
+}
+
+/// Poly6 density with the spiky gradient.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MullerPair {
+    /// Density kernel.
+    pub poly6: Poly6,
+    /// Gradient kernel.
+    pub spiky: Spiky,
+}
+
+impl KernelPair for MullerPair {
+    #[inline(always)]
+    fn density(&self, r2: f32) -> f32 {
+        self.poly6.value_r2(r2)
+    }
+    #[inline(always)]
+    fn gradient_factor(&self, r: f32) -> f32 {
+        self.spiky.derivative(r) / r.max(1e-9 * self.spiky.h)
+    }
+}
+
+impl KernelPair for CubicSpline {
+    #[inline(always)]
+    fn density(&self, r2: f32) -> f32 {
+        self.value(r2.sqrt())
+    }
+    #[inline(always)]
+    fn gradient_factor(&self, r: f32) -> f32 {
+        self.derivative(r) / r.max(1e-9 * self.h)
+    }
+}
+
+impl KernelPair for WendlandC2 {
+    #[inline(always)]
+    fn density(&self, r2: f32) -> f32 {
+        self.value(r2.sqrt())
+    }
+    #[inline(always)]
+    fn gradient_factor(&self, r: f32) -> f32 {
+        // dW/dr / r = −20σ(1 − q)³/h², finite at r = 0.
+        let s = (1.0 - r / self.h).max(0.0);
+        -20.0 * self.sigma * s * s * s / (self.h * self.h)
+    }
+}
+
+/// Calls `f` with the kernel pair `choice` for support radius `h` in `dim` dimensions.
+#[macro_export]
+#[doc(hidden)]
+macro_rules! with_kernel_pair {
+    ($choice:expr, $h:expr, $dim:expr, |$k:ident| $body:expr) => {
+        match $choice {
+            $crate::kernel::KernelChoice::Muller2003 => {
+                let $k = $crate::kernel::MullerPair {
+                    poly6: $crate::kernel::Poly6::new($h, $dim),
+                    spiky: $crate::kernel::Spiky::new($h, $dim),
+                };
+                $body
+            }
+            $crate::kernel::KernelChoice::CubicSpline => {
+                let $k = $crate::kernel::CubicSpline::new($h, $dim);
+                $body
+            }
+            $crate::kernel::KernelChoice::WendlandC2 => {
+                let $k = $crate::kernel::WendlandC2::new($h, $dim);
+                $body
+            }
+        }
+    };
+}

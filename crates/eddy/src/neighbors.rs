@@ -1,0 +1,421 @@
+//! Neighbour search on a uniform grid (cell size = support radius) with a counting sort.
+//!
+//! Particles are sorted by cell in linear order (x fastest) every step, and the caller reorders
+//! its particle arrays in that order, so that the particles of a cell — and the three cells of
+//! an x-run — are contiguous in memory (Müller 2003 found 10× from this kind of locality). A
+//! particle's neighbours are then found by walking the 3^(D−1) contiguous x-runs of the 3^D
+//! cells around it.
+//!
+//! The grid is clamped to a fixed box: a particle outside it is put into the nearest border cell.
+//! Clamping moves cell coordinates by at most as much as positions, so two particles within the
+//! support radius still land in adjacent cells and every neighbour is still found; one stray
+//! particle only costs time, never memory. [`Grid::outside`] reports how many were clamped.
+//!
+//! [`brute_force`] is the all-pairs reference every variant is tested against.
+
+use std::ops::Range;
+
+use rayon::prelude::*;
+
+use crate::vector::Vector;
+
+/// The most cells a grid may have (4 bytes each, twice): 2²⁷ cells is 1 GiB.
+pub const MAX_CELLS: usize = 1 << 27;
+
+/// A grid that cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GridError {
+    /// The box is too large for the cell size.
+    #[error(
+        "the neighbour grid would need {cells} cells ({dims:?}) for a box of {extent:?} at a \
+         support radius of {cell_size}; at most {MAX_CELLS} are allowed: shrink the domain or use \
+         a larger particle spacing"
+    )]
+    TooManyCells {
+        /// Requested cells.
+        cells: u128,
+        /// Cells per axis.
+        dims: [u128; 3],
+        /// Size of the box.
+        extent: [f32; 3],
+        /// Cell size.
+        cell_size: f32,
+    },
+    /// A non-positive or non-finite cell size or box.
+    #[error("the neighbour grid needs a positive, finite cell size and box (got cell size {cell_size}, box {lo:?} to {hi:?})")]
+    InvalidGeometry {
+        /// Cell size.
+        cell_size: f32,
+        /// Lower corner.
+        lo: [f32; 3],
+        /// Upper corner.
+        hi: [f32; 3],
+    },
+}
+
+/// A uniform grid over a box, rebuilt from the particle positions by [`Grid::sort`].
+#[derive(Debug, Clone)]
+pub struct Grid<V: Vector> {
+    origin: V,
+    cell_size: f32,
+    inv_cell_size: f32,
+    dims: [usize; 3],
+    /// `cell_start[c]..cell_start[c + 1]` is the sorted range of cell `c`.
+    cell_start: Vec<u32>,
+    cursor: Vec<u32>,
+    keys: Vec<u32>,
+    order: Vec<u32>,
+    outside: usize,
+}
+
+impl<V: Vector> Grid<V> {
+    /// A grid of cubic cells of side `cell_size` covering the box `lo..hi`.
+    pub fn new(lo: V, hi: V, cell_size: f32) -> Result<Self, GridError> {
+        let valid = cell_size > 0.0
+            && cell_size.is_finite()
+            && lo.is_finite()
+            && hi.is_finite()
+            && (0..V::DIM).all(|a| hi.get(a) >= lo.get(a));
+        if !valid {
+            return Err(GridError::InvalidGeometry { cell_size, lo: lo.to_xyz(), hi: hi.to_xyz() });
+        }
+        let mut dims128 = [1u128; 3];
+        for (a, d) in dims128.iter_mut().enumerate().take(V::DIM) {
+            let cells = ((hi.get(a) - lo.get(a)) / cell_size).floor() as f64 + 1.0;
+            *d = cells.min(1e30) as u128;
+        }
+        let cells = dims128[0].saturating_mul(dims128[1]).saturating_mul(dims128[2]);
+        if cells > MAX_CELLS as u128 {
+            return Err(GridError::TooManyCells { cells, dims: dims128, extent: (hi - lo).to_xyz(), cell_size });
+        }
+        let dims = dims128.map(|d| d as usize);
+        let cells = cells as usize;
+        // A hair larger than asked, so that rounding in (p − origin)/cell can never put two
+        // points closer than `cell_size` two cells apart.
+        let cell_size = cell_size * (1.0 + 1e-5);
+        Ok(Self {
+            origin: lo,
+            cell_size,
+            inv_cell_size: 1.0 / cell_size,
+            dims,
+            cell_start: vec![0; cells + 1],
+            cursor: vec![0; cells + 1],
+            keys: Vec::new(),
+            order: Vec::new(),
+            outside: 0,
+        })
+    }
+
+    /// Cells per axis (1 along z in 2D).
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+
+    /// The cell size (the support radius).
+    pub fn cell_size(&self) -> f32 {
+        self.cell_size
+    }
+
+    /// Number of cells.
+    pub fn cell_count(&self) -> usize {
+        self.cell_start.len() - 1
+    }
+
+    /// Integer cell coordinates of `p`, clamped to the grid, and whether `p` was inside.
+    #[inline(always)]
+    pub fn cell_of(&self, p: V) -> ([usize; 3], bool) {
+        let mut cell = [0usize; 3];
+        let mut inside = true;
+        for (a, c) in cell.iter_mut().enumerate().take(V::DIM) {
+            let x = (p.get(a) - self.origin.get(a)) * self.inv_cell_size;
+            let max = (self.dims[a] - 1) as f32;
+            // `!(x >= 0)` is also true for NaN.
+            if !(x >= 0.0 && x < max + 1.0) {
+                inside = false;
+            }
+            *c = x.clamp(0.0, max) as usize;
+        }
+        (cell, inside)
+    }
+
+    #[inline(always)]
+    fn linear(&self, c: [usize; 3]) -> usize {
+        c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
+    }
+
+    /// Sorts `positions` by cell with a counting sort. Afterwards [`Grid::order`] maps a sorted
+    /// slot to the index in `positions`, and the cell ranges refer to sorted slots: the caller
+    /// must reorder its arrays by `order` before querying. No allocation once the buffers have
+    /// grown to the particle count.
+    pub fn sort(&mut self, positions: &[V]) {
+        let n = positions.len();
+        self.keys.resize(n, 0);
+        self.order.resize(n, 0);
+        let mut keys = std::mem::take(&mut self.keys);
+        let this = &*self;
+        self.outside = keys
+            .par_iter_mut()
+            .zip(positions.par_iter())
+            .with_min_len(1024)
+            .map(|(key, &p)| {
+                let (cell, inside) = this.cell_of(p);
+                *key = this.linear(cell) as u32;
+                usize::from(!inside)
+            })
+            .sum();
+        self.cell_start.fill(0);
+        for &k in &keys {
+            self.cell_start[k as usize + 1] += 1;
+        }
+        for c in 1..self.cell_start.len() {
+            self.cell_start[c] += self.cell_start[c - 1];
+        }
+        self.cursor.copy_from_slice(&self.cell_start);
+        for (i, &k) in keys.iter().enumerate() {
+            let slot = &mut self.cursor[k as usize];
+            self.order[*slot as usize] = i as u32;
+            *slot += 1;
+        }
+        self.keys = keys;
+    }
+
+    /// Sorted slot → index into the positions given to the last [`Grid::sort`].
+    pub fn order(&self) -> &[u32] {
+        &self.order
+    }
+
+    /// How many particles of the last sort lay outside the grid's box (and were clamped).
+    pub fn outside(&self) -> usize {
+        self.outside
+    }
+
+    /// Calls `f` with each contiguous range of sorted slots that holds the cells around `p`:
+    /// 3^(D−1) x-runs of up to three cells each.
+    #[inline(always)]
+    pub fn for_each_run(&self, p: V, mut f: impl FnMut(Range<usize>)) {
+        let (c, _) = self.cell_of(p);
+        let x0 = c[0].saturating_sub(1);
+        let x1 = (c[0] + 1).min(self.dims[0] - 1);
+        let (z0, z1) = (c[2].saturating_sub(1), (c[2] + 1).min(self.dims[2] - 1));
+        let (y0, y1) = (c[1].saturating_sub(1), (c[1] + 1).min(self.dims[1] - 1));
+        for z in z0..=z1 {
+            for y in y0..=y1 {
+                let start = self.cell_start[self.linear([x0, y, z])] as usize;
+                let end = self.cell_start[self.linear([x1, y, z]) + 1] as usize;
+                if start < end {
+                    f(start..end);
+                }
+            }
+        }
+    }
+}
+
+/// Reorders `data` into sorted order, `data[k] = old[order[k]]`, through `scratch` (swapped in).
+pub fn reorder<T: Copy + Send + Sync>(data: &mut Vec<T>, scratch: &mut Vec<T>, order: &[u32]) {
+    scratch.clear();
+    scratch.par_extend(order.par_iter().map(|&i| data[i as usize]));
+    std::mem::swap(data, scratch);
+}
+
+/// Fixed-stride neighbour lists: the indices of particle `i`'s neighbours are
+/// `indices[i·stride .. i·stride + counts[i]]`. The stride grows when a particle has more
+/// neighbours than fit, which happens only in the first steps or when the fluid compresses.
+#[derive(Debug, Clone, Default)]
+pub struct NeighborList {
+    stride: usize,
+    counts: Vec<u32>,
+    indices: Vec<u32>,
+}
+
+impl NeighborList {
+    /// An empty list.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The neighbours of query `i` (in sorted order of the searched points).
+    #[inline(always)]
+    pub fn of(&self, i: usize) -> &[u32] {
+        let start = i * self.stride;
+        &self.indices[start..start + self.counts[i] as usize]
+    }
+
+    /// Number of queries.
+    pub fn len(&self) -> usize {
+        self.counts.len()
+    }
+
+    /// True when there are no queries.
+    pub fn is_empty(&self) -> bool {
+        self.counts.is_empty()
+    }
+
+    /// Total number of pairs.
+    pub fn pair_count(&self) -> usize {
+        self.counts.iter().map(|&c| c as usize).sum()
+    }
+
+    /// The most neighbours a query has.
+    pub fn max_count(&self) -> usize {
+        self.counts.iter().copied().max().unwrap_or(0) as usize
+    }
+
+    /// Finds, for every query position, the `points` (sorted by `grid`) closer than `radius`
+    /// (r² < radius²), in parallel, and folds every *candidate* of the surrounding cells into the
+    /// query's accumulator with `visit(acc, j, r²)` — also those beyond the radius, so that the
+    /// caller's sum stays branch-free (its kernel must vanish there). Each accumulator starts at
+    /// its default (zero). Deterministic: the candidate order does not depend on the thread count.
+    pub fn build<V, A, F>(
+        &mut self,
+        grid: &Grid<V>,
+        points: &[V],
+        queries: &[V],
+        radius: f32,
+        accumulators: &mut [A],
+        visit: F,
+    ) where
+        V: Vector,
+        A: Copy + Default + Send + Sync,
+        F: Fn(&mut A, usize, f32) + Sync,
+    {
+        let n = queries.len();
+        let r2max = radius * radius;
+        self.counts.resize(n, 0);
+        if self.stride == 0 {
+            self.stride = 8;
+        }
+        loop {
+            // One spare slot per query takes the writes past the capacity, so that the append
+            // below needs no branch.
+            let capacity = self.stride - 1;
+            self.indices.resize(n * self.stride, 0);
+            let stride = self.stride;
+            self.indices
+                .par_chunks_mut(stride)
+                .zip(self.counts.par_iter_mut())
+                .zip(accumulators.par_iter_mut())
+                .zip(queries.par_iter())
+                .with_min_len(64)
+                .for_each(|(((slots, count), acc), &xi)| {
+                    let mut c = 0usize;
+                    let mut a = A::default();
+                    grid.for_each_run(xi, |run| {
+                        for j in run {
+                            let r2 = (xi - points[j]).length_squared();
+                            slots[c.min(capacity)] = j as u32;
+                            c += usize::from(r2 < r2max);
+                            visit(&mut a, j, r2);
+                        }
+                    });
+                    *count = c as u32;
+                    *acc = a;
+                });
+            let max = self.max_count();
+            if max <= capacity {
+                return;
+            }
+            self.stride = max + max / 4 + 2;
+        }
+    }
+}
+
+/// All-pairs reference: the indices `j` with |p − points[j]|² < radius², ascending.
+pub fn brute_force<V: Vector>(points: &[V], p: V, radius: f32) -> Vec<usize> {
+    let r2max = radius * radius;
+    (0..points.len()).filter(|&j| (p - points[j]).length_squared() < r2max).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::{Vec2, Vec3A};
+    use proptest::prelude::*;
+
+    /// Sorts with the grid, reorders, builds the list, and compares every query's neighbour set
+    /// (as original indices) with the brute-force set.
+    fn check_against_brute_force<V: Vector>(points: Vec<V>, lo: V, hi: V, radius: f32) {
+        let mut grid = Grid::new(lo, hi, radius).unwrap();
+        grid.sort(&points);
+        let order = grid.order().to_vec();
+        let mut sorted = points.clone();
+        let mut scratch = Vec::new();
+        reorder(&mut sorted, &mut scratch, &order);
+        let mut list = NeighborList::new();
+        let mut acc = vec![0u32; sorted.len()];
+        list.build(&grid, &sorted, &sorted, radius, &mut acc, 0, |a, _, r2| *a += u32::from(r2 < radius * radius));
+        for (k, &original) in order.iter().enumerate() {
+            let mut found: Vec<usize> = list.of(k).iter().map(|&j| order[j as usize] as usize).collect();
+            found.sort_unstable();
+            let expected = brute_force(&points, points[original as usize], radius);
+            assert_eq!(found, expected, "neighbours of particle {original}");
+            assert_eq!(acc[k] as usize, expected.len());
+        }
+    }
+
+    /// Points snapped to multiples of `radius / 4` lie exactly on cell faces and at radius.
+    fn points_strategy(dim: usize) -> impl Strategy<Value = (Vec<[f32; 3]>, f32)> {
+        (prop::collection::vec((prop::array::uniform3(-0.3f32..1.3), any::<bool>()), 1..300), 0.05f32..0.4).prop_map(
+            move |(raw, radius)| {
+                let pts = raw
+                    .into_iter()
+                    .map(|(mut p, snap)| {
+                        if snap {
+                            for x in &mut p {
+                                *x = (*x / (radius * 0.25)).round() * radius * 0.25;
+                            }
+                        }
+                        if dim == 2 {
+                            p[2] = 0.0;
+                        }
+                        p
+                    })
+                    .collect();
+                (pts, radius)
+            },
+        )
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn grid_matches_brute_force_2d((pts, radius) in points_strategy(2)) {
+            let points: Vec<Vec2> = pts.iter().map(|p| Vec2::new(p[0], p[1])).collect();
+            check_against_brute_force(points, Vec2::ZERO, Vec2::ONE, radius);
+        }
+
+        #[test]
+        fn grid_matches_brute_force_3d((pts, radius) in points_strategy(3)) {
+            let points: Vec<Vec3A> = pts.iter().map(|p| Vec3A::from(*p)).collect();
+            check_against_brute_force(points, Vec3A::ZERO, Vec3A::ONE, radius);
+        }
+    }
+
+    #[test]
+    fn far_away_particle_is_clamped_and_reported() {
+        let mut points: Vec<Vec3A> = (0..50).map(|i| Vec3A::splat(i as f32 * 0.02)).collect();
+        points.push(Vec3A::new(1e9, -1e9, 3.0));
+        points.push(Vec3A::new(1e9 + 0.01, -1e9, 3.0));
+        let mut grid = Grid::new(Vec3A::ZERO, Vec3A::ONE, 0.1).unwrap();
+        assert_eq!(grid.cell_count(), 11 * 11 * 11);
+        grid.sort(&points);
+        assert_eq!(grid.outside(), 2);
+        check_against_brute_force(points, Vec3A::ZERO, Vec3A::ONE, 0.1);
+    }
+
+    #[test]
+    fn huge_domains_are_refused() {
+        let err = Grid::new(Vec3A::ZERO, Vec3A::splat(1e4), 0.01).unwrap_err();
+        assert!(matches!(err, GridError::TooManyCells { .. }), "{err}");
+        assert!(err.to_string().contains("shrink the domain"));
+        assert!(Grid::new(Vec2::ZERO, Vec2::ONE, 0.0).is_err());
+        assert!(Grid::new(Vec2::ZERO, Vec2::new(f32::NAN, 1.0), 0.1).is_err());
+    }
+
+    #[test]
+    fn nan_positions_do_not_panic() {
+        let points = vec![Vec2::new(f32::NAN, 0.5), Vec2::new(0.5, 0.5)];
+        let mut grid = Grid::new(Vec2::ZERO, Vec2::ONE, 0.1).unwrap();
+        grid.sort(&points);
+        assert_eq!(grid.outside(), 1);
+    }
+}

@@ -1,0 +1,243 @@
+//! A scene in code: the domain, fluid blocks, obstacles and physics, turned into a [`World`]
+//! by [`Scene::build`]. (Scene files and presets build on this.)
+
+use crate::boundary::{lattice_points, sample_container_walls, sample_solid, BoundaryParticles, BoxWalls, Shape};
+use crate::error::SetupError;
+use crate::fluid::Fluid;
+use crate::kernel::KernelChoice;
+use crate::params::{ParameterInputs, Parameters};
+use crate::solver::{Muller2003, Muller2003Options, TimeStep};
+use crate::vector::Vector;
+use crate::world::World;
+
+/// The most particles a scene may have.
+pub const MAX_PARTICLES: u64 = 500_000_000;
+
+/// How the container's walls act on the fluid.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BoundaryModel {
+    /// Akinci 2012 boundary particles on every wall (and Müller's box walls behind them, which
+    /// a correct run never touches).
+    Particles,
+    /// Müller 2003 box walls only.
+    BoxWalls,
+}
+
+/// Which Müller 2003 configuration to use.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SolverChoice {
+    /// [`Muller2003Options::stable`] for the derived parameters.
+    Stable,
+    /// The seed talk's equations: linear EOS with stiffness `k` (m²/s²), no clamping, dynamic
+    /// viscosity `viscosity`, box walls, no artificial viscosity, no XSPH.
+    SeedExact {
+        /// Gas stiffness k.
+        stiffness: f32,
+        /// Dynamic viscosity μ [Pa·s].
+        viscosity: f32,
+    },
+    /// Explicit options.
+    Custom(Muller2003Options),
+}
+
+/// A scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene<V: Vector> {
+    /// Lower corner of the container.
+    pub domain_lo: V,
+    /// Upper corner of the container.
+    pub domain_hi: V,
+    /// Particle spacing dx [m].
+    pub spacing: f32,
+    /// Fluid blocks (lower, upper corner), filled on the lattice `domain_lo + (i + ½)dx`.
+    pub fluid_blocks: Vec<(V, V)>,
+    /// Static obstacles, sampled as boundary particles.
+    pub obstacles: Vec<Shape<V>>,
+    /// Wall model of the container.
+    pub boundary: BoundaryModel,
+    /// Rest density ρ0 [kg/m³].
+    pub rest_density: f32,
+    /// Gravity [m/s²].
+    pub gravity: V,
+    /// Support radius in spacings.
+    pub support_ratio: f32,
+    /// Speed of sound over √(2gH).
+    pub sound_speed_factor: f32,
+    /// The kernels.
+    pub kernel: KernelChoice,
+    /// Solver configuration.
+    pub solver: SolverChoice,
+    /// Time-step rule; `None` = adaptive with CFL number 0.2.
+    pub time_step: Option<TimeStep>,
+    /// Restitution of the box walls.
+    pub restitution: f32,
+    /// Seconds over which gravity is ramped up (0 = at once); see [`World::gravity_ramp`].
+    pub gravity_ramp: f64,
+}
+
+impl<V: Vector> Scene<V> {
+    /// A closed container `lo..hi` with one fluid block, gravity −9.81 along the vertical axis
+    /// (y), water's rest density and the stable solver.
+    pub fn new(domain_lo: V, domain_hi: V, spacing: f32, block: (V, V)) -> Self {
+        let mut gravity = V::ZERO;
+        gravity.set(1, -9.81);
+        Self {
+            domain_lo,
+            domain_hi,
+            spacing,
+            fluid_blocks: vec![block],
+            obstacles: Vec::new(),
+            boundary: BoundaryModel::Particles,
+            rest_density: 1000.0,
+            gravity,
+            support_ratio: 2.0,
+            sound_speed_factor: 10.0,
+            kernel: KernelChoice::CubicSpline,
+            solver: SolverChoice::Stable,
+            time_step: None,
+            restitution: 0.0,
+            gravity_ramp: 0.0,
+        }
+    }
+
+    /// The peers' dam break (`../shared/peers`): tank 4 × 3 m (2D) or 2 × 1.5 × 1 m (3D),
+    /// a column 1 × 2 m or 0.5 × 1 × 1 m at the origin, about `particles` fluid particles.
+    pub fn dam_break(particles: usize) -> Self {
+        if V::DIM == 2 {
+            let nx = ((particles as f32 / 2.0).sqrt()).round().max(1.0);
+            let dx = 1.0 / nx;
+            Self::new(V::ZERO, V::from_fn(|a| [4.0, 3.0][a]), dx, (V::ZERO, V::from_fn(|a| [1.0, 2.0][a])))
+        } else {
+            let nx = ((particles as f32 / 4.0).cbrt()).round().max(1.0);
+            let dx = 0.5 / nx;
+            Self::new(V::ZERO, V::from_fn(|a| [2.0, 1.5, 1.0][a]), dx, (V::ZERO, V::from_fn(|a| [0.5, 1.0, 1.0][a])))
+        }
+    }
+
+    /// Height of the fluid above the container floor [m] (the highest block top).
+    pub fn fluid_height(&self) -> f32 {
+        self.fluid_blocks.iter().map(|(_, hi)| hi.up() - self.domain_lo.up()).fold(0.0, f32::max)
+    }
+
+    /// The derived parameters.
+    pub fn parameters(&self) -> Result<Parameters, SetupError> {
+        let mut inputs = ParameterInputs::new(
+            V::DIM,
+            self.spacing,
+            self.rest_density,
+            self.gravity.length(),
+            self.fluid_height().max(self.spacing),
+        );
+        inputs.support_ratio = self.support_ratio;
+        inputs.sound_speed_factor = self.sound_speed_factor;
+        // The seed's scheme is defined with Müller's kernels.
+        inputs.kernel = match self.solver {
+            SolverChoice::SeedExact { .. } => KernelChoice::Muller2003,
+            _ => self.kernel,
+        };
+        Parameters::derive(&inputs)
+    }
+
+    fn check(&self) -> Result<(), SetupError> {
+        for a in 0..V::DIM {
+            let (lo, hi) = (self.domain_lo.get(a), self.domain_hi.get(a));
+            if !(hi > lo && lo.is_finite() && hi.is_finite()) {
+                return Err(SetupError::InvalidParameter {
+                    field: "domain",
+                    value: hi - lo,
+                    allowed: "a box with upper corner above the lower one on every axis",
+                });
+            }
+        }
+        if !(self.gravity_ramp >= 0.0 && self.gravity_ramp.is_finite()) {
+            return Err(SetupError::InvalidParameter {
+                field: "gravity_ramp",
+                value: self.gravity_ramp as f32,
+                allowed: "a duration ≥ 0 in seconds",
+            });
+        }
+        if !(self.restitution >= 0.0 && self.restitution <= 1.0) {
+            return Err(SetupError::InvalidParameter {
+                field: "restitution",
+                value: self.restitution,
+                allowed: "between 0 and 1",
+            });
+        }
+        let mut volume = 0.0f64;
+        for (index, &(lo, hi)) in self.fluid_blocks.iter().enumerate() {
+            let inside = (0..V::DIM).all(|a| {
+                lo.get(a) >= self.domain_lo.get(a) && hi.get(a) <= self.domain_hi.get(a) && lo.get(a) <= hi.get(a)
+            });
+            if !inside {
+                return Err(SetupError::FluidOutsideDomain {
+                    index,
+                    lo: lo.to_xyz(),
+                    hi: hi.to_xyz(),
+                    domain_lo: self.domain_lo.to_xyz(),
+                    domain_hi: self.domain_hi.to_xyz(),
+                });
+            }
+            volume += (0..V::DIM).map(|a| (hi.get(a) - lo.get(a)) as f64).product::<f64>();
+        }
+        let estimate = volume / (self.spacing as f64).powi(V::DIM as i32);
+        if estimate > MAX_PARTICLES as f64 {
+            return Err(SetupError::TooManyParticles { count: estimate as u64, limit: MAX_PARTICLES });
+        }
+        Ok(())
+    }
+
+    /// Samples the particles and assembles the world.
+    pub fn build(&self) -> Result<World<V>, SetupError> {
+        let params = self.parameters()?;
+        self.check()?;
+        let dx = self.spacing;
+        let h = params.support_radius;
+        let layers = (h / dx).ceil() as usize;
+        let thickness = layers as f32 * dx;
+        let mut positions = Vec::new();
+        for (k, &(lo, hi)) in self.fluid_blocks.iter().enumerate() {
+            let earlier = &self.fluid_blocks[..k];
+            positions.extend(lattice_points(self.domain_lo, dx, lo, hi, |p| {
+                let in_earlier =
+                    earlier.iter().any(|&(a, b)| (0..V::DIM).all(|i| p.get(i) >= a.get(i) && p.get(i) <= b.get(i)));
+                !in_earlier && self.obstacles.iter().all(|s| s.signed_distance(p) > 0.0)
+            }));
+        }
+        if positions.is_empty() {
+            return Err(SetupError::NoFluid { spacing: dx });
+        }
+        let mut boundary = BoundaryParticles::default();
+        if self.boundary == BoundaryModel::Particles {
+            boundary.extend(sample_container_walls(self.domain_lo, self.domain_hi, dx, layers), params.mass);
+        }
+        for shape in &self.obstacles {
+            boundary.extend(sample_solid(shape, self.domain_lo, dx, thickness), params.mass);
+        }
+        let options = match self.solver {
+            SolverChoice::Stable => Muller2003Options::stable(&params),
+            SolverChoice::SeedExact { stiffness, viscosity } => Muller2003Options::seed_exact(stiffness, viscosity),
+            SolverChoice::Custom(options) => options,
+        };
+        let solver = Muller2003::new(&params, options);
+        let time_step = self.time_step.unwrap_or_else(|| {
+            let typical = 0.2 * h / solver.sound_speed().max(1e-6);
+            TimeStep::Adaptive { cfl: 0.2, min: 1e-4 * typical, max: 0.01 }
+        });
+        let walls = BoxWalls { lo: self.domain_lo, hi: self.domain_hi, restitution: self.restitution };
+        let margin = V::splat(thickness + h);
+        let fluid = Fluid::new(positions, params.mass, params.rest_density);
+        let mut world = World::new(
+            fluid,
+            boundary,
+            params,
+            solver,
+            self.gravity,
+            time_step,
+            Some(walls),
+            self.domain_lo - margin,
+            self.domain_hi + margin,
+        )?;
+        world.gravity_ramp = self.gravity_ramp;
+        Ok(world)
+    }
+}

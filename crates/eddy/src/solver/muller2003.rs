@@ -1,0 +1,336 @@
+//! Weakly compressible SPH after Müller, Charypar & Gross 2003, "Particle-based fluid
+//! simulation for interactive applications" (SCA 2003) — the scheme of the seed talk.
+//!
+//! * density ρ_i = Σ_j m W_poly6(x_i − x_j) + Σ_b ψ_b W_poly6(x_i − x_b)
+//! * pressure p_i = k(ρ_i − ρ0) (or Tait, p = B((ρ/ρ0)^γ − 1)), optionally clamped at zero
+//! * pressure force, in one of two symmetric (momentum-conserving) forms:
+//!   - [`PressureForce::Muller2003`], the paper's f_i^p = −Σ_j m (p_i + p_j)/(2ρ_j) ∇W_spiky;
+//!   - [`PressureForce::Symmetric`] (Monaghan 1992, the default),
+//!     f_i^p/ρ_i = −Σ_j m (p_i/ρ_i² + p_j/ρ_j²) ∇W_spiky.
+//!
+//!   On a uniform particle distribution Σ_j (m/ρ_j) ∇W_ij vanishes and Σ_j (m/ρ_j) p_j ∇W_ij
+//!   ≈ ∇p, so the paper's average (p_i + p_j)/2 yields **half** the pressure gradient: a tank
+//!   at rest settles at twice the hydrostatic pressure. The symmetric form is consistent.
+//!   Boundary particles mirror the fluid pressure (p_b = p_i, ρ_b = ρ_i, Akinci 2012), which
+//!   gives −Σ_b ψ_b (2p_i/ρ_i²) ∇W for the symmetric form and −Σ_b ψ_b (p_i/ρ_i²) ∇W for the
+//!   paper's.
+//! * viscosity f_i^v = μ Σ_j m (v_j − v_i)/ρ_j ∇²W_visc(r_ij)
+//! * a_i = (f_i^p + f_i^v)/ρ_i + g, plus optional Monaghan (1992) artificial viscosity
+//!   a_i −= Σ_j m Π_ij ∇W_ij with Π_ij = −α c0 h̃ (v_ij·x_ij)/((|x_ij|² + 0.01h̃²) ρ̄_ij) for
+//!   approaching pairs (h̃ = h/2, the smoothing length of a kernel of support h)
+//! * optional XSPH (Monaghan 1989): particles move with v_i + ε Σ_j (m/ρ̄_ij)(v_j − v_i) W_ij.
+
+use rayon::prelude::*;
+
+use crate::boundary::BoundaryParticles;
+use crate::fluid::Fluid;
+use crate::kernel::{KernelChoice, KernelPair, Viscosity};
+use crate::neighbors::{Grid, NeighborList};
+use crate::params::Parameters;
+use crate::vector::Vector;
+
+/// The equation of state p(ρ).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EquationOfState {
+    /// Müller 2003: p = k(ρ − ρ0); k = c0² makes c0 the speed of sound.
+    Linear {
+        /// Gas stiffness k [m²/s²].
+        stiffness: f32,
+    },
+    /// Tait / Cole (Monaghan 1994): p = B((ρ/ρ0)^γ − 1), B = ρ0 c0²/γ.
+    Tait {
+        /// Pressure constant B [Pa].
+        stiffness: f32,
+        /// Exponent γ (7 for water).
+        gamma: i32,
+    },
+}
+
+impl EquationOfState {
+    /// The linear law with speed of sound `c0`.
+    pub fn linear(sound_speed: f32) -> Self {
+        Self::Linear { stiffness: sound_speed * sound_speed }
+    }
+
+    /// The Tait law (γ = 7) with speed of sound `c0` at rest density `rho0`.
+    pub fn tait(sound_speed: f32, rest_density: f32) -> Self {
+        Self::Tait { stiffness: rest_density * sound_speed * sound_speed / 7.0, gamma: 7 }
+    }
+
+    /// p(ρ).
+    #[inline(always)]
+    pub fn pressure(&self, density: f32, rest_density: f32) -> f32 {
+        match *self {
+            Self::Linear { stiffness } => stiffness * (density - rest_density),
+            Self::Tait { stiffness, gamma } => stiffness * ((density / rest_density).powi(gamma) - 1.0),
+        }
+    }
+
+    /// The speed of sound at rest density, √(dp/dρ).
+    pub fn sound_speed(&self, rest_density: f32) -> f32 {
+        match *self {
+            Self::Linear { stiffness } => stiffness.sqrt(),
+            Self::Tait { stiffness, gamma } => (stiffness * gamma as f32 / rest_density).sqrt(),
+        }
+    }
+}
+
+/// The discretisation of the pressure force (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PressureForce {
+    /// Müller 2003: −Σ_j m (p_i + p_j)/(2ρ_j) ∇W, half the pressure gradient.
+    Muller2003,
+    /// Monaghan 1992: −ρ_i Σ_j m (p_i/ρ_i² + p_j/ρ_j²) ∇W, consistent.
+    Symmetric,
+}
+
+/// The choices of the scheme.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Muller2003Options {
+    /// Equation of state.
+    pub equation_of_state: EquationOfState,
+    /// Discretisation of the pressure force.
+    pub pressure_force: PressureForce,
+    /// Set negative pressures to zero (stops the tensile instability at the free surface).
+    pub clamp_negative_pressure: bool,
+    /// Dynamic viscosity μ [Pa·s] of Müller's viscosity term.
+    pub viscosity: f32,
+    /// Monaghan's artificial viscosity α (0 = off).
+    pub artificial_viscosity: f32,
+    /// XSPH coefficient ε (0 = off).
+    pub xsph: f32,
+}
+
+impl Muller2003Options {
+    /// The robust default: Tait equation of state with the derived speed of sound, the
+    /// consistent symmetric pressure force, negative pressures clamped, water's viscosity (10⁻³ Pa·s), a small artificial viscosity
+    /// (α = 0.02) and XSPH with ε = 0.5.
+    pub fn stable(params: &Parameters) -> Self {
+        Self {
+            equation_of_state: EquationOfState::tait(params.sound_speed, params.rest_density),
+            pressure_force: PressureForce::Symmetric,
+            clamp_negative_pressure: true,
+            viscosity: 1e-3,
+            artificial_viscosity: 0.02,
+            xsph: 0.5,
+        }
+    }
+
+    /// The seed talk's equations exactly: p = k(ρ − ρ0) unclamped, Müller's viscosity with
+    /// dynamic viscosity `viscosity`, nothing else. Fragile: it needs μ ≈ 50–100 to survive a
+    /// dam break.
+    pub fn seed_exact(stiffness: f32, viscosity: f32) -> Self {
+        Self {
+            equation_of_state: EquationOfState::Linear { stiffness },
+            pressure_force: PressureForce::Muller2003,
+            clamp_negative_pressure: false,
+            viscosity,
+            artificial_viscosity: 0.0,
+            xsph: 0.0,
+        }
+    }
+}
+
+/// The scratch space of the density and force passes, kept between steps.
+#[derive(Debug, Clone, Default)]
+pub struct Neighborhoods {
+    /// Fluid neighbours of every fluid particle.
+    pub fluid: NeighborList,
+    /// Boundary neighbours of every fluid particle.
+    pub boundary: NeighborList,
+    boundary_density: Vec<f32>,
+}
+
+/// The Müller 2003 solver with its kernels precomputed.
+#[derive(Debug, Clone)]
+pub struct Muller2003 {
+    /// The options.
+    pub options: Muller2003Options,
+    kernel: KernelChoice,
+    dimension: usize,
+    viscosity_kernel: Viscosity,
+    support_radius: f32,
+    rest_density: f32,
+}
+
+impl Muller2003 {
+    /// The solver for the derived `params`.
+    pub fn new(params: &Parameters, options: Muller2003Options) -> Self {
+        let h = params.support_radius;
+        let d = params.dimension;
+        Self {
+            options,
+            kernel: params.kernel,
+            dimension: d,
+            viscosity_kernel: Viscosity::new(h, d),
+            support_radius: h,
+            rest_density: params.rest_density,
+        }
+    }
+
+    /// The speed of sound of the equation of state.
+    pub fn sound_speed(&self) -> f32 {
+        self.options.equation_of_state.sound_speed(self.rest_density)
+    }
+
+    /// Kinematic viscosity ν = μ/ρ0 plus the artificial one, α·c0·h̃/(2(D+2)), for the
+    /// viscous time-step bound.
+    pub fn kinematic_viscosity(&self, dimension: usize) -> f32 {
+        let artificial = self.options.artificial_viscosity * self.sound_speed() * 0.5 * self.support_radius
+            / (2.0 * (dimension as f32 + 2.0));
+        self.options.viscosity / self.rest_density + artificial
+    }
+
+    /// Density (fluid and boundary) and pressure of every fluid particle; fills the neighbour
+    /// lists the force pass reuses. The fluid must be sorted by `grid`.
+    pub fn density<V: Vector>(
+        &self,
+        fluid: &mut Fluid<V>,
+        grid: &Grid<V>,
+        boundary: &BoundaryParticles<V>,
+        boundary_grid: &Grid<V>,
+        scratch: &mut Neighborhoods,
+    ) {
+        crate::with_kernel_pair!(self.kernel, self.support_radius, self.dimension, |k| {
+            self.density_with(&k, fluid, grid, boundary, boundary_grid, scratch)
+        })
+    }
+
+    fn density_with<V: Vector, K: KernelPair>(
+        &self,
+        kernel: &K,
+        fluid: &mut Fluid<V>,
+        grid: &Grid<V>,
+        boundary: &BoundaryParticles<V>,
+        boundary_grid: &Grid<V>,
+        scratch: &mut Neighborhoods,
+    ) {
+        let h = self.support_radius;
+        let n = fluid.len();
+        scratch.fluid.build(grid, &fluid.position, &fluid.position, h, &mut fluid.density, |acc, _, r2| {
+            *acc += kernel.density(r2);
+        });
+        scratch.boundary_density.resize(n, 0.0);
+        let psi = &boundary.psi;
+        scratch.boundary.build(
+            boundary_grid,
+            &boundary.position,
+            &fluid.position,
+            h,
+            &mut scratch.boundary_density,
+            |acc, b, r2| {
+                *acc += psi[b] * kernel.density(r2);
+            },
+        );
+        let mass = fluid.mass;
+        let rest = self.rest_density;
+        let eos = self.options.equation_of_state;
+        let clamp = self.options.clamp_negative_pressure;
+        fluid
+            .density
+            .par_iter_mut()
+            .zip(fluid.pressure.par_iter_mut())
+            .zip(scratch.boundary_density.par_iter())
+            .with_min_len(1024)
+            .for_each(|((rho, p), &rho_b)| {
+                *rho = mass * *rho + rho_b;
+                let pressure = eos.pressure(*rho, rest);
+                *p = if clamp { pressure.max(0.0) } else { pressure };
+            });
+    }
+
+    /// Accelerations of every fluid particle (and the XSPH correction of its velocity),
+    /// from the densities, pressures and neighbour lists of [`Muller2003::density`].
+    pub fn forces<V: Vector>(
+        &self,
+        fluid: &mut Fluid<V>,
+        boundary: &BoundaryParticles<V>,
+        scratch: &Neighborhoods,
+        gravity: V,
+        xsph: &mut Vec<V>,
+    ) {
+        crate::with_kernel_pair!(self.kernel, self.support_radius, self.dimension, |k| {
+            self.forces_with(&k, fluid, boundary, scratch, gravity, xsph)
+        })
+    }
+
+    fn forces_with<V: Vector, K: KernelPair>(
+        &self,
+        kernel: &K,
+        fluid: &mut Fluid<V>,
+        boundary: &BoundaryParticles<V>,
+        scratch: &Neighborhoods,
+        gravity: V,
+        xsph: &mut Vec<V>,
+    ) {
+        let n = fluid.len();
+        xsph.resize(n, V::ZERO);
+        let m = fluid.mass;
+        let mu = self.options.viscosity;
+        let alpha = self.options.artificial_viscosity;
+        let symmetric = self.options.pressure_force == PressureForce::Symmetric;
+        let c0 = self.sound_speed();
+        let smoothing = 0.5 * self.support_radius;
+        let eta2 = 0.01 * smoothing * smoothing;
+        let visc = self.viscosity_kernel;
+        let (x, v, rho, p) = (&fluid.position, &fluid.velocity, &fluid.density, &fluid.pressure);
+        let (bx, psi) = (&boundary.position, &boundary.psi);
+        fluid.acceleration.par_iter_mut().zip(xsph.par_iter_mut()).enumerate().with_min_len(256).for_each(
+            |(i, (acc, smooth))| {
+                let (xi, vi, rhoi, pi) = (x[i], v[i], rho[i], p[i]);
+                // Both forms as a_i = −Σ_j m (A_i + B_j) ∇W: Müller A_i = p_i/(2ρ_iρ_j),
+                // B_j = p_j/(2ρ_iρ_j); symmetric A_i = p_i/ρ_i², B_j = p_j/ρ_j². The force
+                // is accumulated multiplied by ρ_i and divided at the end.
+                let mut pressure_force = V::ZERO;
+                let mut viscous_force = V::ZERO;
+                let mut artificial = V::ZERO;
+                let mut xs = V::ZERO;
+                for &j in scratch.fluid.of(i) {
+                    let j = j as usize;
+                    let d = xi - x[j];
+                    let r2 = d.length_squared();
+                    let r = r2.sqrt();
+                    let grad = d * kernel.gradient_factor(r);
+                    let (rhoj, vj) = (rho[j], v[j]);
+                    let dv = vj - vi;
+                    let pressure_term = if symmetric {
+                        rhoi * (pi / (rhoi * rhoi) + p[j] / (rhoj * rhoj))
+                    } else {
+                        (pi + p[j]) / (2.0 * rhoj)
+                    };
+                    pressure_force += grad * (-m * pressure_term);
+                    viscous_force += dv * (mu * m / rhoj * visc.laplacian(r));
+                    let mean_density = 0.5 * (rhoi + rhoj);
+                    xs += dv * (m / mean_density * kernel.density(r2));
+                    if alpha > 0.0 {
+                        let approach = (-dv).dot(d);
+                        if approach < 0.0 {
+                            let mu_ij = smoothing * approach / (r2 + eta2);
+                            let pi_ij = -alpha * c0 * mu_ij / mean_density;
+                            artificial += grad * (-m * pi_ij);
+                        }
+                    }
+                }
+                let boundary_term = if symmetric { 2.0 * pi / rhoi } else { pi / rhoi };
+                for &b in scratch.boundary.of(i) {
+                    let b = b as usize;
+                    let d = xi - bx[b];
+                    let r2 = d.length_squared();
+                    let r = r2.sqrt();
+                    let grad = d * kernel.gradient_factor(r);
+                    pressure_force += grad * (-psi[b] * boundary_term);
+                    if alpha > 0.0 {
+                        let approach = vi.dot(d);
+                        if approach < 0.0 {
+                            let mu_ib = smoothing * approach / (r2 + eta2);
+                            let pi_ib = -alpha * c0 * mu_ib / rhoi;
+                            artificial += grad * (-psi[b] * pi_ib);
+                        }
+                    }
+                }
+                *acc = (pressure_force + viscous_force) / rhoi + artificial + gravity;
+                *smooth = xs;
+            },
+        );
+    }
+}

@@ -1,0 +1,370 @@
+//! The simulated world and its step loop.
+
+use std::time::{Duration, Instant};
+
+use rayon::prelude::*;
+
+use crate::boundary::{BoundaryParticles, BoxWalls};
+use crate::error::{SimError, BLOW_UP_HINT};
+use crate::fluid::Fluid;
+use crate::neighbors::{reorder, Grid};
+use crate::params::Parameters;
+use crate::solver::muller2003::Neighborhoods;
+use crate::solver::{Muller2003, TimeStep};
+use crate::vector::Vector;
+
+/// The largest displacement per step, in support radii, before the run is stopped as a CFL
+/// violation.
+pub const MAX_DISPLACEMENT: f32 = 0.5;
+
+/// Wall-clock time spent in each phase of the step, summed over all steps.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PhaseTimes {
+    /// Grid sort and reordering of the particle arrays.
+    pub neighbor_search: Duration,
+    /// Density and pressure (with the neighbour lists).
+    pub density: Duration,
+    /// Forces and accelerations.
+    pub forces: Duration,
+    /// Time step choice, integration, walls and checks.
+    pub integration: Duration,
+}
+
+impl PhaseTimes {
+    /// Sum of all phases.
+    pub fn total(&self) -> Duration {
+        self.neighbor_search + self.density + self.forces + self.integration
+    }
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepReport {
+    /// Number of the step just taken (1 for the first).
+    pub step: u64,
+    /// Simulated time after the step [s].
+    pub time: f64,
+    /// The step size [s].
+    pub dt: f32,
+    /// Largest speed after the step [m/s].
+    pub max_speed: f32,
+    /// Largest acceleration of the step [m/s²].
+    pub max_acceleration: f32,
+    /// Largest (ρ − ρ0)/ρ0.
+    pub max_density_error: f32,
+    /// Mean over particles of max(ρ − ρ0, 0)/ρ0.
+    pub mean_density_error: f32,
+    /// Particles pushed back by the box walls in this step.
+    pub wall_contacts: usize,
+    /// Fluid–fluid pairs within the support radius (self pairs included).
+    pub fluid_pairs: usize,
+    /// Fluid–boundary pairs within the support radius.
+    pub boundary_pairs: usize,
+    /// Particles outside the neighbour grid's box (clamped into its border cells).
+    pub outside_grid: usize,
+}
+
+/// A fluid, its boundary, and everything needed to advance it.
+#[derive(Debug)]
+pub struct World<V: Vector> {
+    /// The fluid particles.
+    pub fluid: Fluid<V>,
+    /// The static boundary particles.
+    pub boundary: BoundaryParticles<V>,
+    /// The derived parameters.
+    pub params: Parameters,
+    /// The solver.
+    pub solver: Muller2003,
+    /// Gravity [m/s²].
+    pub gravity: V,
+    /// Gravity is ramped up smoothly over this many seconds, g(t) = g·½(sin(π(t/T − ½)) + 1)
+    /// (as PySPH's hydrostatic tank after Adami et al. 2012), so that a fluid at rest settles
+    /// without an acoustic jolt; 0 = full gravity from the start.
+    pub gravity_ramp: f64,
+    /// Time-step rule.
+    pub time_step: TimeStep,
+    /// Müller's box walls, if the container has them; `None` means open sides, and a particle
+    /// leaving the grid's box stops the run.
+    pub walls: Option<BoxWalls<V>>,
+    /// Simulated time [s].
+    pub time: f64,
+    /// Steps taken.
+    pub step: u64,
+    /// Time per phase, summed over the steps.
+    pub timings: PhaseTimes,
+    grid: Grid<V>,
+    boundary_grid: Grid<V>,
+    grid_lo: V,
+    grid_hi: V,
+    neighborhoods: Neighborhoods,
+    xsph: Vec<V>,
+    scratch_vectors: Vec<V>,
+    scratch_ids: Vec<u32>,
+}
+
+/// The reduction of the integration pass.
+#[derive(Clone, Copy)]
+struct Integrated {
+    contacts: usize,
+    max_speed2: f32,
+    bad_id: u32,
+    escaped: usize,
+    escaped_id: u32,
+}
+
+impl Integrated {
+    const EMPTY: Self = Self { contacts: 0, max_speed2: 0.0, bad_id: u32::MAX, escaped: 0, escaped_id: u32::MAX };
+    fn merge(a: Self, b: Self) -> Self {
+        Self {
+            contacts: a.contacts + b.contacts,
+            max_speed2: a.max_speed2.max(b.max_speed2),
+            bad_id: a.bad_id.min(b.bad_id),
+            escaped: a.escaped + b.escaped,
+            escaped_id: a.escaped_id.min(b.escaped_id),
+        }
+    }
+}
+
+impl<V: Vector> World<V> {
+    /// Assembles a world; the boundary is sorted into its (static) grid once here. The grid
+    /// covers `grid_lo..grid_hi` with cells of the support radius.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        fluid: Fluid<V>,
+        boundary: BoundaryParticles<V>,
+        params: Parameters,
+        solver: Muller2003,
+        gravity: V,
+        time_step: TimeStep,
+        walls: Option<BoxWalls<V>>,
+        grid_lo: V,
+        grid_hi: V,
+    ) -> Result<Self, crate::error::SetupError> {
+        let h = params.support_radius;
+        let grid = Grid::new(grid_lo, grid_hi, h)?;
+        let mut boundary_grid = Grid::new(grid_lo, grid_hi, h)?;
+        let mut boundary = boundary;
+        boundary_grid.sort(&boundary.position);
+        let order = boundary_grid.order().to_vec();
+        let mut scratch = Vec::new();
+        reorder(&mut boundary.position, &mut scratch, &order);
+        let mut psi_scratch = Vec::new();
+        reorder(&mut boundary.psi, &mut psi_scratch, &order);
+        Ok(Self {
+            fluid,
+            boundary,
+            params,
+            solver,
+            gravity,
+            gravity_ramp: 0.0,
+            time_step,
+            walls,
+            time: 0.0,
+            step: 0,
+            timings: PhaseTimes::default(),
+            grid,
+            boundary_grid,
+            grid_lo,
+            grid_hi,
+            neighborhoods: Neighborhoods::default(),
+            xsph: Vec::new(),
+            scratch_vectors: Vec::new(),
+            scratch_ids: Vec::new(),
+        })
+    }
+
+    /// The neighbour lists of the last step (fluid and boundary neighbours of each particle).
+    pub fn neighborhoods(&self) -> &Neighborhoods {
+        &self.neighborhoods
+    }
+
+    /// Sorts the fluid along the grid and reorders its arrays (positions, velocities, ids).
+    fn sort_fluid(&mut self) {
+        self.grid.sort(&self.fluid.position);
+        let order = self.grid.order();
+        reorder(&mut self.fluid.position, &mut self.scratch_vectors, order);
+        reorder(&mut self.fluid.velocity, &mut self.scratch_vectors, order);
+        reorder(&mut self.fluid.id, &mut self.scratch_ids, order);
+    }
+
+    /// Advances the world by one time step, in the current rayon pool.
+    pub fn step(&mut self) -> Result<StepReport, SimError> {
+        let start = Instant::now();
+        self.sort_fluid();
+        let sorted = Instant::now();
+        self.solver.density(&mut self.fluid, &self.grid, &self.boundary, &self.boundary_grid, &mut self.neighborhoods);
+        let densities = Instant::now();
+        let gravity = self.current_gravity();
+        self.solver.forces(&mut self.fluid, &self.boundary, &self.neighborhoods, gravity, &mut self.xsph);
+        let forces = Instant::now();
+        let report = self.integrate();
+        let done = Instant::now();
+        self.timings.neighbor_search += sorted - start;
+        self.timings.density += densities - sorted;
+        self.timings.forces += forces - densities;
+        self.timings.integration += done - forces;
+        report
+    }
+
+    /// Chooses dt, integrates with symplectic Euler (v += a dt, x += (v + ε v_xsph) dt), applies
+    /// the walls and checks the new state.
+    fn integrate(&mut self) -> Result<StepReport, SimError> {
+        let h = self.params.support_radius;
+        let rest = self.params.rest_density;
+        let (max_speed2, max_accel2, max_rho, sum_excess) = self
+            .fluid
+            .velocity
+            .par_iter()
+            .zip(self.fluid.acceleration.par_iter())
+            .zip(self.fluid.density.par_iter())
+            .with_min_len(1024)
+            .map(|((v, a), &rho)| (v.length_squared(), a.length_squared(), rho, (rho - rest).max(0.0) as f64))
+            .reduce(
+                || (0.0, 0.0, f32::NEG_INFINITY, 0.0),
+                |x, y| (x.0.max(y.0), x.1.max(y.1), x.2.max(y.2), x.3 + y.3),
+            );
+        let max_speed = max_speed2.sqrt();
+        let max_acceleration = max_accel2.sqrt();
+        let dt = match self.time_step {
+            TimeStep::Fixed(dt) => dt,
+            TimeStep::Adaptive { cfl, min, max } => {
+                let c = self.solver.sound_speed();
+                let nu = self.solver.kinematic_viscosity(self.params.dimension);
+                let mut bound = cfl * h / (c + max_speed);
+                if max_acceleration > 0.0 {
+                    bound = bound.min(0.25 * (h / max_acceleration).sqrt());
+                }
+                if nu > 0.0 {
+                    bound = bound.min(0.125 * h * h / nu);
+                }
+                if bound.is_nan() || bound < min {
+                    return Err(SimError::TimeStepTooSmall {
+                        step: self.step + 1,
+                        time: self.time,
+                        required: bound,
+                        minimum: min,
+                        speed: max_speed,
+                        acceleration: max_acceleration,
+                        hint: BLOW_UP_HINT,
+                    });
+                }
+                bound.min(max)
+            }
+        };
+        let eps = self.solver.options.xsph;
+        let walls = self.walls;
+        let (lo, hi) = (self.grid_lo, self.grid_hi);
+        let fluid = &mut self.fluid;
+        let result = fluid
+            .position
+            .par_iter_mut()
+            .zip(fluid.velocity.par_iter_mut())
+            .zip(fluid.acceleration.par_iter())
+            .zip(self.xsph.par_iter())
+            .zip(fluid.id.par_iter())
+            .with_min_len(1024)
+            .map(|((((x, v), &a), &smooth), &id)| {
+                *v += a * dt;
+                *x += (*v + smooth * eps) * dt;
+                let mut out = Integrated::EMPTY;
+                if let Some(w) = &walls {
+                    out.contacts = usize::from(w.collide(x, v));
+                } else if (0..V::DIM).any(|k| !(x.get(k) >= lo.get(k) && x.get(k) <= hi.get(k))) {
+                    out.escaped = 1;
+                    out.escaped_id = id;
+                }
+                if !(x.is_finite() && v.is_finite()) {
+                    out.bad_id = id;
+                }
+                out.max_speed2 = v.length_squared();
+                out
+            })
+            .reduce(|| Integrated::EMPTY, Integrated::merge);
+        self.step += 1;
+        self.time += dt as f64;
+        if result.bad_id != u32::MAX {
+            let k = self.fluid.id.iter().position(|&id| id == result.bad_id).unwrap_or(0);
+            let quantity = if self.fluid.position[k].is_finite() { "velocity" } else { "position" };
+            return Err(SimError::NonFinite {
+                step: self.step,
+                time: self.time,
+                particle: result.bad_id,
+                quantity,
+                hint: BLOW_UP_HINT,
+            });
+        }
+        let new_speed = result.max_speed2.sqrt();
+        let fraction = new_speed * dt / h;
+        if fraction.is_nan() || fraction > MAX_DISPLACEMENT {
+            return Err(SimError::CflViolation {
+                step: self.step,
+                time: self.time,
+                dt,
+                speed: new_speed,
+                fraction,
+                limit: MAX_DISPLACEMENT,
+                hint: BLOW_UP_HINT,
+            });
+        }
+        if result.escaped > 0 {
+            let k = self.fluid.id.iter().position(|&id| id == result.escaped_id).unwrap_or(0);
+            return Err(SimError::Escaped {
+                step: self.step,
+                time: self.time,
+                count: result.escaped,
+                particle: result.escaped_id,
+                position: self.fluid.position[k].to_xyz(),
+            });
+        }
+        let n = self.fluid.len().max(1);
+        Ok(StepReport {
+            step: self.step,
+            time: self.time,
+            dt,
+            max_speed: new_speed,
+            max_acceleration,
+            max_density_error: (max_rho - rest) / rest,
+            mean_density_error: (sum_excess / n as f64 / rest as f64) as f32,
+            wall_contacts: result.contacts,
+            fluid_pairs: self.neighborhoods.fluid.pair_count(),
+            boundary_pairs: self.neighborhoods.boundary.pair_count(),
+            outside_grid: self.grid.outside(),
+        })
+    }
+
+    /// Gravity at the current time, with the ramp applied.
+    pub fn current_gravity(&self) -> V {
+        if self.time >= self.gravity_ramp {
+            return self.gravity;
+        }
+        let phase = std::f64::consts::PI * (self.time / self.gravity_ramp - 0.5);
+        self.gravity * (0.5 * (phase.sin() + 1.0)) as f32
+    }
+
+    /// Steps until the simulated time reaches `end` [s]; returns the last report.
+    pub fn run_until(&mut self, end: f64) -> Result<Option<StepReport>, SimError> {
+        let mut last = None;
+        while self.time < end {
+            last = Some(self.step()?);
+        }
+        Ok(last)
+    }
+
+    /// Kinetic plus potential energy of the fluid [J].
+    pub fn mechanical_energy(&self) -> f64 {
+        self.fluid.kinetic_energy() + self.fluid.potential_energy(self.gravity)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn is_send_sync<T: Send + Sync>() {}
+
+    #[test]
+    fn world_is_send_and_sync() {
+        is_send_sync::<World<glam::Vec2>>();
+        is_send_sync::<World<glam::Vec3A>>();
+    }
+}

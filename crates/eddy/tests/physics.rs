@@ -1,0 +1,282 @@
+//! Physics tests: a hydrostatic tank, the Martin & Moyce dam break, conservation, determinism
+//! across thread counts, and failure detection. Run them in release mode
+//! (`cargo test --release`): they simulate thousands of steps.
+
+use eddy::glam::{Vec2, Vec3A};
+use eddy::solver::TimeStep;
+use eddy::{Scene, SimError, SolverChoice, Vector, World};
+
+/// Column of width `a` and height 2a (Martin & Moyce n² = 2) in a tank 5a × 3a.
+fn martin_moyce_scene(a: f32, columns: f32) -> Scene<Vec2> {
+    Scene::new(Vec2::ZERO, Vec2::new(5.0 * a, 3.0 * a), a / columns, (Vec2::ZERO, Vec2::new(a, 2.0 * a)))
+}
+
+/// The (T, Z) points of the copied Martin & Moyce table.
+fn martin_moyce_table() -> Vec<(f64, f64)> {
+    include_str!("data/mm1952_n2-2_table2_surge_front.csv")
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.starts_with('T'))
+        .map(|l| {
+            let mut it = l.split(',').map(|x| x.trim().parse::<f64>().unwrap());
+            (it.next().unwrap(), it.next().unwrap())
+        })
+        .collect()
+}
+
+/// Surge front: the largest x reached by liquid, i.e. by a particle at ≥ 60 % of the rest
+/// density (isolated spray droplets ahead of the front are not the front), plus half a spacing
+/// (a particle stands for the cell around it).
+fn surge_front<V: Vector>(world: &World<V>) -> f32 {
+    let rho0 = world.params.rest_density;
+    let x = world
+        .fluid
+        .position
+        .iter()
+        .zip(&world.fluid.density)
+        .filter(|(_, &rho)| rho >= 0.6 * rho0)
+        .map(|(p, _)| p.get(0))
+        .fold(f32::NEG_INFINITY, f32::max);
+    x + 0.5 * world.params.spacing
+}
+
+#[test]
+fn dam_break_front_follows_martin_moyce() {
+    let a = 1.0;
+    let mut world = martin_moyce_scene(a, 40.0).build().unwrap();
+    let g = 9.81f64;
+    let scale = (2.0 * g / a as f64).sqrt();
+    let mut deviations = Vec::new();
+    println!("     T   Z (experiment)   Z (eddy)");
+    for (t_star, z_exp) in martin_moyce_table().into_iter().filter(|&(t, _)| t <= 3.0) {
+        world.run_until(t_star / scale).unwrap();
+        let z = surge_front(&world) as f64 / a as f64;
+        println!("  {t_star:4.2}   {z_exp:6.3}          {z:6.3}");
+        deviations.push((z - z_exp).abs() / z_exp);
+    }
+    let mean = deviations.iter().sum::<f64>() / deviations.len() as f64;
+    let max = deviations.iter().cloned().fold(0.0, f64::max);
+    println!("dam break front: mean relative deviation {:.1} %, max {:.1} %", mean * 100.0, max * 100.0);
+    assert_eq!(deviations.len(), 13);
+    assert!(mean < 0.10, "mean relative deviation of the surge front {mean:.3} ≥ 10 %");
+}
+
+/// The number of fluid particles on or beyond a face of the container below `level`.
+fn touching_walls_below<V: Vector>(world: &World<V>, level: f32) -> usize {
+    let walls = world.walls.expect("the tank has walls");
+    world
+        .fluid
+        .position
+        .iter()
+        .filter(|p| p.up() < level && (0..V::DIM).any(|a| p.get(a) <= walls.lo.get(a) || p.get(a) >= walls.hi.get(a)))
+        .count()
+}
+
+/// Runs a tank at rest for `settle` s, then averages the pressure near mid-depth over `window` s.
+/// Returns (measured, expected) mid-depth pressure, the free surface's height spread, and how
+/// many times a particle below the surface layer touched a wall (a leak through the boundary
+/// particles, held back only by the box walls behind them).
+fn hydrostatic<V: Vector>(world: &mut World<V>, depth: f32, settle: f64, window: f64) -> (f64, f64, f32, usize) {
+    let rho0 = world.params.rest_density as f64;
+    let g = world.gravity.length() as f64;
+    let dx = world.params.spacing;
+    let below_surface = depth - 3.0 * dx;
+    let mut leaks = 0;
+    while world.time < settle {
+        world.step().unwrap();
+        leaks += touching_walls_below(world, below_surface);
+    }
+    let mut sum = 0.0;
+    let mut samples = 0usize;
+    while world.time < settle + window {
+        world.step().unwrap();
+        leaks += touching_walls_below(world, below_surface);
+        for (x, &p) in world.fluid.position.iter().zip(&world.fluid.pressure) {
+            if (x.up() - 0.5 * depth).abs() < dx {
+                sum += p as f64;
+                samples += 1;
+            }
+        }
+    }
+    let measured = sum / samples as f64;
+    let expected = rho0 * g * 0.5 * depth as f64;
+    // Free surface: the highest particle in each column of width 2 dx.
+    let width = world.fluid.position.iter().map(|p| p.get(0)).fold(0.0f32, f32::max);
+    let bins = (width / (2.0 * dx)).floor() as usize;
+    let mut top = vec![f32::NEG_INFINITY; bins.max(1)];
+    for p in &world.fluid.position {
+        let b = ((p.get(0) / (2.0 * dx)) as usize).min(top.len() - 1);
+        top[b] = top[b].max(p.up());
+    }
+    let spread =
+        top.iter().cloned().fold(f32::NEG_INFINITY, f32::max) - top.iter().cloned().fold(f32::INFINITY, f32::min);
+    (measured, expected, spread, leaks)
+}
+
+fn check_hydrostatic<V: Vector>(world: &mut World<V>, depth: f32, settle: f64) {
+    let n = world.fluid.len();
+    let dx = world.params.spacing;
+    let (measured, expected, spread, leaks) = hydrostatic(world, depth, settle, 0.5);
+    let error = (measured - expected).abs() / expected;
+    println!(
+        "hydrostatic tank {}D: mid-depth pressure {measured:.1} Pa, ρ0·g·depth/2 = {expected:.1} Pa, error {:.2} %, surface spread {:.2} dx",
+        V::DIM,
+        error * 100.0,
+        spread / dx
+    );
+    assert!(error < 0.05, "mid-depth pressure off by {:.1} %", error * 100.0);
+    assert!(spread < 1.0 * dx, "free surface not flat: spread {} dx", spread / dx);
+    assert_eq!(leaks, 0, "particles below the surface layer reached a wall through the boundary particles");
+    let walls = world.walls.unwrap();
+    assert!(world
+        .fluid
+        .position
+        .iter()
+        .all(|p| (0..V::DIM).all(|a| p.get(a) >= walls.lo.get(a) && p.get(a) <= walls.hi.get(a))));
+    assert_eq!(world.fluid.len(), n);
+}
+
+#[test]
+fn hydrostatic_tank_2d() {
+    let depth = 1.0;
+    let mut scene =
+        Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.4), 1.0 / 40.0, (Vec2::ZERO, Vec2::new(1.0, depth)));
+    scene.gravity_ramp = 0.5;
+    let mut world = scene.build().unwrap();
+    check_hydrostatic(&mut world, depth, 2.0);
+}
+
+#[test]
+fn hydrostatic_tank_3d() {
+    let depth = 0.5;
+    let mut scene = Scene::<Vec3A>::new(
+        Vec3A::ZERO,
+        Vec3A::new(0.5, 0.7, 0.5),
+        1.0 / 40.0,
+        (Vec3A::ZERO, Vec3A::new(0.5, depth, 0.5)),
+    );
+    scene.gravity_ramp = 0.5;
+    let mut world = scene.build().unwrap();
+    check_hydrostatic(&mut world, depth, 1.0);
+}
+
+#[test]
+fn mass_is_conserved_and_a_tank_at_rest_loses_energy() {
+    let mut world =
+        Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.0), 0.025, (Vec2::ZERO, Vec2::new(1.0, 0.5))).build().unwrap();
+    let mass = world.fluid.total_mass();
+    let count = world.fluid.len();
+    let e0 = world.mechanical_energy();
+    let mut max_kinetic = 0.0f64;
+    let mut max_energy = e0;
+    while world.time < 2.0 {
+        world.step().unwrap();
+        max_kinetic = max_kinetic.max(world.fluid.kinetic_energy());
+        max_energy = max_energy.max(world.mechanical_energy());
+    }
+    assert_eq!(world.fluid.len(), count);
+    assert_eq!(world.fluid.total_mass(), mass);
+    let kinetic = world.fluid.kinetic_energy();
+    println!("tank at rest: E0 {e0:.3} J, max E {max_energy:.3} J, max kinetic {max_kinetic:.3e} J, final kinetic {kinetic:.3e} J");
+    // Kinetic plus potential energy never rises more than 0.5 % of E0 above its start (XSPH
+    // moves particles with a smoothed velocity, and part of the energy is stored as compression,
+    // so it is not exactly conserved) ...
+    assert!(max_energy <= e0 + 5e-3 * e0.abs(), "mechanical energy rose from {e0} to {max_energy}");
+    // ... it ends below the start, and the settling motion decays.
+    assert!(world.mechanical_energy() < e0);
+    assert!(kinetic < 0.5 * max_kinetic, "kinetic energy did not decay: {kinetic} vs peak {max_kinetic}");
+}
+
+fn run_with_threads<V: Vector>(scene: &Scene<V>, threads: usize, steps: usize) -> (Vec<V>, Vec<V>) {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let mut world = scene.build().unwrap();
+        for _ in 0..steps {
+            world.step().unwrap();
+        }
+        (world.fluid.positions_by_id(), world.fluid.velocities_by_id())
+    })
+}
+
+fn bits<V: Vector>(v: &[V]) -> Vec<u32> {
+    v.iter().flat_map(|x| x.to_xyz()).map(f32::to_bits).collect()
+}
+
+#[test]
+fn results_are_bit_identical_with_one_and_two_threads() {
+    let scene2 = Scene::<Vec2>::dam_break(3000);
+    let (x1, v1) = run_with_threads(&scene2, 1, 300);
+    let (x2, v2) = run_with_threads(&scene2, 2, 300);
+    assert_eq!(bits(&x1), bits(&x2));
+    assert_eq!(bits(&v1), bits(&v2));
+    let scene3 = Scene::<Vec3A>::dam_break(3000);
+    let (x1, v1) = run_with_threads(&scene3, 1, 100);
+    let (x2, v2) = run_with_threads(&scene3, 2, 100);
+    assert_eq!(bits(&x1), bits(&x2));
+    assert_eq!(bits(&v1), bits(&v2));
+}
+
+#[test]
+fn default_3d_dam_break_is_stable_for_seconds() {
+    let mut world = Scene::<Vec3A>::dam_break(4000).build().unwrap();
+    let mut contacts = 0;
+    let mut max_error = 0.0f32;
+    while world.time < 2.5 {
+        let r = world.step().unwrap();
+        contacts += r.wall_contacts;
+        max_error = max_error.max(r.mean_density_error);
+    }
+    let max_speed = world.fluid.velocity.iter().map(|v| v.length()).fold(0.0, f32::max);
+    println!("3D dam break after {:.2} s, {} steps: max speed {max_speed:.2} m/s, wall contacts {contacts}, max mean density error {:.2} %", world.time, world.step, max_error * 100.0);
+    // Free fall from the column top is √(2·9.81·1) ≈ 4.4 m/s; nothing should be much faster.
+    assert!(max_speed < 3.0 * (2.0f32 * 9.81).sqrt());
+    assert!(max_error < 0.02);
+}
+
+#[test]
+fn default_2d_dam_break_is_stable_for_seconds() {
+    let mut world = Scene::<Vec2>::dam_break(2000).build().unwrap();
+    let mut max_error = 0.0f32;
+    while world.time < 4.0 {
+        max_error = max_error.max(world.step().unwrap().mean_density_error);
+    }
+    let max_speed = world.fluid.velocity.iter().map(|v| v.length()).fold(0.0, f32::max);
+    println!(
+        "2D dam break after {:.2} s: max speed {max_speed:.2} m/s, max mean density error {:.2} %",
+        world.time,
+        max_error * 100.0
+    );
+    assert!(max_speed < 3.0 * (2.0f32 * 9.81 * 2.0).sqrt());
+    assert!(max_error < 0.02);
+}
+
+#[test]
+fn seed_exact_scheme_with_low_viscosity_blows_up_and_says_so() {
+    let mut scene = Scene::<Vec2>::dam_break(2000);
+    let params = scene.parameters().unwrap();
+    scene.solver = SolverChoice::SeedExact { stiffness: params.sound_speed.powi(2), viscosity: 0.1 };
+    scene.boundary = eddy::BoundaryModel::BoxWalls;
+    scene.time_step = Some(TimeStep::Fixed(2e-4));
+    let mut world = scene.build().unwrap();
+    let error = loop {
+        match world.step() {
+            Ok(_) if world.time < 2.0 => continue,
+            Ok(_) => panic!("the seed's scheme with μ = 0.1 survived 2 s"),
+            Err(e) => break e,
+        }
+    };
+    println!("{error}");
+    assert!(matches!(error, SimError::CflViolation { .. } | SimError::NonFinite { .. }), "{error:?}");
+    let message = error.to_string();
+    assert!(message.contains("step ") && message.contains("viscosity"), "{message}");
+}
+
+#[test]
+fn seed_exact_scheme_with_high_viscosity_survives() {
+    let mut scene = Scene::<Vec2>::dam_break(2000);
+    let params = scene.parameters().unwrap();
+    scene.solver = SolverChoice::SeedExact { stiffness: params.sound_speed.powi(2), viscosity: 80.0 };
+    scene.boundary = eddy::BoundaryModel::BoxWalls;
+    let mut world = scene.build().unwrap();
+    world.run_until(1.0).unwrap();
+    assert!(world.fluid.position.iter().all(|p| p.is_finite()));
+}
