@@ -342,7 +342,7 @@ mod tests {
         reorder(&mut sorted, &mut scratch, &order);
         let mut list = NeighborList::new();
         let mut acc = vec![0u32; sorted.len()];
-        list.build(&grid, &sorted, &sorted, radius, &mut acc, 0, |a, _, r2| *a += u32::from(r2 < radius * radius));
+        list.build(&grid, &sorted, &sorted, radius, &mut acc, |a, _, r2| *a += u32::from(r2 < radius * radius));
         for (k, &original) in order.iter().enumerate() {
             let mut found: Vec<usize> = list.of(k).iter().map(|&j| order[j as usize] as usize).collect();
             found.sort_unstable();

@@ -207,21 +207,35 @@ impl Muller2003 {
     ) {
         let h = self.support_radius;
         let n = fluid.len();
-        scratch.fluid.build(grid, &fluid.position, &fluid.position, h, &mut fluid.density, |acc, _, r2| {
-            *acc += kernel.density(r2);
-        });
+        // The candidate scan only builds the lists (3^D cells hold ~8× more candidates than
+        // neighbours in 3D); the kernel is evaluated over the lists afterwards.
         scratch.boundary_density.resize(n, 0.0);
-        let psi = &boundary.psi;
+        scratch.fluid.build(grid, &fluid.position, &fluid.position, h, &mut fluid.density, |_: &mut f32, _, _| {});
         scratch.boundary.build(
             boundary_grid,
             &boundary.position,
             &fluid.position,
             h,
             &mut scratch.boundary_density,
-            |acc, b, r2| {
-                *acc += psi[b] * kernel.density(r2);
-            },
+            |_: &mut f32, _, _| {},
         );
+        let (x, bx, psi) = (&fluid.position, &boundary.position, &boundary.psi);
+        let (fluid_lists, boundary_lists) = (&scratch.fluid, &scratch.boundary);
+        fluid
+            .density
+            .par_iter_mut()
+            .zip(scratch.boundary_density.par_iter_mut())
+            .enumerate()
+            .with_min_len(256)
+            .for_each(|(i, (rho, rho_b))| {
+                let xi = x[i];
+                *rho = fluid_lists.of(i).iter().map(|&j| kernel.density((xi - x[j as usize]).length_squared())).sum();
+                *rho_b = boundary_lists
+                    .of(i)
+                    .iter()
+                    .map(|&b| psi[b as usize] * kernel.density((xi - bx[b as usize]).length_squared()))
+                    .sum();
+            });
         let mass = fluid.mass;
         let rest = self.rest_density;
         let eos = self.options.equation_of_state;
