@@ -1,10 +1,11 @@
-//! Neighbour search on a uniform grid (cell size = support radius) with a counting sort.
+//! Neighbour search on a uniform grid with a counting sort.
 //!
 //! Particles are sorted by cell in linear order (x fastest) every step, and the caller reorders
-//! its particle arrays in that order, so that the particles of a cell — and the three cells of
-//! an x-run — are contiguous in memory (Müller 2003 found 10× from this kind of locality). A
-//! particle's neighbours are then found by walking the 3^(D−1) contiguous x-runs of the 3^D
-//! cells around it.
+//! its particle arrays in that order, so that the particles of a cell — and of a run of cells
+//! along x — are contiguous in memory (Müller 2003 found 10× from this kind of locality). A
+//! particle's neighbours are found by walking the 3^(D−1) contiguous x-runs of the 3^D cells of
+//! one support radius around it. (Cells of half the radius, with runs trimmed to the ball, scan
+//! fewer candidates but were measured 2× slower: BENCHMARKS.md.)
 //!
 //! The grid is clamped to a fixed box: a particle outside it is put into the nearest border cell.
 //! Clamping moves cell coordinates by at most as much as positions, so two particles within the
@@ -18,6 +19,9 @@ use std::ops::Range;
 use rayon::prelude::*;
 
 use crate::vector::Vector;
+
+/// Candidates tested together in [`NeighborList::build`].
+const CHUNK: usize = 32;
 
 /// The most cells a grid may have (4 bytes each, twice): 2²⁷ cells is 1 GiB.
 pub const MAX_CELLS: usize = 1 << 27;
@@ -66,6 +70,9 @@ pub struct Grid<V: Vector> {
     keys: Vec<u32>,
     order: Vec<u32>,
     outside: usize,
+    /// Coordinates of the sorted points, one array per axis (see [`Grid::bind`]).
+    coordinates: [Vec<f32>; 3],
+    bound: usize,
 }
 
 impl<V: Vector> Grid<V> {
@@ -103,6 +110,8 @@ impl<V: Vector> Grid<V> {
             keys: Vec::new(),
             order: Vec::new(),
             outside: 0,
+            coordinates: Default::default(),
+            bound: 0,
         })
     }
 
@@ -179,6 +188,24 @@ impl<V: Vector> Grid<V> {
         self.keys = keys;
     }
 
+    /// Stores the coordinates of the points in sorted order (the positions given to
+    /// [`Grid::sort`], reordered by [`Grid::order`]) as one array per axis, so that
+    /// [`NeighborList::build`] can test candidates several at a time.
+    pub fn bind(&mut self, sorted: &[V]) {
+        for (axis, coordinate) in self.coordinates.iter_mut().enumerate().take(V::DIM) {
+            coordinate.clear();
+            coordinate.par_extend(sorted.par_iter().map(|p| p.get(axis)));
+            // Padding, so that a chunk of candidates can always be read whole.
+            coordinate.extend_from_slice(&[0.0; CHUNK]);
+        }
+        self.bound = sorted.len();
+    }
+
+    /// Number of points bound by [`Grid::bind`].
+    pub fn bound_len(&self) -> usize {
+        self.bound
+    }
+
     /// Sorted slot → index into the positions given to the last [`Grid::sort`].
     pub fn order(&self) -> &[u32] {
         &self.order
@@ -189,8 +216,10 @@ impl<V: Vector> Grid<V> {
         self.outside
     }
 
-    /// Calls `f` with each contiguous range of sorted slots that holds the cells around `p`:
-    /// 3^(D−1) x-runs of up to three cells each.
+    /// Calls `f` with each contiguous range of sorted slots that can hold points closer than
+    /// `radius` to `p`: one x-run per row of cells (y, z) that the ball reaches, trimmed to
+    /// the x-extent of the ball at that row's distance. Every point within `radius` is in one
+    /// of the ranges (clamping is monotone, so this holds for clamped points too).
     #[inline(always)]
     pub fn for_each_run(&self, p: V, mut f: impl FnMut(Range<usize>)) {
         let (c, _) = self.cell_of(p);
@@ -260,26 +289,14 @@ impl NeighborList {
         self.counts.iter().copied().max().unwrap_or(0) as usize
     }
 
-    /// Finds, for every query position, the `points` (sorted by `grid`) closer than `radius`
-    /// (r² < radius²), in parallel, and folds every *candidate* of the surrounding cells into the
-    /// query's accumulator with `visit(acc, j, r²)` — also those beyond the radius, so that the
-    /// caller's sum stays branch-free (its kernel must vanish there). Each accumulator starts at
-    /// its default (zero). Deterministic: the candidate order does not depend on the thread count.
-    pub fn build<V, A, F>(
-        &mut self,
-        grid: &Grid<V>,
-        points: &[V],
-        queries: &[V],
-        radius: f32,
-        accumulators: &mut [A],
-        visit: F,
-    ) where
-        V: Vector,
-        A: Copy + Default + Send + Sync,
-        F: Fn(&mut A, usize, f32) + Sync,
-    {
+    /// Finds, for every query position, the points bound to `grid` closer than `radius`
+    /// (r² < radius², with r² summed over the axes in order as [`distance_squared`] does), in
+    /// parallel. Candidates are tested in chunks of coordinates that the compiler vectorises into
+    /// a bit mask of hits, and only the hits are appended. Deterministic: the order does not depend on the thread count.
+    pub fn build<V: Vector>(&mut self, grid: &Grid<V>, queries: &[V], radius: f32) {
         let n = queries.len();
         let r2max = radius * radius;
+        let [xs, ys, zs] = &grid.coordinates;
         self.counts.resize(n, 0);
         if self.stride == 0 {
             self.stride = 8;
@@ -293,22 +310,47 @@ impl NeighborList {
             self.indices
                 .par_chunks_mut(stride)
                 .zip(self.counts.par_iter_mut())
-                .zip(accumulators.par_iter_mut())
                 .zip(queries.par_iter())
                 .with_min_len(64)
-                .for_each(|(((slots, count), acc), &xi)| {
+                .for_each(|((slots, count), &q)| {
+                    let (qx, qy, qz) = (q.get(0), q.get(1), if V::DIM == 3 { q.get(2) } else { 0.0 });
                     let mut c = 0usize;
-                    let mut a = A::default();
-                    grid.for_each_run(xi, |run| {
-                        for j in run {
-                            let r2 = (xi - points[j]).length_squared();
-                            slots[c.min(capacity)] = j as u32;
-                            c += usize::from(r2 < r2max);
-                            visit(&mut a, j, r2);
+                    grid.for_each_run(q, |run| {
+                        let mut start = run.start;
+                        while start < run.end {
+                            // A whole chunk is read (the arrays are padded) and the lanes past
+                            // the run are masked off: fixed trip counts vectorise fully.
+                            let len = (run.end - start).min(CHUNK);
+                            let mut r2 = [0.0f32; CHUNK];
+                            let (cx, cy) = (&xs[start..start + CHUNK], &ys[start..start + CHUNK]);
+                            for t in 0..CHUNK {
+                                let (dx, dy) = (qx - cx[t], qy - cy[t]);
+                                r2[t] = dx * dx + dy * dy;
+                            }
+                            if V::DIM == 3 {
+                                let cz = &zs[start..start + CHUNK];
+                                for t in 0..CHUNK {
+                                    let dz = qz - cz[t];
+                                    r2[t] += dz * dz;
+                                }
+                            }
+                            // A bit mask of the hits (usually a few of the chunk), then one
+                            // append per hit.
+                            let mut mask = 0u32;
+                            for (t, &d) in r2.iter().enumerate() {
+                                mask |= u32::from(d < r2max) << t;
+                            }
+                            mask &= u32::MAX >> (CHUNK - len);
+                            while mask != 0 {
+                                let t = mask.trailing_zeros() as usize;
+                                slots[c.min(capacity)] = (start + t) as u32;
+                                c += 1;
+                                mask &= mask - 1;
+                            }
+                            start += len;
                         }
                     });
                     *count = c as u32;
-                    *acc = a;
                 });
             let max = self.max_count();
             if max <= capacity {
@@ -319,10 +361,22 @@ impl NeighborList {
     }
 }
 
+/// Squared distance, summed over the axes in order (x, then y, then z): the exact value the
+/// neighbour search compares with the radius.
+#[inline(always)]
+pub fn distance_squared<V: Vector>(a: V, b: V) -> f32 {
+    let d = a - b;
+    let mut sum = d.get(0) * d.get(0) + d.get(1) * d.get(1);
+    if V::DIM == 3 {
+        sum += d.get(2) * d.get(2);
+    }
+    sum
+}
+
 /// All-pairs reference: the indices `j` with |p − points[j]|² < radius², ascending.
 pub fn brute_force<V: Vector>(points: &[V], p: V, radius: f32) -> Vec<usize> {
     let r2max = radius * radius;
-    (0..points.len()).filter(|&j| (p - points[j]).length_squared() < r2max).collect()
+    (0..points.len()).filter(|&j| distance_squared(p, points[j]) < r2max).collect()
 }
 
 #[cfg(test)]
@@ -340,15 +394,14 @@ mod tests {
         let mut sorted = points.clone();
         let mut scratch = Vec::new();
         reorder(&mut sorted, &mut scratch, &order);
+        grid.bind(&sorted);
         let mut list = NeighborList::new();
-        let mut acc = vec![0u32; sorted.len()];
-        list.build(&grid, &sorted, &sorted, radius, &mut acc, |a, _, r2| *a += u32::from(r2 < radius * radius));
+        list.build(&grid, &sorted, radius);
         for (k, &original) in order.iter().enumerate() {
             let mut found: Vec<usize> = list.of(k).iter().map(|&j| order[j as usize] as usize).collect();
             found.sort_unstable();
             let expected = brute_force(&points, points[original as usize], radius);
             assert_eq!(found, expected, "neighbours of particle {original}");
-            assert_eq!(acc[k] as usize, expected.len());
         }
     }
 

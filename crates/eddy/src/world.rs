@@ -127,7 +127,7 @@ impl Integrated {
 
 impl<V: Vector> World<V> {
     /// Assembles a world; the boundary is sorted into its (static) grid once here. The grid
-    /// covers `grid_lo..grid_hi` with cells of the support radius.
+    /// covers `grid_lo..grid_hi` with cells of half the support radius.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         fluid: Fluid<V>,
@@ -140,9 +140,10 @@ impl<V: Vector> World<V> {
         grid_lo: V,
         grid_hi: V,
     ) -> Result<Self, crate::error::SetupError> {
-        let h = params.support_radius;
-        let grid = Grid::new(grid_lo, grid_hi, h)?;
-        let mut boundary_grid = Grid::new(grid_lo, grid_hi, h)?;
+        // Cells of half the support radius: see `neighbors`.
+        let cell = params.support_radius;
+        let grid = Grid::new(grid_lo, grid_hi, cell)?;
+        let mut boundary_grid = Grid::new(grid_lo, grid_hi, cell)?;
         let mut boundary = boundary;
         boundary_grid.sort(&boundary.position);
         let order = boundary_grid.order().to_vec();
@@ -150,6 +151,7 @@ impl<V: Vector> World<V> {
         reorder(&mut boundary.position, &mut scratch, &order);
         let mut psi_scratch = Vec::new();
         reorder(&mut boundary.psi, &mut psi_scratch, &order);
+        boundary_grid.bind(&boundary.position);
         Ok(Self {
             fluid,
             boundary,
@@ -185,6 +187,7 @@ impl<V: Vector> World<V> {
         reorder(&mut self.fluid.position, &mut self.scratch_vectors, order);
         reorder(&mut self.fluid.velocity, &mut self.scratch_vectors, order);
         reorder(&mut self.fluid.id, &mut self.scratch_ids, order);
+        self.grid.bind(&self.fluid.position);
     }
 
     /// Advances the world by one time step, in the current rayon pool.

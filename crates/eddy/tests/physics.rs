@@ -45,17 +45,36 @@ fn dam_break_front_follows_martin_moyce() {
     let mut world = martin_moyce_scene(a, 40.0).build().unwrap();
     let g = 9.81f64;
     let scale = (2.0 * g / a as f64).sqrt();
-    let mut deviations = Vec::new();
-    println!("     T   Z (experiment)   Z (eddy)");
-    for (t_star, z_exp) in martin_moyce_table().into_iter().filter(|&(t, _)| t <= 3.0) {
+    // Lethe's gate-release shift: the experiment at T is compared with the simulation at
+    // T − 0.175 (the gate takes time to open). Printed for reference; the test is unshifted.
+    const GATE_SHIFT: f64 = 0.175;
+    let table: Vec<(f64, f64)> = martin_moyce_table().into_iter().filter(|&(t, _)| t <= 3.0).collect();
+    let mut times: Vec<f64> = table.iter().flat_map(|&(t, _)| [t, t - GATE_SHIFT]).collect();
+    times.sort_by(f64::total_cmp);
+    let mut front = Vec::new();
+    for t_star in times {
         world.run_until(t_star / scale).unwrap();
-        let z = surge_front(&world) as f64 / a as f64;
-        println!("  {t_star:4.2}   {z_exp:6.3}          {z:6.3}");
+        front.push((t_star, surge_front(&world) as f64 / a as f64));
+    }
+    let at = |t: f64| front.iter().find(|(s, _)| (s - t).abs() < 1e-9).unwrap().1;
+    let mut deviations = Vec::new();
+    let mut shifted = Vec::new();
+    println!("     T   Z (experiment)   Z (eddy)   Z (eddy at T − {GATE_SHIFT})");
+    for &(t_star, z_exp) in &table {
+        let (z, z_shifted) = (at(t_star), at(t_star - GATE_SHIFT));
+        println!("  {t_star:4.2}   {z_exp:6.3}          {z:6.3}     {z_shifted:6.3}");
         deviations.push((z - z_exp).abs() / z_exp);
+        shifted.push((z_shifted - z_exp).abs() / z_exp);
     }
     let mean = deviations.iter().sum::<f64>() / deviations.len() as f64;
     let max = deviations.iter().cloned().fold(0.0, f64::max);
-    println!("dam break front: mean relative deviation {:.1} %, max {:.1} %", mean * 100.0, max * 100.0);
+    let mean_shifted = shifted.iter().sum::<f64>() / shifted.len() as f64;
+    println!(
+        "dam break front: mean relative deviation {:.1} %, max {:.1} %; with the gate shift {:.1} %",
+        mean * 100.0,
+        max * 100.0,
+        mean_shifted * 100.0
+    );
     assert_eq!(deviations.len(), 13);
     assert!(mean < 0.10, "mean relative deviation of the surge front {mean:.3} ≥ 10 %");
 }

@@ -164,7 +164,7 @@ mod tests {
                         let r = h * step as f32 / 30.0;
                         let e = 1e-3 * h;
                         let fd = (k.density((r + e) * (r + e)) - k.density((r - e) * (r - e))) / (2.0 * e);
-                        let g = k.gradient_factor(r) * r;
+                        let g = k.gradient_factor(r, 1.0 / r) * r;
                         let scale = k.density(0.0) / h;
                         if choice == KernelChoice::Muller2003 {
                             // Spiky, not the poly6 derivative: only the sign agrees.
@@ -173,7 +173,8 @@ mod tests {
                             assert!((fd - g).abs() < 5e-3 * scale, "{choice:?} {dim}D r = {r}: {fd} vs {g}");
                         }
                     }
-                    assert!(k.gradient_factor(0.0).is_finite());
+                    assert!(k.gradient_factor(0.0, 1e9).is_finite());
+                    assert!((k.value(0.5 * h) - k.density(0.25 * h * h)).abs() <= 1e-6 * k.density(0.0));
                     assert_eq!(k.density(h * h * 1.0001), 0.0);
                 });
             }

@@ -21,8 +21,11 @@ pub enum KernelChoice {
 pub trait KernelPair: Copy + Send + Sync {
     /// W at squared distance r² (zero outside the support).
     fn density(&self, r2: f32) -> f32;
-    /// (dW/dr)/r at distance r > 0 (so that ∇W = factor·(x_i − x_j)); finite at r → 0.
-    fn gradient_factor(&self, r: f32) -> f32;
+    /// W at distance r, for sums that already have r.
+    fn value(&self, r: f32) -> f32;
+    /// (dW/dr)/r at distance r, given `inv_r` = 1/r (finite: the caller passes 1/max(r, ε)),
+    /// so that ∇W = factor·(x_i − x_j).
+    fn gradient_factor(&self, r: f32, inv_r: f32) -> f32;
 }
 
 /// Poly6 density with the spiky gradient.
@@ -40,8 +43,12 @@ impl KernelPair for MullerPair {
         self.poly6.value_r2(r2)
     }
     #[inline(always)]
-    fn gradient_factor(&self, r: f32) -> f32 {
-        self.spiky.derivative(r) / r.max(1e-9 * self.spiky.h)
+    fn value(&self, r: f32) -> f32 {
+        self.poly6.value_r2(r * r)
+    }
+    #[inline(always)]
+    fn gradient_factor(&self, r: f32, inv_r: f32) -> f32 {
+        self.spiky.derivative(r) * inv_r
     }
 }
 
@@ -51,8 +58,12 @@ impl KernelPair for CubicSpline {
         self.value(r2.sqrt())
     }
     #[inline(always)]
-    fn gradient_factor(&self, r: f32) -> f32 {
-        self.derivative(r) / r.max(1e-9 * self.h)
+    fn value(&self, r: f32) -> f32 {
+        CubicSpline::value(self, r)
+    }
+    #[inline(always)]
+    fn gradient_factor(&self, r: f32, inv_r: f32) -> f32 {
+        self.derivative(r) * inv_r
     }
 }
 
@@ -62,10 +73,14 @@ impl KernelPair for WendlandC2 {
         self.value(r2.sqrt())
     }
     #[inline(always)]
-    fn gradient_factor(&self, r: f32) -> f32 {
+    fn value(&self, r: f32) -> f32 {
+        WendlandC2::value(self, r)
+    }
+    #[inline(always)]
+    fn gradient_factor(&self, r: f32, _inv_r: f32) -> f32 {
         // dW/dr / r = −20σ(1 − q)³/h², finite at r = 0.
-        let s = (1.0 - r / self.h).max(0.0);
-        -20.0 * self.sigma * s * s * s / (self.h * self.h)
+        let s = (1.0 - r * self.inv_h).max(0.0);
+        -20.0 * self.sigma * s * s * s * self.inv_h * self.inv_h
     }
 }
 

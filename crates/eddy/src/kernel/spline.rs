@@ -10,10 +10,14 @@ use crate::vector::Vector;
 
 /// Cubic spline: W = σ (6(q³ − q²) + 1) for q ≤ ½, W = σ 2(1 − q)³ for ½ < q ≤ 1, with
 /// σ = 40/(7π h²) in 2D and 8/(π h³) in 3D.
+///
+/// Evaluated branch-free as W = σ (2a³ − 8b³) with a = max(1 − q, 0), b = max(½ − q, 0).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CubicSpline {
     /// Support radius h.
     pub h: f32,
+    /// 1/h.
+    pub inv_h: f32,
     /// Normalisation σ.
     pub sigma: f32,
 }
@@ -25,36 +29,25 @@ impl CubicSpline {
             2 => 40.0 / (7.0 * PI * h * h),
             _ => 8.0 / (PI * h.powi(3)),
         };
-        Self { h, sigma }
+        Self { h, inv_h: 1.0 / h, sigma }
     }
 
     /// W(r).
     #[inline(always)]
     pub fn value(&self, r: f32) -> f32 {
-        let q = r / self.h;
-        if q <= 0.5 {
-            self.sigma * (6.0 * (q * q * q - q * q) + 1.0)
-        } else if q <= 1.0 {
-            let s = 1.0 - q;
-            self.sigma * 2.0 * s * s * s
-        } else {
-            0.0
-        }
+        let q = r * self.inv_h;
+        let a = (1.0 - q).max(0.0);
+        let b = (0.5 - q).max(0.0);
+        self.sigma * (2.0 * a * a * a - 8.0 * b * b * b)
     }
 
-    /// dW/dr.
+    /// dW/dr = σ/h (24b² − 6a²).
     #[inline(always)]
     pub fn derivative(&self, r: f32) -> f32 {
-        let q = r / self.h;
-        let dw_dq = if q <= 0.5 {
-            6.0 * (3.0 * q * q - 2.0 * q)
-        } else if q <= 1.0 {
-            let s = 1.0 - q;
-            -6.0 * s * s
-        } else {
-            0.0
-        };
-        self.sigma * dw_dq / self.h
+        let q = r * self.inv_h;
+        let a = (1.0 - q).max(0.0);
+        let b = (0.5 - q).max(0.0);
+        self.sigma * self.inv_h * (24.0 * b * b - 6.0 * a * a)
     }
 
     /// ∇W for the separation `d` of length `r` (zero at r = 0).
@@ -70,6 +63,8 @@ impl CubicSpline {
 pub struct WendlandC2 {
     /// Support radius h.
     pub h: f32,
+    /// 1/h.
+    pub inv_h: f32,
     /// Normalisation σ.
     pub sigma: f32,
 }
@@ -81,22 +76,23 @@ impl WendlandC2 {
             2 => 7.0 / (PI * h * h),
             _ => 21.0 / (2.0 * PI * h.powi(3)),
         };
-        Self { h, sigma }
+        Self { h, inv_h: 1.0 / h, sigma }
     }
 
     /// W(r).
     #[inline(always)]
     pub fn value(&self, r: f32) -> f32 {
-        let s = (1.0 - r / self.h).max(0.0);
-        self.sigma * s * s * s * s * (1.0 + 4.0 * r / self.h)
+        let q = r * self.inv_h;
+        let s = (1.0 - q).max(0.0);
+        self.sigma * s * s * s * s * (1.0 + 4.0 * q)
     }
 
     /// dW/dr = −20 σ q (1 − q)³ / h.
     #[inline(always)]
     pub fn derivative(&self, r: f32) -> f32 {
-        let q = r / self.h;
+        let q = r * self.inv_h;
         let s = (1.0 - q).max(0.0);
-        -20.0 * self.sigma * q * s * s * s / self.h
+        -20.0 * self.sigma * q * s * s * s * self.inv_h
     }
 
     /// ∇W for the separation `d` of length `r` (zero at r = 0).

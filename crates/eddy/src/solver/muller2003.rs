@@ -18,7 +18,7 @@
 //! * a_i = (f_i^p + f_i^v)/ρ_i + g, plus optional Monaghan (1992) artificial viscosity
 //!   a_i −= Σ_j m Π_ij ∇W_ij with Π_ij = −α c0 h̃ (v_ij·x_ij)/((|x_ij|² + 0.01h̃²) ρ̄_ij) for
 //!   approaching pairs (h̃ = h/2, the smoothing length of a kernel of support h)
-//! * optional XSPH (Monaghan 1989): particles move with v_i + ε Σ_j (m/ρ̄_ij)(v_j − v_i) W_ij.
+//! * optional XSPH (Monaghan 1989): particles move with v_i + ε Σ_j (m/ρ_j)(v_j − v_i) W_ij.
 
 use rayon::prelude::*;
 
@@ -62,7 +62,17 @@ impl EquationOfState {
     pub fn pressure(&self, density: f32, rest_density: f32) -> f32 {
         match *self {
             Self::Linear { stiffness } => stiffness * (density - rest_density),
-            Self::Tait { stiffness, gamma } => stiffness * ((density / rest_density).powi(gamma) - 1.0),
+            Self::Tait { stiffness, gamma } => {
+                let ratio = density / rest_density;
+                // γ = 7 by multiplication (powi calls a library routine).
+                let power = if gamma == 7 {
+                    let r2 = ratio * ratio;
+                    r2 * r2 * r2 * ratio
+                } else {
+                    ratio.powi(gamma)
+                };
+                stiffness * (power - 1.0)
+            }
         }
     }
 
@@ -111,7 +121,7 @@ impl Muller2003Options {
             pressure_force: PressureForce::Symmetric,
             clamp_negative_pressure: true,
             viscosity: 1e-3,
-            artificial_viscosity: 0.02,
+            artificial_viscosity: 0.05,
             xsph: 0.5,
         }
     }
@@ -139,6 +149,10 @@ pub struct Neighborhoods {
     /// Boundary neighbours of every fluid particle.
     pub boundary: NeighborList,
     boundary_density: Vec<f32>,
+    /// m/ρ of every fluid particle.
+    volume: Vec<f32>,
+    /// p/ρ² of every fluid particle.
+    pressure_over_density2: Vec<f32>,
 }
 
 /// The Müller 2003 solver with its kernels precomputed.
@@ -182,7 +196,8 @@ impl Muller2003 {
     }
 
     /// Density (fluid and boundary) and pressure of every fluid particle; fills the neighbour
-    /// lists the force pass reuses. The fluid must be sorted by `grid`.
+    /// lists the force pass reuses. The fluid must be sorted by `grid` and bound to it
+    /// ([`Grid::bind`]), and the boundary bound to `boundary_grid`.
     pub fn density<V: Vector>(
         &self,
         fluid: &mut Fluid<V>,
@@ -210,15 +225,8 @@ impl Muller2003 {
         // The candidate scan only builds the lists (3^D cells hold ~8× more candidates than
         // neighbours in 3D); the kernel is evaluated over the lists afterwards.
         scratch.boundary_density.resize(n, 0.0);
-        scratch.fluid.build(grid, &fluid.position, &fluid.position, h, &mut fluid.density, |_: &mut f32, _, _| {});
-        scratch.boundary.build(
-            boundary_grid,
-            &boundary.position,
-            &fluid.position,
-            h,
-            &mut scratch.boundary_density,
-            |_: &mut f32, _, _| {},
-        );
+        scratch.fluid.build(grid, &fluid.position, h);
+        scratch.boundary.build(boundary_grid, &fluid.position, h);
         let (x, bx, psi) = (&fluid.position, &boundary.position, &boundary.psi);
         let (fluid_lists, boundary_lists) = (&scratch.fluid, &scratch.boundary);
         fluid
@@ -240,16 +248,22 @@ impl Muller2003 {
         let rest = self.rest_density;
         let eos = self.options.equation_of_state;
         let clamp = self.options.clamp_negative_pressure;
+        scratch.volume.resize(n, 0.0);
+        scratch.pressure_over_density2.resize(n, 0.0);
         fluid
             .density
             .par_iter_mut()
             .zip(fluid.pressure.par_iter_mut())
             .zip(scratch.boundary_density.par_iter())
+            .zip(scratch.volume.par_iter_mut())
+            .zip(scratch.pressure_over_density2.par_iter_mut())
             .with_min_len(1024)
-            .for_each(|((rho, p), &rho_b)| {
+            .for_each(|((((rho, p), &rho_b), volume), p_rho2)| {
                 *rho = mass * *rho + rho_b;
                 let pressure = eos.pressure(*rho, rest);
                 *p = if clamp { pressure.max(0.0) } else { pressure };
+                *volume = mass / *rho;
+                *p_rho2 = *p / (*rho * *rho);
             });
     }
 
@@ -268,7 +282,33 @@ impl Muller2003 {
         })
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn forces_with<V: Vector, K: KernelPair>(
+        &self,
+        kernel: &K,
+        fluid: &mut Fluid<V>,
+        boundary: &BoundaryParticles<V>,
+        scratch: &Neighborhoods,
+        gravity: V,
+        xsph: &mut Vec<V>,
+    ) {
+        // Lanes: 2D particles have ~10 neighbours, 3D ~30.
+        match (self.options.pressure_force == PressureForce::Symmetric, V::DIM) {
+            (true, 2) => self.forces_generic::<V, K, true, 4>(kernel, fluid, boundary, scratch, gravity, xsph),
+            (true, _) => self.forces_generic::<V, K, true, 8>(kernel, fluid, boundary, scratch, gravity, xsph),
+            (false, 2) => self.forces_generic::<V, K, false, 4>(kernel, fluid, boundary, scratch, gravity, xsph),
+            (false, _) => self.forces_generic::<V, K, false, 8>(kernel, fluid, boundary, scratch, gravity, xsph),
+        }
+    }
+
+    /// The force pass, monomorphic in the kernels and the pressure form. Per-particle factors
+    /// (volume m/ρ, p/ρ²) come from the density pass. Each particle's fluid neighbours are
+    /// processed `LANES` at a time: gathered into lane arrays, then evaluated with loops over
+    /// the lanes that the compiler turns into SIMD (padding lanes have zero separation and zero
+    /// volume, so they add nothing). The lane order is the list order, so sums do not depend on
+    /// the thread count.
+    #[allow(clippy::too_many_arguments)]
+    fn forces_generic<V: Vector, K: KernelPair, const SYMMETRIC: bool, const LANES: usize>(
         &self,
         kernel: &K,
         fluid: &mut Fluid<V>,
@@ -281,69 +321,86 @@ impl Muller2003 {
         xsph.resize(n, V::ZERO);
         let m = fluid.mass;
         let mu = self.options.viscosity;
-        let alpha = self.options.artificial_viscosity;
-        let symmetric = self.options.pressure_force == PressureForce::Symmetric;
-        let c0 = self.sound_speed();
+        let alpha_c0 = self.options.artificial_viscosity * self.sound_speed();
         let smoothing = 0.5 * self.support_radius;
         let eta2 = 0.01 * smoothing * smoothing;
+        let tiny = 1e-9 * self.support_radius;
         let visc = self.viscosity_kernel;
         let (x, v, rho, p) = (&fluid.position, &fluid.velocity, &fluid.density, &fluid.pressure);
+        let (volume, p_over_rho2) = (&scratch.volume, &scratch.pressure_over_density2);
         let (bx, psi) = (&boundary.position, &boundary.psi);
         fluid.acceleration.par_iter_mut().zip(xsph.par_iter_mut()).enumerate().with_min_len(256).for_each(
             |(i, (acc, smooth))| {
                 let (xi, vi, rhoi, pi) = (x[i], v[i], rho[i], p[i]);
-                // Both forms as a_i = −Σ_j m (A_i + B_j) ∇W: Müller A_i = p_i/(2ρ_iρ_j),
-                // B_j = p_j/(2ρ_iρ_j); symmetric A_i = p_i/ρ_i², B_j = p_j/ρ_j². The force
-                // is accumulated multiplied by ρ_i and divided at the end.
-                let mut pressure_force = V::ZERO;
-                let mut viscous_force = V::ZERO;
-                let mut artificial = V::ZERO;
-                let mut xs = V::ZERO;
-                for &j in scratch.fluid.of(i) {
-                    let j = j as usize;
-                    let d = xi - x[j];
-                    let r2 = d.length_squared();
-                    let r = r2.sqrt();
-                    let grad = d * kernel.gradient_factor(r);
-                    let (rhoj, vj) = (rho[j], v[j]);
-                    let dv = vj - vi;
-                    let pressure_term = if symmetric {
-                        rhoi * (pi / (rhoi * rhoi) + p[j] / (rhoj * rhoj))
-                    } else {
-                        (pi + p[j]) / (2.0 * rhoj)
-                    };
-                    pressure_force += grad * (-m * pressure_term);
-                    viscous_force += dv * (mu * m / rhoj * visc.laplacian(r));
-                    let mean_density = 0.5 * (rhoi + rhoj);
-                    xs += dv * (m / mean_density * kernel.density(r2));
-                    if alpha > 0.0 {
-                        let approach = (-dv).dot(d);
-                        if approach < 0.0 {
-                            let mu_ij = smoothing * approach / (r2 + eta2);
-                            let pi_ij = -alpha * c0 * mu_ij / mean_density;
-                            artificial += grad * (-m * pi_ij);
+                let own = p_over_rho2[i];
+                let inv_rho = 1.0 / rhoi;
+                // Per lane and axis: Σ c_g ∇-direction terms, Σ c_v (v_j − v_i).
+                let mut gradient_sum = [[0.0f32; LANES]; 3];
+                let mut velocity_sum = [[0.0f32; LANES]; 3];
+                let mut smooth_sum = [[0.0f32; LANES]; 3];
+                for chunk in scratch.fluid.of(i).chunks(LANES) {
+                    let mut d = [[0.0f32; LANES]; 3];
+                    let mut dv = [[0.0f32; LANES]; 3];
+                    let mut rho_j = [1.0f32; LANES];
+                    let mut p_j = [0.0f32; LANES];
+                    let mut pr_j = [0.0f32; LANES];
+                    let mut vol_j = [0.0f32; LANES];
+                    for (l, &j) in chunk.iter().enumerate() {
+                        let j = j as usize;
+                        let (dj, dvj) = (xi - x[j], v[j] - vi);
+                        for a in 0..V::DIM {
+                            d[a][l] = dj.get(a);
+                            dv[a][l] = dvj.get(a);
+                        }
+                        rho_j[l] = rho[j];
+                        p_j[l] = p[j];
+                        pr_j[l] = p_over_rho2[j];
+                        vol_j[l] = volume[j];
+                    }
+                    let mut c_gradient = [0.0f32; LANES];
+                    let mut c_velocity = [0.0f32; LANES];
+                    let mut c_smooth = [0.0f32; LANES];
+                    for l in 0..LANES {
+                        let mut r2 = 0.0;
+                        let mut approach = 0.0;
+                        for a in 0..V::DIM {
+                            r2 += d[a][l] * d[a][l];
+                            approach -= dv[a][l] * d[a][l];
+                        }
+                        let r = r2.sqrt();
+                        let factor = kernel.gradient_factor(r, 1.0 / r.max(tiny));
+                        // Symmetric: −m (p_i/ρ_i² + p_j/ρ_j²); Müller: −V_j (p_i + p_j)/(2ρ_i).
+                        let pressure =
+                            if SYMMETRIC { -m * (own + pr_j[l]) } else { -0.5 * inv_rho * vol_j[l] * (pi + p_j[l]) };
+                        // Monaghan's Π_ij, only for approaching pairs (v_ij·x_ij < 0).
+                        let mu_ij = smoothing * approach.min(0.0) / ((r2 + eta2) * (rhoi + rho_j[l]));
+                        c_gradient[l] = factor * (pressure + 2.0 * m * alpha_c0 * mu_ij);
+                        c_velocity[l] = mu * inv_rho * vol_j[l] * visc.laplacian(r);
+                        c_smooth[l] = vol_j[l] * kernel.value(r);
+                    }
+                    for a in 0..V::DIM {
+                        for l in 0..LANES {
+                            gradient_sum[a][l] += d[a][l] * c_gradient[l];
+                            velocity_sum[a][l] += dv[a][l] * c_velocity[l];
+                            smooth_sum[a][l] += dv[a][l] * c_smooth[l];
                         }
                     }
                 }
-                let boundary_term = if symmetric { 2.0 * pi / rhoi } else { pi / rhoi };
+                // Boundary: p_b = p_i, ρ_b = ρ_i (Akinci 2012).
+                let wall_pressure = if SYMMETRIC { -2.0 * own } else { -own };
+                let mut wall = V::ZERO;
                 for &b in scratch.boundary.of(i) {
                     let b = b as usize;
                     let d = xi - bx[b];
                     let r2 = d.length_squared();
                     let r = r2.sqrt();
-                    let grad = d * kernel.gradient_factor(r);
-                    pressure_force += grad * (-psi[b] * boundary_term);
-                    if alpha > 0.0 {
-                        let approach = vi.dot(d);
-                        if approach < 0.0 {
-                            let mu_ib = smoothing * approach / (r2 + eta2);
-                            let pi_ib = -alpha * c0 * mu_ib / rhoi;
-                            artificial += grad * (-psi[b] * pi_ib);
-                        }
-                    }
+                    let factor = kernel.gradient_factor(r, 1.0 / r.max(tiny));
+                    let mu_ib = smoothing * vi.dot(d).min(0.0) / (r2 + eta2);
+                    wall += d * (factor * psi[b] * (wall_pressure + alpha_c0 * mu_ib * inv_rho));
                 }
-                *acc = (pressure_force + viscous_force) / rhoi + artificial + gravity;
-                *smooth = xs;
+                let total = |sum: &[[f32; LANES]; 3]| V::from_fn(|a| sum[a].iter().sum());
+                *acc = total(&gradient_sum) + total(&velocity_sum) + wall + gravity;
+                *smooth = total(&smooth_sum);
             },
         );
     }
