@@ -11,6 +11,13 @@ fn front<V: Vector>(world: &World<V>) -> f32 {
 }
 
 fn main() -> anyhow::Result<()> {
+    // The whole step loop in one rayon pool: waking the threads for every parallel loop of a
+    // 2 ms step would cost a good part of it.
+    let pool = rayon::ThreadPoolBuilder::new().build().context("starting the thread pool")?;
+    pool.install(run)
+}
+
+fn run() -> anyhow::Result<()> {
     let duration = 2.0;
     let scene = Scene::<Vec2>::dam_break(10_000);
     let mut world = scene.build().context("building the default dam break")?;

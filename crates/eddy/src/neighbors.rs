@@ -340,7 +340,7 @@ impl NeighborList {
                             for (t, &d) in r2.iter().enumerate() {
                                 mask |= u32::from(d < r2max) << t;
                             }
-                            mask &= u32::MAX >> (CHUNK - len);
+                            mask &= u32::MAX >> (u32::BITS as usize - len);
                             while mask != 0 {
                                 let t = mask.trailing_zeros() as usize;
                                 slots[c.min(capacity)] = (start + t) as u32;
