@@ -20,8 +20,9 @@ use rayon::prelude::*;
 
 use crate::vector::Vector;
 
-/// Candidates tested together in [`NeighborList::build`].
-const CHUNK: usize = 32;
+/// The most candidates tested together in [`NeighborList::build`] (and the padding of the
+/// coordinate arrays): 32 in 3D, 16 in 2D, whose runs are shorter (measured: BENCHMARKS.md).
+const MAX_CHUNK: usize = 32;
 
 /// The most cells a grid may have (4 bytes each, twice): 2²⁷ cells is 1 GiB.
 pub const MAX_CELLS: usize = 1 << 27;
@@ -196,7 +197,7 @@ impl<V: Vector> Grid<V> {
             coordinate.clear();
             coordinate.par_extend(sorted.par_iter().map(|p| p.get(axis)));
             // Padding, so that a chunk of candidates can always be read whole.
-            coordinate.extend_from_slice(&[0.0; CHUNK]);
+            coordinate.extend_from_slice(&[0.0; MAX_CHUNK]);
         }
         self.bound = sorted.len();
     }
@@ -294,6 +295,14 @@ impl NeighborList {
     /// parallel. Candidates are tested in chunks of coordinates that the compiler vectorises into
     /// a bit mask of hits, and only the hits are appended. Deterministic: the order does not depend on the thread count.
     pub fn build<V: Vector>(&mut self, grid: &Grid<V>, queries: &[V], radius: f32) {
+        if V::DIM == 2 {
+            self.build_chunked::<V, 16>(grid, queries, radius)
+        } else {
+            self.build_chunked::<V, MAX_CHUNK>(grid, queries, radius)
+        }
+    }
+
+    fn build_chunked<V: Vector, const CHUNK: usize>(&mut self, grid: &Grid<V>, queries: &[V], radius: f32) {
         let n = queries.len();
         let r2max = radius * radius;
         let [xs, ys, zs] = &grid.coordinates;
