@@ -3,13 +3,14 @@
 //! Particles are sorted by cell in linear order (x fastest) every step, and the caller reorders
 //! its particle arrays in that order, so that the particles of a cell — and of a run of cells
 //! along x — are contiguous in memory (Müller 2003 found 10× from this kind of locality). A
-//! particle's neighbours are found by walking the 3^(D−1) contiguous x-runs of the 3^D cells of
-//! one support radius around it. (Cells of half the radius, with runs trimmed to the ball, scan
-//! fewer candidates but were measured 2× slower: BENCHMARKS.md.)
+//! particle's neighbours are found by walking 3^(D−1) contiguous x-runs: cells are one support
+//! radius along y and z and a quarter of it along x, so a run covers 2¼ radii instead of 3.
+//! (Cubic cells of half the radius, with runs trimmed to the ball, scan fewer candidates but
+//! were measured 2× slower: BENCHMARKS.md.)
 //!
 //! The grid is clamped to a fixed box: a particle outside it is put into the nearest border cell.
 //! Clamping moves cell coordinates by at most as much as positions, so two particles within the
-//! support radius still land in adjacent cells and every neighbour is still found; one stray
+//! support radius still land in cells the stencil covers and every neighbour is still found; one stray
 //! particle only costs time, never memory. [`Grid::outside`] reports how many were clamped.
 //!
 //! [`brute_force`] is the all-pairs reference every variant is tested against.
@@ -20,9 +21,15 @@ use rayon::prelude::*;
 
 use crate::vector::Vector;
 
-/// The most candidates tested together in [`NeighborList::build`] (and the padding of the
-/// coordinate arrays): 32 in 3D, 16 in 2D, whose runs are shorter (measured: BENCHMARKS.md).
+/// The padding of the coordinate arrays: at least the most candidates tested together in
+/// [`NeighborList::build`] (24 in 3D and 12 in 2D, a little more than a typical run of 2¼
+/// radii; chosen by counting instructions with callgrind).
 const MAX_CHUNK: usize = 32;
+
+/// Cells along x per cell along y and z. Finer cells along the runs trim each run from three
+/// support radii to 2 + 1/X_SPLIT, without adding runs (6 % fewer instructions per step in 3D,
+/// counted with callgrind).
+pub const X_SPLIT: usize = 4;
 
 /// The most cells a grid may have (4 bytes each, twice): 2²⁷ cells is 1 GiB.
 pub const MAX_CELLS: usize = 1 << 27;
@@ -63,7 +70,8 @@ pub enum GridError {
 pub struct Grid<V: Vector> {
     origin: V,
     cell_size: f32,
-    inv_cell_size: f32,
+    /// Cells per unit length along each axis (x is split into [`X_SPLIT`] finer cells).
+    inv_cell: [f32; 3],
     dims: [usize; 3],
     /// `cell_start[c]..cell_start[c + 1]` is the sorted range of cell `c`.
     cell_start: Vec<u32>,
@@ -77,7 +85,8 @@ pub struct Grid<V: Vector> {
 }
 
 impl<V: Vector> Grid<V> {
-    /// A grid of cubic cells of side `cell_size` covering the box `lo..hi`.
+    /// A grid over the box `lo..hi` whose cells are `cell_size` along y and z and
+    /// `cell_size / X_SPLIT` along x.
     pub fn new(lo: V, hi: V, cell_size: f32) -> Result<Self, GridError> {
         let valid = cell_size > 0.0
             && cell_size.is_finite()
@@ -89,7 +98,8 @@ impl<V: Vector> Grid<V> {
         }
         let mut dims128 = [1u128; 3];
         for (a, d) in dims128.iter_mut().enumerate().take(V::DIM) {
-            let cells = ((hi.get(a) - lo.get(a)) / cell_size).floor() as f64 + 1.0;
+            let split = if a == 0 { X_SPLIT as f32 } else { 1.0 };
+            let cells = ((hi.get(a) - lo.get(a)) * split / cell_size).floor() as f64 + 1.0;
             *d = cells.min(1e30) as u128;
         }
         let cells = dims128[0].saturating_mul(dims128[1]).saturating_mul(dims128[2]);
@@ -104,7 +114,7 @@ impl<V: Vector> Grid<V> {
         Ok(Self {
             origin: lo,
             cell_size,
-            inv_cell_size: 1.0 / cell_size,
+            inv_cell: [X_SPLIT as f32 / cell_size, 1.0 / cell_size, 1.0 / cell_size],
             dims,
             cell_start: vec![0; cells + 1],
             cursor: vec![0; cells + 1],
@@ -137,7 +147,7 @@ impl<V: Vector> Grid<V> {
         let mut cell = [0usize; 3];
         let mut inside = true;
         for (a, c) in cell.iter_mut().enumerate().take(V::DIM) {
-            let x = (p.get(a) - self.origin.get(a)) * self.inv_cell_size;
+            let x = (p.get(a) - self.origin.get(a)) * self.inv_cell[a];
             let max = (self.dims[a] - 1) as f32;
             // `!(x >= 0)` is also true for NaN.
             if !(x >= 0.0 && x < max + 1.0) {
@@ -224,8 +234,8 @@ impl<V: Vector> Grid<V> {
     #[inline(always)]
     pub fn for_each_run(&self, p: V, mut f: impl FnMut(Range<usize>)) {
         let (c, _) = self.cell_of(p);
-        let x0 = c[0].saturating_sub(1);
-        let x1 = (c[0] + 1).min(self.dims[0] - 1);
+        let x0 = c[0].saturating_sub(X_SPLIT);
+        let x1 = (c[0] + X_SPLIT).min(self.dims[0] - 1);
         let (z0, z1) = (c[2].saturating_sub(1), (c[2] + 1).min(self.dims[2] - 1));
         let (y0, y1) = (c[1].saturating_sub(1), (c[1] + 1).min(self.dims[1] - 1));
         for z in z0..=z1 {
@@ -296,9 +306,9 @@ impl NeighborList {
     /// a bit mask of hits, and only the hits are appended. Deterministic: the order does not depend on the thread count.
     pub fn build<V: Vector>(&mut self, grid: &Grid<V>, queries: &[V], radius: f32) {
         if V::DIM == 2 {
-            self.build_chunked::<V, 16>(grid, queries, radius)
+            self.build_chunked::<V, 12>(grid, queries, radius)
         } else {
-            self.build_chunked::<V, MAX_CHUNK>(grid, queries, radius)
+            self.build_chunked::<V, 24>(grid, queries, radius)
         }
     }
 
@@ -458,7 +468,7 @@ mod tests {
         points.push(Vec3A::new(1e9, -1e9, 3.0));
         points.push(Vec3A::new(1e9 + 0.01, -1e9, 3.0));
         let mut grid = Grid::new(Vec3A::ZERO, Vec3A::ONE, 0.1).unwrap();
-        assert_eq!(grid.cell_count(), 11 * 11 * 11);
+        assert_eq!(grid.cell_count(), (10 * X_SPLIT + 1) * 11 * 11);
         grid.sort(&points);
         assert_eq!(grid.outside(), 2);
         check_against_brute_force(points, Vec3A::ZERO, Vec3A::ONE, 0.1);

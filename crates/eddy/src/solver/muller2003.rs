@@ -149,10 +149,8 @@ pub struct Neighborhoods {
     /// Boundary neighbours of every fluid particle.
     pub boundary: NeighborList,
     boundary_density: Vec<f32>,
-    /// m/ρ of every fluid particle.
-    volume: Vec<f32>,
-    /// p/ρ² of every fluid particle.
-    pressure_over_density2: Vec<f32>,
+    /// Per fluid particle [ρ, p, p/ρ², m/ρ], packed so the force pass loads them at once.
+    factors: Vec<[f32; 4]>,
 }
 
 /// The Müller 2003 solver with its kernels precomputed.
@@ -248,22 +246,19 @@ impl Muller2003 {
         let rest = self.rest_density;
         let eos = self.options.equation_of_state;
         let clamp = self.options.clamp_negative_pressure;
-        scratch.volume.resize(n, 0.0);
-        scratch.pressure_over_density2.resize(n, 0.0);
+        scratch.factors.resize(n, [0.0; 4]);
         fluid
             .density
             .par_iter_mut()
             .zip(fluid.pressure.par_iter_mut())
             .zip(scratch.boundary_density.par_iter())
-            .zip(scratch.volume.par_iter_mut())
-            .zip(scratch.pressure_over_density2.par_iter_mut())
+            .zip(scratch.factors.par_iter_mut())
             .with_min_len(1024)
-            .for_each(|((((rho, p), &rho_b), volume), p_rho2)| {
+            .for_each(|(((rho, p), &rho_b), factors)| {
                 *rho = mass * *rho + rho_b;
                 let pressure = eos.pressure(*rho, rest);
                 *p = if clamp { pressure.max(0.0) } else { pressure };
-                *volume = mass / *rho;
-                *p_rho2 = *p / (*rho * *rho);
+                *factors = [*rho, *p, *p / (*rho * *rho), mass / *rho];
             });
     }
 
@@ -327,12 +322,12 @@ impl Muller2003 {
         let tiny = 1e-9 * self.support_radius;
         let visc = self.viscosity_kernel;
         let (x, v, rho, p) = (&fluid.position, &fluid.velocity, &fluid.density, &fluid.pressure);
-        let (volume, p_over_rho2) = (&scratch.volume, &scratch.pressure_over_density2);
+        let factors = &scratch.factors;
         let (bx, psi) = (&boundary.position, &boundary.psi);
         fluid.acceleration.par_iter_mut().zip(xsph.par_iter_mut()).enumerate().with_min_len(256).for_each(
             |(i, (acc, smooth))| {
                 let (xi, vi, rhoi, pi) = (x[i], v[i], rho[i], p[i]);
-                let own = p_over_rho2[i];
+                let own = factors[i][2];
                 let inv_rho = 1.0 / rhoi;
                 // Per lane and axis: Σ c_g ∇-direction terms, Σ c_v (v_j − v_i).
                 let mut gradient_sum = [[0.0f32; LANES]; 3];
@@ -352,10 +347,7 @@ impl Muller2003 {
                             d[a][l] = dj.get(a);
                             dv[a][l] = dvj.get(a);
                         }
-                        rho_j[l] = rho[j];
-                        p_j[l] = p[j];
-                        pr_j[l] = p_over_rho2[j];
-                        vol_j[l] = volume[j];
+                        [rho_j[l], p_j[l], pr_j[l], vol_j[l]] = factors[j];
                     }
                     let mut c_gradient = [0.0f32; LANES];
                     let mut c_velocity = [0.0f32; LANES];
