@@ -2,6 +2,7 @@
 //! across thread counts, and failure detection. Run them in release mode
 //! (`cargo test --release`): they simulate thousands of steps.
 
+use eddy::boundary::Shape;
 use eddy::glam::{Vec2, Vec3A};
 use eddy::solver::TimeStep;
 use eddy::{Scene, SimError, SolverChoice, Vector, World};
@@ -298,4 +299,73 @@ fn seed_exact_scheme_with_high_viscosity_survives() {
     let mut world = scene.build().unwrap();
     world.run_until(1.0).unwrap();
     assert!(world.fluid.position.iter().all(|p| p.is_finite()));
+}
+
+/// The deepest a fluid particle has gone into `shape` (negative signed distance), in spacings.
+fn deepest_penetration<V: Vector>(world: &World<V>, shape: &Shape<V>) -> f32 {
+    let deepest = world.fluid.position.iter().map(|&p| shape.signed_distance(p)).fold(f32::INFINITY, f32::min);
+    -deepest.min(0.0) / world.params.spacing
+}
+
+#[test]
+fn obstacles_hold_the_fluid_back() {
+    // 2D: a disc submerged in a tank at rest.
+    let disc = Shape::Sphere { center: Vec2::new(0.5, 0.3), radius: 0.15 };
+    let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.2), 0.02, (Vec2::ZERO, Vec2::new(1.0, 0.8)));
+    scene.obstacles.push(disc);
+    scene.gravity_ramp = 0.3;
+    let mut world = scene.build().unwrap();
+    assert!(world.boundary.len() > 0);
+    assert_eq!(deepest_penetration(&world, &disc), 0.0, "fluid was placed inside the disc");
+    let mut worst = 0.0f32;
+    while world.time < 1.0 {
+        world.step().unwrap();
+        worst = worst.max(deepest_penetration(&world, &disc));
+    }
+    println!("2D disc in a tank: deepest penetration {worst:.2} dx");
+    assert!(worst < 0.25, "fluid went {worst} spacings into the disc");
+
+    // 3D: a dam break hitting a box on the floor (the SPHERIC test 2 idea, coarse).
+    let block = Shape::Box { lo: Vec3A::new(1.2, 0.0, 0.3), hi: Vec3A::new(1.4, 0.3, 0.7) };
+    let mut scene = Scene::<Vec3A>::dam_break(4000);
+    scene.obstacles.push(block);
+    let mut world = scene.build().unwrap();
+    let mut worst = 0.0f32;
+    while world.time < 1.0 {
+        world.step().unwrap();
+        worst = worst.max(deepest_penetration(&world, &block));
+    }
+    println!("3D dam break on a box: deepest penetration {worst:.2} dx");
+    assert!(worst < 0.5, "fluid went {worst} spacings into the box");
+}
+
+#[test]
+fn adaptive_time_step_respects_its_bounds() {
+    let mut world = Scene::<Vec2>::dam_break(2000).build().unwrap();
+    let h = world.params.support_radius;
+    let c = world.solver.sound_speed();
+    let mut previous_speed = 0.0f32;
+    while world.time < 0.5 {
+        let r = world.step().unwrap();
+        // The CFL bound uses the speed at the start of the step (the previous step's end).
+        assert!(r.dt <= 0.2 * h / (c + previous_speed) * (1.0 + 1e-6), "dt {} above the CFL bound", r.dt);
+        if r.max_acceleration > 0.0 {
+            assert!(r.dt <= 0.25 * (h / r.max_acceleration).sqrt() * (1.0 + 1e-6));
+        }
+        previous_speed = r.max_speed;
+    }
+}
+
+#[test]
+fn a_particle_leaving_an_open_domain_stops_the_run() {
+    let mut scene = Scene::<Vec2>::dam_break(200);
+    scene.boundary = eddy::BoundaryModel::BoxWalls;
+    let mut world = scene.build().unwrap();
+    world.walls = None;
+    world.gravity = Vec2::ZERO;
+    world.fluid.velocity[0] = Vec2::new(-5.0, 0.0);
+    let error = (0..20_000).find_map(|_| world.step().err()).expect("the particle never left");
+    println!("{error}");
+    assert!(matches!(error, SimError::Escaped { count: 1, particle: 0, .. }), "{error:?}");
+    assert!(error.to_string().contains("left the domain"));
 }

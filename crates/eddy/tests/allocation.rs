@@ -1,0 +1,52 @@
+//! The step loop does not allocate once its buffers have grown: a counting global allocator
+//! watches 100 steps of a 2D and a 3D dam break after a short run-in.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use eddy::glam::{Vec2, Vec3A};
+use eddy::{Scene, Vector};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations_during_steps<V: Vector>(particles: usize) -> usize {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    pool.install(|| {
+        let start = ALLOCATIONS.load(Ordering::SeqCst);
+        let mut world = Scene::<V>::dam_break(particles).build().unwrap();
+        assert!(ALLOCATIONS.load(Ordering::SeqCst) > start, "the counter sees the set-up's allocations");
+        for _ in 0..20 {
+            world.step().unwrap();
+        }
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        for _ in 0..100 {
+            world.step().unwrap();
+        }
+        ALLOCATIONS.load(Ordering::SeqCst) - before
+    })
+}
+
+#[test]
+fn the_step_loop_does_not_allocate() {
+    assert_eq!(allocations_during_steps::<Vec2>(5000), 0, "2D steps allocated");
+    assert_eq!(allocations_during_steps::<Vec3A>(5000), 0, "3D steps allocated");
+}
