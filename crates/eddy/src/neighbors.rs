@@ -65,9 +65,32 @@ pub enum GridError {
     },
 }
 
+/// The order of the cells, and so of the sorted particles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CellOrder {
+    /// Linear (x fastest), with cells split [`X_SPLIT`]× along x: the 3^(D−1) x-runs of a
+    /// stencil are contiguous. The default.
+    Linear,
+    /// Z-order (Morton) of cubic cells: neighbourhoods are more compact in memory, but each of
+    /// the 3^D stencil cells is a range of its own. Kept to measure against (BENCHMARKS.md).
+    Morton,
+}
+
+/// Interleaves the bits of `c` (`dim` coordinates of at most 10 bits).
+fn morton(c: [usize; 3], dim: usize) -> usize {
+    let mut key = 0usize;
+    for bit in 0..10 {
+        for (a, &x) in c.iter().enumerate().take(dim) {
+            key |= ((x >> bit) & 1) << (bit * dim + a);
+        }
+    }
+    key
+}
+
 /// A uniform grid over a box, rebuilt from the particle positions by [`Grid::sort`].
 #[derive(Debug, Clone)]
 pub struct Grid<V: Vector> {
+    order_kind: CellOrder,
     origin: V,
     cell_size: f32,
     /// Cells per unit length along each axis (x is split into [`X_SPLIT`] finer cells).
@@ -86,8 +109,15 @@ pub struct Grid<V: Vector> {
 
 impl<V: Vector> Grid<V> {
     /// A grid over the box `lo..hi` whose cells are `cell_size` along y and z and
-    /// `cell_size / X_SPLIT` along x.
+    /// `cell_size / X_SPLIT` along x, in linear order.
     pub fn new(lo: V, hi: V, cell_size: f32) -> Result<Self, GridError> {
+        Self::with_order(lo, hi, cell_size, CellOrder::Linear)
+    }
+
+    /// A grid with the given cell order (Morton grids have cubic cells of `cell_size` and at
+    /// most 1024 cells per axis).
+    pub fn with_order(lo: V, hi: V, cell_size: f32, order_kind: CellOrder) -> Result<Self, GridError> {
+        let x_split = if order_kind == CellOrder::Linear { X_SPLIT } else { 1 };
         let valid = cell_size > 0.0
             && cell_size.is_finite()
             && lo.is_finite()
@@ -98,7 +128,7 @@ impl<V: Vector> Grid<V> {
         }
         let mut dims128 = [1u128; 3];
         for (a, d) in dims128.iter_mut().enumerate().take(V::DIM) {
-            let split = if a == 0 { X_SPLIT as f32 } else { 1.0 };
+            let split = if a == 0 { x_split as f32 } else { 1.0 };
             let cells = ((hi.get(a) - lo.get(a)) * split / cell_size).floor() as f64 + 1.0;
             *d = cells.min(1e30) as u128;
         }
@@ -107,14 +137,30 @@ impl<V: Vector> Grid<V> {
             return Err(GridError::TooManyCells { cells, dims: dims128, extent: (hi - lo).to_xyz(), cell_size });
         }
         let dims = dims128.map(|d| d as usize);
-        let cells = cells as usize;
+        let cells = match order_kind {
+            CellOrder::Linear => cells as usize,
+            CellOrder::Morton => {
+                let largest = dims.iter().copied().max().unwrap_or(1);
+                if largest > 1024 {
+                    return Err(GridError::TooManyCells {
+                        cells,
+                        dims: dims128,
+                        extent: (hi - lo).to_xyz(),
+                        cell_size,
+                    });
+                }
+                let bits = largest.next_power_of_two().trailing_zeros() as usize;
+                1usize << (bits * V::DIM)
+            }
+        };
         // A hair larger than asked, so that rounding in (p − origin)/cell can never put two
         // points closer than `cell_size` two cells apart.
         let cell_size = cell_size * (1.0 + 1e-5);
         Ok(Self {
+            order_kind,
             origin: lo,
             cell_size,
-            inv_cell: [X_SPLIT as f32 / cell_size, 1.0 / cell_size, 1.0 / cell_size],
+            inv_cell: [x_split as f32 / cell_size, 1.0 / cell_size, 1.0 / cell_size],
             dims,
             cell_start: vec![0; cells + 1],
             cursor: vec![0; cells + 1],
@@ -160,7 +206,10 @@ impl<V: Vector> Grid<V> {
 
     #[inline(always)]
     fn linear(&self, c: [usize; 3]) -> usize {
-        c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
+        match self.order_kind {
+            CellOrder::Linear => c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2]),
+            CellOrder::Morton => morton(c, V::DIM),
+        }
     }
 
     /// Sorts `positions` by cell with a counting sort. Afterwards [`Grid::order`] maps a sorted
@@ -234,12 +283,23 @@ impl<V: Vector> Grid<V> {
     #[inline(always)]
     pub fn for_each_run(&self, p: V, mut f: impl FnMut(Range<usize>)) {
         let (c, _) = self.cell_of(p);
-        let x0 = c[0].saturating_sub(X_SPLIT);
-        let x1 = (c[0] + X_SPLIT).min(self.dims[0] - 1);
+        let reach = if self.order_kind == CellOrder::Linear { X_SPLIT } else { 1 };
+        let x0 = c[0].saturating_sub(reach);
+        let x1 = (c[0] + reach).min(self.dims[0] - 1);
         let (z0, z1) = (c[2].saturating_sub(1), (c[2] + 1).min(self.dims[2] - 1));
         let (y0, y1) = (c[1].saturating_sub(1), (c[1] + 1).min(self.dims[1] - 1));
         for z in z0..=z1 {
             for y in y0..=y1 {
+                if self.order_kind == CellOrder::Morton {
+                    for x in x0..=x1 {
+                        let key = self.linear([x, y, z]);
+                        let (start, end) = (self.cell_start[key] as usize, self.cell_start[key + 1] as usize);
+                        if start < end {
+                            f(start..end);
+                        }
+                    }
+                    continue;
+                }
                 let start = self.cell_start[self.linear([x0, y, z])] as usize;
                 let end = self.cell_start[self.linear([x1, y, z]) + 1] as usize;
                 if start < end {
@@ -407,7 +467,13 @@ mod tests {
     /// Sorts with the grid, reorders, builds the list, and compares every query's neighbour set
     /// (as original indices) with the brute-force set.
     fn check_against_brute_force<V: Vector>(points: Vec<V>, lo: V, hi: V, radius: f32) {
-        let mut grid = Grid::new(lo, hi, radius).unwrap();
+        for order in [CellOrder::Linear, CellOrder::Morton] {
+            check_order(points.clone(), lo, hi, radius, order);
+        }
+    }
+
+    fn check_order<V: Vector>(points: Vec<V>, lo: V, hi: V, radius: f32, order_kind: CellOrder) {
+        let mut grid = Grid::with_order(lo, hi, radius, order_kind).unwrap();
         grid.sort(&points);
         let order = grid.order().to_vec();
         let mut sorted = points.clone();
@@ -420,7 +486,7 @@ mod tests {
             let mut found: Vec<usize> = list.of(k).iter().map(|&j| order[j as usize] as usize).collect();
             found.sort_unstable();
             let expected = brute_force(&points, points[original as usize], radius);
-            assert_eq!(found, expected, "neighbours of particle {original}");
+            assert_eq!(found, expected, "neighbours of particle {original} ({order_kind:?})");
         }
     }
 
