@@ -37,10 +37,10 @@ for line in open(sys.argv[1]):
     if not line.startswith("RESULT "):
         continue
     kv = dict(p.split("=", 1) for p in line.split()[1:])
-    runs[(kv["scene"], kv["threads"], kv["peer"])].append(float(kv["pps"]))
-print("\nscene   threads  salva pps (median)  eddy pps (median)  eddy/salva")
-for (scene, threads) in sorted({(s, t) for s, t, _ in runs}):
-    s = statistics.median(runs[(scene, threads, "salva")])
-    e = statistics.median(runs[(scene, threads, "eddy")])
-    print(f"{scene:7} {threads:>7}  {s:18.3e}  {e:17.3e}  {e / s:9.1f}x")
+    runs[(kv["scene"], int(kv["n"]), kv["threads"], kv["peer"])].append(float(kv["pps"]))
+print("\nscene        n  threads  salva pps (median)  eddy pps (median)  eddy/salva")
+for (scene, n, threads) in sorted({(s, n, t) for s, n, t, _ in runs}):
+    s = statistics.median(runs[(scene, n, threads, "salva")])
+    e = statistics.median(runs[(scene, n, threads, "eddy")])
+    print(f"{scene:7} {n:7} {threads:>7}  {s:18.3e}  {e:17.3e}  {e / s:9.1f}x")
 PY
