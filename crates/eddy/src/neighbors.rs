@@ -206,8 +206,14 @@ impl<V: Vector> Grid<V> {
 
     #[inline(always)]
     fn linear(&self, c: [usize; 3]) -> usize {
+        c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
+    }
+
+    /// The sort key of cell `c`.
+    #[inline(always)]
+    fn key(&self, c: [usize; 3]) -> usize {
         match self.order_kind {
-            CellOrder::Linear => c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2]),
+            CellOrder::Linear => self.linear(c),
             CellOrder::Morton => morton(c, V::DIM),
         }
     }
@@ -228,7 +234,7 @@ impl<V: Vector> Grid<V> {
             .with_min_len(1024)
             .map(|(key, &p)| {
                 let (cell, inside) = this.cell_of(p);
-                *key = this.linear(cell) as u32;
+                *key = this.key(cell) as u32;
                 usize::from(!inside)
             })
             .sum();
@@ -283,27 +289,35 @@ impl<V: Vector> Grid<V> {
     #[inline(always)]
     pub fn for_each_run(&self, p: V, mut f: impl FnMut(Range<usize>)) {
         let (c, _) = self.cell_of(p);
-        let reach = if self.order_kind == CellOrder::Linear { X_SPLIT } else { 1 };
-        let x0 = c[0].saturating_sub(reach);
-        let x1 = (c[0] + reach).min(self.dims[0] - 1);
+        if self.order_kind == CellOrder::Morton {
+            return self.for_each_morton_cell(c, f);
+        }
+        let x0 = c[0].saturating_sub(X_SPLIT);
+        let x1 = (c[0] + X_SPLIT).min(self.dims[0] - 1);
         let (z0, z1) = (c[2].saturating_sub(1), (c[2] + 1).min(self.dims[2] - 1));
         let (y0, y1) = (c[1].saturating_sub(1), (c[1] + 1).min(self.dims[1] - 1));
         for z in z0..=z1 {
             for y in y0..=y1 {
-                if self.order_kind == CellOrder::Morton {
-                    for x in x0..=x1 {
-                        let key = self.linear([x, y, z]);
-                        let (start, end) = (self.cell_start[key] as usize, self.cell_start[key + 1] as usize);
-                        if start < end {
-                            f(start..end);
-                        }
-                    }
-                    continue;
-                }
                 let start = self.cell_start[self.linear([x0, y, z])] as usize;
                 let end = self.cell_start[self.linear([x1, y, z]) + 1] as usize;
                 if start < end {
                     f(start..end);
+                }
+            }
+        }
+    }
+
+    /// The Morton variant of [`Grid::for_each_run`]: one range per stencil cell.
+    fn for_each_morton_cell(&self, c: [usize; 3], mut f: impl FnMut(Range<usize>)) {
+        let range = |a: usize| c[a].saturating_sub(1)..=(c[a] + 1).min(self.dims[a] - 1);
+        for z in range(2) {
+            for y in range(1) {
+                for x in range(0) {
+                    let key = morton([x, y, z], V::DIM);
+                    let (start, end) = (self.cell_start[key] as usize, self.cell_start[key + 1] as usize);
+                    if start < end {
+                        f(start..end);
+                    }
                 }
             }
         }
@@ -362,17 +376,33 @@ impl NeighborList {
 
     /// Finds, for every query position, the points bound to `grid` closer than `radius`
     /// (r² < radius², with r² summed over the axes in order as [`distance_squared`] does), in
-    /// parallel. Candidates are tested in chunks of coordinates that the compiler vectorises into
-    /// a bit mask of hits, and only the hits are appended. Deterministic: the order does not depend on the thread count.
-    pub fn build<V: Vector>(&mut self, grid: &Grid<V>, queries: &[V], radius: f32) {
+    /// parallel, and sets `sums[i]` = Σ_j weight(j, r²) over query i's neighbours (a kernel sum,
+    /// folded in while the pair's r² is at hand). Candidates are tested in chunks of
+    /// coordinates that the compiler vectorises into a bit mask of hits, and only the hits are
+    /// appended. Deterministic: the order does not depend on the thread count.
+    pub fn build<V: Vector>(
+        &mut self,
+        grid: &Grid<V>,
+        queries: &[V],
+        radius: f32,
+        sums: &mut [f32],
+        weight: impl Fn(usize, f32) -> f32 + Sync,
+    ) {
         if V::DIM == 2 {
-            self.build_chunked::<V, 12>(grid, queries, radius)
+            self.build_chunked::<V, 12>(grid, queries, radius, sums, weight)
         } else {
-            self.build_chunked::<V, 24>(grid, queries, radius)
+            self.build_chunked::<V, 24>(grid, queries, radius, sums, weight)
         }
     }
 
-    fn build_chunked<V: Vector, const CHUNK: usize>(&mut self, grid: &Grid<V>, queries: &[V], radius: f32) {
+    fn build_chunked<V: Vector, const CHUNK: usize>(
+        &mut self,
+        grid: &Grid<V>,
+        queries: &[V],
+        radius: f32,
+        sums: &mut [f32],
+        weight: impl Fn(usize, f32) -> f32 + Sync,
+    ) {
         let n = queries.len();
         let r2max = radius * radius;
         let [xs, ys, zs] = &grid.coordinates;
@@ -389,11 +419,13 @@ impl NeighborList {
             self.indices
                 .par_chunks_mut(stride)
                 .zip(self.counts.par_iter_mut())
+                .zip(sums.par_iter_mut())
                 .zip(queries.par_iter())
                 .with_min_len(64)
-                .for_each(|((slots, count), &q)| {
+                .for_each(|(((slots, count), sum), &q)| {
                     let (qx, qy, qz) = (q.get(0), q.get(1), if V::DIM == 3 { q.get(2) } else { 0.0 });
                     let mut c = 0usize;
+                    let mut total = 0.0f32;
                     grid.for_each_run(q, |run| {
                         let mut start = run.start;
                         while start < run.end {
@@ -423,6 +455,7 @@ impl NeighborList {
                             while mask != 0 {
                                 let t = mask.trailing_zeros() as usize;
                                 slots[c.min(capacity)] = (start + t) as u32;
+                                total += weight(start + t, r2[t]);
                                 c += 1;
                                 mask &= mask - 1;
                             }
@@ -430,6 +463,7 @@ impl NeighborList {
                         }
                     });
                     *count = c as u32;
+                    *sum = total;
                 });
             let max = self.max_count();
             if max <= capacity {
@@ -481,12 +515,14 @@ mod tests {
         reorder(&mut sorted, &mut scratch, &order);
         grid.bind(&sorted);
         let mut list = NeighborList::new();
-        list.build(&grid, &sorted, radius);
+        let mut counted = vec![0.0; sorted.len()];
+        list.build(&grid, &sorted, radius, &mut counted, |_, _| 1.0);
         for (k, &original) in order.iter().enumerate() {
             let mut found: Vec<usize> = list.of(k).iter().map(|&j| order[j as usize] as usize).collect();
             found.sort_unstable();
             let expected = brute_force(&points, points[original as usize], radius);
             assert_eq!(found, expected, "neighbours of particle {original} ({order_kind:?})");
+            assert_eq!(counted[k] as usize, expected.len());
         }
     }
 

@@ -220,28 +220,14 @@ impl Muller2003 {
     ) {
         let h = self.support_radius;
         let n = fluid.len();
-        // The candidate scan only builds the lists (3^D cells hold ~8× more candidates than
-        // neighbours in 3D); the kernel is evaluated over the lists afterwards.
+        // The kernel is evaluated for the hits of the candidate scan only (the 3^D cells hold
+        // ~6× more candidates than neighbours in 3D).
         scratch.boundary_density.resize(n, 0.0);
-        scratch.fluid.build(grid, &fluid.position, h);
-        scratch.boundary.build(boundary_grid, &fluid.position, h);
-        let (x, bx, psi) = (&fluid.position, &boundary.position, &boundary.psi);
-        let (fluid_lists, boundary_lists) = (&scratch.fluid, &scratch.boundary);
-        fluid
-            .density
-            .par_iter_mut()
-            .zip(scratch.boundary_density.par_iter_mut())
-            .enumerate()
-            .with_min_len(256)
-            .for_each(|(i, (rho, rho_b))| {
-                let xi = x[i];
-                *rho = fluid_lists.of(i).iter().map(|&j| kernel.density((xi - x[j as usize]).length_squared())).sum();
-                *rho_b = boundary_lists
-                    .of(i)
-                    .iter()
-                    .map(|&b| psi[b as usize] * kernel.density((xi - bx[b as usize]).length_squared()))
-                    .sum();
-            });
+        let psi = &boundary.psi;
+        scratch.fluid.build(grid, &fluid.position, h, &mut fluid.density, |_, r2| kernel.density(r2));
+        scratch.boundary.build(boundary_grid, &fluid.position, h, &mut scratch.boundary_density, |b, r2| {
+            psi[b] * kernel.density(r2)
+        });
         let mass = fluid.mass;
         let rest = self.rest_density;
         let eos = self.options.equation_of_state;
