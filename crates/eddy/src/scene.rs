@@ -73,6 +73,9 @@ pub struct Scene<V: Vector> {
     pub restitution: f32,
     /// Seconds over which gravity is ramped up (0 = at once); see [`World::gravity_ramp`].
     pub gravity_ramp: f64,
+    /// Verlet skin of the neighbour lists (fraction of the support radius); see
+    /// [`World::with_skin`].
+    pub neighbor_skin: f32,
 }
 
 impl<V: Vector> Scene<V> {
@@ -97,6 +100,7 @@ impl<V: Vector> Scene<V> {
             time_step: None,
             restitution: 0.0,
             gravity_ramp: 0.0,
+            neighbor_skin: crate::world::DEFAULT_SKIN,
         }
     }
 
@@ -238,6 +242,9 @@ impl<V: Vector> Scene<V> {
             self.domain_hi + margin,
         )?;
         world.gravity_ramp = self.gravity_ramp;
+        if self.neighbor_skin != world.skin() {
+            world = world.with_skin(self.neighbor_skin)?;
+        }
         Ok(world)
     }
 }

@@ -9,9 +9,13 @@ use crate::error::{SimError, BLOW_UP_HINT};
 use crate::fluid::Fluid;
 use crate::neighbors::{reorder, Grid};
 use crate::params::Parameters;
-use crate::solver::muller2003::Neighborhoods;
+use crate::solver::muller2003::{NeighborSearch, Neighborhoods};
 use crate::solver::{Muller2003, TimeStep};
 use crate::vector::Vector;
+
+/// The default Verlet skin of the neighbour lists (fraction of the support radius), chosen by
+/// measurement (BENCHMARKS.md).
+pub const DEFAULT_SKIN: f32 = 0.1;
 
 /// The largest displacement per step, in support radii, before the run is stopped as a CFL
 /// violation.
@@ -86,6 +90,11 @@ pub struct World<V: Vector> {
     /// Müller's box walls, if the container has them; `None` means open sides, and a particle
     /// leaving the grid's box stops the run.
     pub walls: Option<BoxWalls<V>>,
+    /// Verlet skin of the neighbour lists, as a fraction of the support radius (see
+    /// [`World::with_skin`]).
+    skin: f32,
+    /// Steps whose neighbour lists were rebuilt.
+    pub rebuilds: u64,
     /// Simulated time [s].
     pub time: f64,
     /// Steps taken.
@@ -97,6 +106,8 @@ pub struct World<V: Vector> {
     grid_lo: V,
     grid_hi: V,
     neighborhoods: Neighborhoods,
+    /// Positions at the last list build (in the current particle order); `None` = no lists yet.
+    reference: Option<Vec<V>>,
     xsph: Vec<V>,
     scratch_vectors: Vec<V>,
     scratch_ids: Vec<u32>,
@@ -140,18 +151,9 @@ impl<V: Vector> World<V> {
         grid_lo: V,
         grid_hi: V,
     ) -> Result<Self, crate::error::SetupError> {
-        // Cells of half the support radius: see `neighbors`.
-        let cell = params.support_radius;
-        let grid = Grid::new(grid_lo, grid_hi, cell)?;
-        let mut boundary_grid = Grid::new(grid_lo, grid_hi, cell)?;
+        let skin = DEFAULT_SKIN;
         let mut boundary = boundary;
-        boundary_grid.sort(&boundary.position);
-        let order = boundary_grid.order().to_vec();
-        let mut scratch = Vec::new();
-        reorder(&mut boundary.position, &mut scratch, &order);
-        let mut psi_scratch = Vec::new();
-        reorder(&mut boundary.psi, &mut psi_scratch, &order);
-        boundary_grid.bind(&boundary.position);
+        let (grid, boundary_grid) = Self::grids(grid_lo, grid_hi, params.support_radius * (1.0 + skin), &mut boundary)?;
         Ok(Self {
             fluid,
             boundary,
@@ -161,6 +163,8 @@ impl<V: Vector> World<V> {
             gravity_ramp: 0.0,
             time_step,
             walls,
+            skin,
+            rebuilds: 0,
             time: 0.0,
             step: 0,
             timings: PhaseTimes::default(),
@@ -169,10 +173,57 @@ impl<V: Vector> World<V> {
             grid_lo,
             grid_hi,
             neighborhoods: Neighborhoods::default(),
+            reference: None,
             xsph: Vec::new(),
             scratch_vectors: Vec::new(),
             scratch_ids: Vec::new(),
         })
+    }
+
+    /// Grids whose cells fit the search radius `radius`; the boundary is sorted and bound once.
+    fn grids(
+        lo: V,
+        hi: V,
+        radius: f32,
+        boundary: &mut BoundaryParticles<V>,
+    ) -> Result<(Grid<V>, Grid<V>), crate::error::SetupError> {
+        let grid = Grid::new(lo, hi, radius)?;
+        let mut boundary_grid = Grid::new(lo, hi, radius)?;
+        boundary_grid.sort(&boundary.position);
+        let order = boundary_grid.order().to_vec();
+        let mut scratch = Vec::new();
+        reorder(&mut boundary.position, &mut scratch, &order);
+        let mut psi_scratch = Vec::new();
+        reorder(&mut boundary.psi, &mut psi_scratch, &order);
+        boundary_grid.bind(&boundary.position);
+        Ok((grid, boundary_grid))
+    }
+
+    /// Sets the Verlet skin of the neighbour lists, as a fraction of the support radius h: the
+    /// lists hold every pair closer than h·(1 + skin), and they are rebuilt (with the particles
+    /// re-sorted along the grid) only when some particle has moved half the skin since the last
+    /// build. 0 rebuilds every step. Larger skins rebuild less often but evaluate more pairs
+    /// (BENCHMARKS.md). The grids are rebuilt for the new search radius.
+    pub fn with_skin(mut self, skin: f32) -> Result<Self, crate::error::SetupError> {
+        if !(0.0..=1.0).contains(&skin) {
+            return Err(crate::error::SetupError::InvalidParameter {
+                field: "neighbor_skin",
+                value: skin,
+                allowed: "a fraction of the support radius between 0 and 1",
+            });
+        }
+        let radius = self.params.support_radius * (1.0 + skin);
+        let (grid, boundary_grid) = Self::grids(self.grid_lo, self.grid_hi, radius, &mut self.boundary)?;
+        self.grid = grid;
+        self.boundary_grid = boundary_grid;
+        self.skin = skin;
+        self.reference = None;
+        Ok(self)
+    }
+
+    /// The Verlet skin (fraction of the support radius).
+    pub fn skin(&self) -> f32 {
+        self.skin
     }
 
     /// The neighbour lists of the last step (fluid and boundary neighbours of each particle).
@@ -190,12 +241,43 @@ impl<V: Vector> World<V> {
         self.grid.bind(&self.fluid.position);
     }
 
+    /// Whether the neighbour lists must be rebuilt: none yet, a different particle count, or a
+    /// particle that moved half the skin since the last build (then a pair that was farther
+    /// apart than h·(1 + skin) may have come within h).
+    fn lists_stale(&self) -> bool {
+        let Some(reference) = &self.reference else { return true };
+        if reference.len() != self.fluid.len() || self.skin == 0.0 {
+            return true;
+        }
+        let limit = 0.5 * self.skin * self.params.support_radius;
+        let drift2 = reference
+            .par_iter()
+            .zip(self.fluid.position.par_iter())
+            .with_min_len(4096)
+            .map(|(&a, &b)| (b - a).length_squared())
+            .reduce(|| 0.0, f32::max);
+        drift2.is_nan() || drift2 >= limit * limit
+    }
+
     /// Advances the world by one time step, in the current rayon pool.
     pub fn step(&mut self) -> Result<StepReport, SimError> {
         let start = Instant::now();
-        self.sort_fluid();
+        let rebuild = self.lists_stale();
+        if rebuild {
+            self.sort_fluid();
+            let mut reference = self.reference.take().unwrap_or_default();
+            reference.clear();
+            reference.extend_from_slice(&self.fluid.position);
+            self.reference = Some(reference);
+            self.rebuilds += 1;
+        }
         let sorted = Instant::now();
-        self.solver.density(&mut self.fluid, &self.grid, &self.boundary, &self.boundary_grid, &mut self.neighborhoods);
+        let search = rebuild.then_some(NeighborSearch {
+            fluid: &self.grid,
+            boundary: &self.boundary_grid,
+            radius: self.params.support_radius * (1.0 + self.skin),
+        });
+        self.solver.density(&mut self.fluid, &self.boundary, &mut self.neighborhoods, search);
         let densities = Instant::now();
         let gravity = self.current_gravity();
         self.solver.forces(&mut self.fluid, &self.boundary, &self.neighborhoods, gravity, &mut self.xsph);

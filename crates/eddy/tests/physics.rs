@@ -369,3 +369,34 @@ fn a_particle_leaving_an_open_domain_stops_the_run() {
     assert!(matches!(error, SimError::Escaped { count: 1, particle: 0, .. }), "{error:?}");
     assert!(error.to_string().contains("left the domain"));
 }
+
+#[test]
+fn verlet_skin_lists_match_rebuilding_every_step() {
+    // Neighbour lists with a skin are rebuilt only when a particle has moved half the skin; the
+    // trajectory must match lists rebuilt every step up to summation order. Rounding differences
+    // grow chaotically (about 2× per 100 steps here), so the comparison is over the first 200
+    // steps, where they stay far below what one missed neighbour would cause.
+    let run = |skin: f32| {
+        let mut scene = Scene::<Vec2>::dam_break(2000);
+        scene.neighbor_skin = skin;
+        let mut world = scene.build().unwrap();
+        let mut snapshots = Vec::new();
+        for step in 1..=1000 {
+            world.step().unwrap();
+            if [50, 100, 200].contains(&step) {
+                snapshots.push(world.fluid.positions_by_id());
+            }
+        }
+        (snapshots, world.rebuilds, world.params.spacing)
+    };
+    let (every, rebuilds_every, dx) = run(0.0);
+    let (skinned, rebuilds_skinned, _) = run(0.1);
+    assert_eq!(rebuilds_every, 1000);
+    assert!(rebuilds_skinned > 1 && rebuilds_skinned < 500, "{rebuilds_skinned} rebuilds in 1000 steps");
+    for (k, (a, b)) in every.iter().zip(&skinned).enumerate() {
+        let worst = a.iter().zip(b).map(|(a, b)| (*a - *b).length()).fold(0.0f32, f32::max);
+        println!("skin 0.1 vs rebuilt lists, snapshot {k}: largest deviation {:.2e} dx", worst / dx);
+        assert!(worst < 1e-3 * dx, "trajectories differ by {} dx", worst / dx);
+    }
+    println!("skin 0.1: {rebuilds_skinned} rebuilds in 1000 steps");
+}

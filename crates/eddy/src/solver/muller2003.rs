@@ -25,7 +25,7 @@ use rayon::prelude::*;
 use crate::boundary::BoundaryParticles;
 use crate::fluid::Fluid;
 use crate::kernel::{KernelChoice, KernelPair, Viscosity};
-use crate::neighbors::{Grid, NeighborList};
+use crate::neighbors::{distance_squared, Grid, NeighborList};
 use crate::params::Parameters;
 use crate::vector::Vector;
 
@@ -141,6 +141,17 @@ impl Muller2003Options {
     }
 }
 
+/// Where to search for neighbours when the lists are rebuilt.
+#[derive(Debug, Clone, Copy)]
+pub struct NeighborSearch<'a, V: Vector> {
+    /// The fluid's grid (fluid sorted by it and bound to it).
+    pub fluid: &'a Grid<V>,
+    /// The boundary's grid (boundary bound to it).
+    pub boundary: &'a Grid<V>,
+    /// The search radius: the support radius plus the skin.
+    pub radius: f32,
+}
+
 /// The scratch space of the density and force passes, kept between steps.
 #[derive(Debug, Clone, Default)]
 pub struct Neighborhoods {
@@ -193,19 +204,20 @@ impl Muller2003 {
         self.options.viscosity / self.rest_density + artificial
     }
 
-    /// Density (fluid and boundary) and pressure of every fluid particle; fills the neighbour
-    /// lists the force pass reuses. The fluid must be sorted by `grid` and bound to it
-    /// ([`Grid::bind`]), and the boundary bound to `boundary_grid`.
+    /// Density (fluid and boundary) and pressure of every fluid particle. With `search`, the
+    /// neighbour lists are rebuilt first (the fluid sorted by and bound to `search.fluid`, the
+    /// boundary bound to `search.boundary`) with the density folded into the candidate scan;
+    /// without, the stored lists are reused (they hold every pair closer than the search radius
+    /// they were built with, and the kernel vanishes beyond the support).
     pub fn density<V: Vector>(
         &self,
         fluid: &mut Fluid<V>,
-        grid: &Grid<V>,
         boundary: &BoundaryParticles<V>,
-        boundary_grid: &Grid<V>,
         scratch: &mut Neighborhoods,
+        search: Option<NeighborSearch<'_, V>>,
     ) {
         crate::with_kernel_pair!(self.kernel, self.support_radius, self.dimension, |k| {
-            self.density_with(&k, fluid, grid, boundary, boundary_grid, scratch)
+            self.density_with(&k, fluid, boundary, scratch, search)
         })
     }
 
@@ -213,21 +225,40 @@ impl Muller2003 {
         &self,
         kernel: &K,
         fluid: &mut Fluid<V>,
-        grid: &Grid<V>,
         boundary: &BoundaryParticles<V>,
-        boundary_grid: &Grid<V>,
         scratch: &mut Neighborhoods,
+        search: Option<NeighborSearch<'_, V>>,
     ) {
-        let h = self.support_radius;
         let n = fluid.len();
-        // The kernel is evaluated for the hits of the candidate scan only (the 3^D cells hold
-        // ~6× more candidates than neighbours in 3D).
         scratch.boundary_density.resize(n, 0.0);
         let psi = &boundary.psi;
-        scratch.fluid.build(grid, &fluid.position, h, &mut fluid.density, |_, r2| kernel.density(r2));
-        scratch.boundary.build(boundary_grid, &fluid.position, h, &mut scratch.boundary_density, |b, r2| {
-            psi[b] * kernel.density(r2)
-        });
+        if let Some(search) = search {
+            // The kernel is evaluated for the hits of the candidate scan only (the 3^D cells
+            // hold ~6× more candidates than neighbours in 3D).
+            let r = search.radius;
+            scratch.fluid.build(search.fluid, &fluid.position, r, &mut fluid.density, |_, r2| kernel.density(r2));
+            scratch.boundary.build(search.boundary, &fluid.position, r, &mut scratch.boundary_density, |b, r2| {
+                psi[b] * kernel.density(r2)
+            });
+        } else {
+            let (x, bx) = (&fluid.position, &boundary.position);
+            let (fluid_lists, boundary_lists) = (&scratch.fluid, &scratch.boundary);
+            fluid
+                .density
+                .par_iter_mut()
+                .zip(scratch.boundary_density.par_iter_mut())
+                .enumerate()
+                .with_min_len(256)
+                .for_each(|(i, (rho, rho_b))| {
+                    let xi = x[i];
+                    *rho = fluid_lists.of(i).iter().map(|&j| kernel.density(distance_squared(xi, x[j as usize]))).sum();
+                    *rho_b = boundary_lists
+                        .of(i)
+                        .iter()
+                        .map(|&b| psi[b as usize] * kernel.density(distance_squared(xi, bx[b as usize])))
+                        .sum();
+                });
+        }
         let mass = fluid.mass;
         let rest = self.rest_density;
         let eos = self.options.equation_of_state;
