@@ -24,8 +24,11 @@ fn bench_scene<V: Vector>(c: &mut Criterion, name: &str, particles: usize) {
     let mut group = c.benchmark_group(name);
     group.throughput(Throughput::Elements(n as u64));
     group.sample_size(if n > 50_000 { 10 } else { 20 });
-    let (lo, hi) = (V::splat(-0.2), V::from_fn(|a| [4.2, 3.2, 1.2][a]));
-    let mut grid = Grid::new(lo, hi, world.params.support_radius).expect("grid");
+    // The world's own grid box: the tank plus a margin of boundary layers and one radius.
+    let tank = if V::DIM == 2 { [4.0, 3.0, 0.0] } else { [2.0, 1.5, 1.0] };
+    let margin = 3.0 * world.params.support_radius;
+    let (lo, hi) = (V::splat(-margin), V::from_fn(|a| tank[a] + margin));
+    let mut grid = Grid::new(lo, hi, world.params.support_radius * (1.0 + world.skin())).expect("grid");
     group.bench_function(BenchmarkId::new("grid_sort", n), |b| b.iter(|| grid.sort(&world.fluid.position)));
     group.bench_function(BenchmarkId::new("step", n), |b| b.iter(|| world.step().expect("step")));
     group.finish();

@@ -60,10 +60,13 @@ pub struct StepReport {
     pub mean_density_error: f32,
     /// Particles pushed back by the box walls in this step.
     pub wall_contacts: usize,
-    /// Fluid–fluid pairs within the support radius (self pairs included).
+    /// Fluid–fluid pairs evaluated: those of the neighbour lists, within the support radius
+    /// plus the skin (self pairs included).
     pub fluid_pairs: usize,
-    /// Fluid–boundary pairs within the support radius.
+    /// Fluid–boundary pairs evaluated (within the support radius plus the skin).
     pub boundary_pairs: usize,
+    /// Whether this step rebuilt the neighbour lists.
+    pub rebuilt: bool,
     /// Particles outside the neighbour grid's box (clamped into its border cells).
     pub outside_grid: usize,
 }
@@ -282,7 +285,7 @@ impl<V: Vector> World<V> {
         let gravity = self.current_gravity();
         self.solver.forces(&mut self.fluid, &self.boundary, &self.neighborhoods, gravity, &mut self.xsph);
         let forces = Instant::now();
-        let report = self.integrate();
+        let report = self.integrate().map(|r| StepReport { rebuilt: rebuild, ..r });
         let done = Instant::now();
         self.timings.neighbor_search += sorted - start;
         self.timings.density += densities - sorted;
@@ -414,6 +417,7 @@ impl<V: Vector> World<V> {
             fluid_pairs: self.neighborhoods.fluid.pair_count(),
             boundary_pairs: self.neighborhoods.boundary.pair_count(),
             outside_grid: self.grid.outside(),
+            rebuilt: false,
         })
     }
 
