@@ -289,28 +289,17 @@ impl Muller2003 {
         gravity: V,
         xsph: &mut Vec<V>,
     ) {
+        // Monomorphic in the kernels, the pressure form and the lane count (2D particles have
+        // ~10 neighbours, 3D ~30).
+        let symmetric = self.options.pressure_force == PressureForce::Symmetric;
         crate::with_kernel_pair!(self.kernel, self.support_radius, self.dimension, |k| {
-            self.forces_with(&k, fluid, boundary, scratch, gravity, xsph)
+            match (symmetric, V::DIM) {
+                (true, 2) => self.forces_generic::<V, _, true, 4>(&k, fluid, boundary, scratch, gravity, xsph),
+                (true, _) => self.forces_generic::<V, _, true, 8>(&k, fluid, boundary, scratch, gravity, xsph),
+                (false, 2) => self.forces_generic::<V, _, false, 4>(&k, fluid, boundary, scratch, gravity, xsph),
+                (false, _) => self.forces_generic::<V, _, false, 8>(&k, fluid, boundary, scratch, gravity, xsph),
+            }
         })
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn forces_with<V: Vector, K: KernelPair>(
-        &self,
-        kernel: &K,
-        fluid: &mut Fluid<V>,
-        boundary: &BoundaryParticles<V>,
-        scratch: &Neighborhoods,
-        gravity: V,
-        xsph: &mut Vec<V>,
-    ) {
-        // Lanes: 2D particles have ~10 neighbours, 3D ~30.
-        match (self.options.pressure_force == PressureForce::Symmetric, V::DIM) {
-            (true, 2) => self.forces_generic::<V, K, true, 4>(kernel, fluid, boundary, scratch, gravity, xsph),
-            (true, _) => self.forces_generic::<V, K, true, 8>(kernel, fluid, boundary, scratch, gravity, xsph),
-            (false, 2) => self.forces_generic::<V, K, false, 4>(kernel, fluid, boundary, scratch, gravity, xsph),
-            (false, _) => self.forces_generic::<V, K, false, 8>(kernel, fluid, boundary, scratch, gravity, xsph),
-        }
     }
 
     /// The force pass, monomorphic in the kernels and the pressure form. Per-particle factors
