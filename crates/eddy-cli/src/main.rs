@@ -54,7 +54,7 @@ fn run() -> anyhow::Result<()> {
     let t = world.timings;
     println!("summary");
     println!("  particles            {n}");
-    println!("  steps                {steps}");
+    println!("  steps                {steps} (neighbour lists rebuilt in {})", world.rebuilds);
     println!("  simulated time       {:.3} s", world.time);
     println!("  wall time            {wall:.2} s");
     println!("  particle-steps/s     {:.3e}", n as f64 * steps as f64 / wall);

@@ -7,7 +7,7 @@
 //! ```
 //!
 //! Arguments: scene (`dam2d` or `dam3d`), target particle count, timed steps (after 10 warm-up
-//! steps), and optionally a simulated time [s] to run to before the warm-up, to time the flow
+//! steps), and optionally a simulated time (s) to run to before the warm-up, to time the flow
 //! later on (the peers' window is the first steps, where the fluid barely moves and eddy's
 //! neighbour lists are never rebuilt). `rebuilds` counts the timed steps that rebuilt them.
 //! `pps` = fluid particles × steps / seconds; `pips` = pair interactions evaluated per second

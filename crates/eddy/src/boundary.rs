@@ -100,7 +100,7 @@ impl<V: Vector> BoxWalls<V> {
 pub struct BoundaryParticles<V: Vector> {
     /// Positions.
     pub position: Vec<V>,
-    /// ψ_b = ρ0 V_b [kg], the mass each boundary particle stands for.
+    /// ψ_b = ρ0 V_b (kg), the mass each boundary particle stands for.
     pub psi: Vec<f32>,
 }
 

@@ -60,7 +60,7 @@ pub enum SimError {
     NonFinite {
         /// Step number.
         step: u64,
-        /// Simulated time [s].
+        /// Simulated time (s).
         time: f64,
         /// Id of the first bad particle.
         particle: u32,
@@ -78,11 +78,11 @@ pub enum SimError {
     CflViolation {
         /// Step number.
         step: u64,
-        /// Simulated time [s].
+        /// Simulated time (s).
         time: f64,
-        /// Time step [s].
+        /// Time step (s).
         dt: f32,
-        /// Largest speed [m/s].
+        /// Largest speed (m/s).
         speed: f32,
         /// Displacement in support radii.
         fraction: f32,
@@ -100,15 +100,15 @@ pub enum SimError {
     TimeStepTooSmall {
         /// Step number.
         step: u64,
-        /// Simulated time [s].
+        /// Simulated time (s).
         time: f64,
-        /// The stable step [s].
+        /// The stable step (s).
         required: f32,
-        /// The allowed minimum [s].
+        /// The allowed minimum (s).
         minimum: f32,
-        /// Largest speed [m/s].
+        /// Largest speed (m/s).
         speed: f32,
-        /// Largest acceleration [m/s²].
+        /// Largest acceleration (m/s²).
         acceleration: f32,
         /// What to change.
         hint: &'static str,
@@ -121,7 +121,7 @@ pub enum SimError {
     Escaped {
         /// Step number.
         step: u64,
-        /// Simulated time [s].
+        /// Simulated time (s).
         time: f64,
         /// Number of particles outside.
         count: usize,

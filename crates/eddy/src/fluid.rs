@@ -6,19 +6,19 @@ use crate::vector::Vector;
 /// (which changes every step); [`Fluid::id`] is the particle's original index and never changes.
 #[derive(Debug, Clone)]
 pub struct Fluid<V: Vector> {
-    /// Positions x [m].
+    /// Positions x (m).
     pub position: Vec<V>,
-    /// Velocities v [m/s].
+    /// Velocities v (m/s).
     pub velocity: Vec<V>,
-    /// Accelerations a [m/s²] of the last step.
+    /// Accelerations a (m/s²) of the last step.
     pub acceleration: Vec<V>,
-    /// SPH densities ρ [kg/m³] of the last step.
+    /// SPH densities ρ (kg/m³) of the last step.
     pub density: Vec<f32>,
-    /// Pressures p [Pa] of the last step.
+    /// Pressures p (Pa) of the last step.
     pub pressure: Vec<f32>,
     /// Original index of each particle.
     pub id: Vec<u32>,
-    /// Mass of every particle [kg].
+    /// Mass of every particle (kg).
     pub mass: f32,
 }
 
@@ -52,12 +52,12 @@ impl<V: Vector> Fluid<V> {
         self.len() as f64 * self.mass as f64
     }
 
-    /// Kinetic energy Σ ½ m |v|² [J].
+    /// Kinetic energy Σ ½ m |v|² (J).
     pub fn kinetic_energy(&self) -> f64 {
         0.5 * self.mass as f64 * self.velocity.iter().map(|v| v.length_squared() as f64).sum::<f64>()
     }
 
-    /// Potential energy −Σ m g·x in the acceleration field `gravity` [J].
+    /// Potential energy −Σ m g·x in the acceleration field `gravity` (J).
     pub fn potential_energy(&self, gravity: V) -> f64 {
         -(self.mass as f64) * self.position.iter().map(|&x| gravity.dot(x) as f64).sum::<f64>()
     }

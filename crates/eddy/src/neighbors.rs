@@ -486,7 +486,7 @@ pub fn distance_squared<V: Vector>(a: V, b: V) -> f32 {
     sum
 }
 
-/// All-pairs reference: the indices `j` with |p − points[j]|² < radius², ascending.
+/// All-pairs reference: the indices `j` with `|p − points[j]|² < radius²`, ascending.
 pub fn brute_force<V: Vector>(points: &[V], p: V, radius: f32) -> Vec<usize> {
     let r2max = radius * radius;
     (0..points.len()).filter(|&j| distance_squared(p, points[j]) < r2max).collect()

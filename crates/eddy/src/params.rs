@@ -11,13 +11,13 @@ use crate::kernel::{KernelChoice, KernelPair};
 pub struct ParameterInputs {
     /// Dimension, 2 or 3.
     pub dimension: usize,
-    /// Initial particle spacing dx [m].
+    /// Initial particle spacing dx (m).
     pub spacing: f32,
-    /// Rest density ρ0 [kg/m³].
+    /// Rest density ρ0 (kg/m³).
     pub rest_density: f32,
-    /// Magnitude of gravity |g| [m/s²].
+    /// Magnitude of gravity |g| (m/s²).
     pub gravity: f32,
-    /// Height H of the fluid column [m] (sets the speed of sound).
+    /// Height H of the fluid column (m) (sets the speed of sound).
     pub fluid_height: f32,
     /// Support radius in spacings, h/dx.
     pub support_ratio: f32,
@@ -49,17 +49,17 @@ impl ParameterInputs {
 pub struct Parameters {
     /// Dimension, 2 or 3.
     pub dimension: usize,
-    /// Initial particle spacing dx [m].
+    /// Initial particle spacing dx (m).
     pub spacing: f32,
-    /// Support radius h [m].
+    /// Support radius h (m).
     pub support_radius: f32,
     /// The kernels.
     pub kernel: KernelChoice,
-    /// Rest density ρ0 [kg/m³].
+    /// Rest density ρ0 (kg/m³).
     pub rest_density: f32,
-    /// Particle mass m [kg]: the initial lattice sits exactly at ρ0.
+    /// Particle mass m (kg): the initial lattice sits exactly at ρ0.
     pub mass: f32,
-    /// Numerical speed of sound c0 [m/s].
+    /// Numerical speed of sound c0 (m/s).
     pub sound_speed: f32,
     /// Neighbours (self included) of a particle in the full initial lattice.
     pub lattice_neighbors: usize,

@@ -33,7 +33,7 @@ pub enum SolverChoice {
     SeedExact {
         /// Gas stiffness k.
         stiffness: f32,
-        /// Dynamic viscosity μ [Pa·s].
+        /// Dynamic viscosity μ (Pa·s).
         viscosity: f32,
     },
     /// Explicit options.
@@ -47,7 +47,7 @@ pub struct Scene<V: Vector> {
     pub domain_lo: V,
     /// Upper corner of the container.
     pub domain_hi: V,
-    /// Particle spacing dx [m].
+    /// Particle spacing dx (m).
     pub spacing: f32,
     /// Fluid blocks (lower, upper corner), filled on the lattice `domain_lo + (i + ½)dx`.
     pub fluid_blocks: Vec<(V, V)>,
@@ -55,9 +55,9 @@ pub struct Scene<V: Vector> {
     pub obstacles: Vec<Shape<V>>,
     /// Wall model of the container.
     pub boundary: BoundaryModel,
-    /// Rest density ρ0 [kg/m³].
+    /// Rest density ρ0 (kg/m³).
     pub rest_density: f32,
-    /// Gravity [m/s²].
+    /// Gravity (m/s²).
     pub gravity: V,
     /// Support radius in spacings.
     pub support_ratio: f32,
@@ -118,7 +118,7 @@ impl<V: Vector> Scene<V> {
         }
     }
 
-    /// Height of the fluid above the container floor [m] (the highest block top).
+    /// Height of the fluid above the container floor (m) (the highest block top).
     pub fn fluid_height(&self) -> f32 {
         self.fluid_blocks.iter().map(|(_, hi)| hi.up() - self.domain_lo.up()).fold(0.0, f32::max)
     }

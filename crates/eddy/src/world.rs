@@ -46,13 +46,13 @@ impl PhaseTimes {
 pub struct StepReport {
     /// Number of the step just taken (1 for the first).
     pub step: u64,
-    /// Simulated time after the step [s].
+    /// Simulated time after the step (s).
     pub time: f64,
-    /// The step size [s].
+    /// The step size (s).
     pub dt: f32,
-    /// Largest speed after the step [m/s].
+    /// Largest speed after the step (m/s).
     pub max_speed: f32,
-    /// Largest acceleration of the step [m/s²].
+    /// Largest acceleration of the step (m/s²).
     pub max_acceleration: f32,
     /// Largest (ρ − ρ0)/ρ0.
     pub max_density_error: f32,
@@ -82,7 +82,7 @@ pub struct World<V: Vector> {
     pub params: Parameters,
     /// The solver.
     pub solver: Muller2003,
-    /// Gravity [m/s²].
+    /// Gravity (m/s²).
     pub gravity: V,
     /// Gravity is ramped up smoothly over this many seconds, g(t) = g·½(sin(π(t/T − ½)) + 1)
     /// (as PySPH's hydrostatic tank after Adami et al. 2012), so that a fluid at rest settles
@@ -98,7 +98,7 @@ pub struct World<V: Vector> {
     skin: f32,
     /// Steps whose neighbour lists were rebuilt.
     pub rebuilds: u64,
-    /// Simulated time [s].
+    /// Simulated time (s).
     pub time: f64,
     /// Steps taken.
     pub step: u64,
@@ -430,7 +430,7 @@ impl<V: Vector> World<V> {
         self.gravity * (0.5 * (phase.sin() + 1.0)) as f32
     }
 
-    /// Steps until the simulated time reaches `end` [s]; returns the last report.
+    /// Steps until the simulated time reaches `end` (s); returns the last report.
     pub fn run_until(&mut self, end: f64) -> Result<Option<StepReport>, SimError> {
         let mut last = None;
         while self.time < end {
@@ -439,7 +439,7 @@ impl<V: Vector> World<V> {
         Ok(last)
     }
 
-    /// Kinetic plus potential energy of the fluid [J].
+    /// Kinetic plus potential energy of the fluid (J).
     pub fn mechanical_energy(&self) -> f64 {
         self.fluid.kinetic_energy() + self.fluid.potential_energy(self.gravity)
     }

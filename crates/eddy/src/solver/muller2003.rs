@@ -1,7 +1,11 @@
 //! Weakly compressible SPH after Müller, Charypar & Gross 2003, "Particle-based fluid
 //! simulation for interactive applications" (SCA 2003) — the scheme of the seed talk.
 //!
-//! * density ρ_i = Σ_j m W_poly6(x_i − x_j) + Σ_b ψ_b W_poly6(x_i − x_b)
+//! The kernels are a [`KernelChoice`]: the paper's poly6 density with the spiky gradient
+//! (written W and ∇W_spiky below), or one kernel for both (the cubic spline by default: the
+//! paper's pair does not conserve energy, see [`KernelChoice::Muller2003`]).
+//!
+//! * density ρ_i = Σ_j m W(x_i − x_j) + Σ_b ψ_b W(x_i − x_b)
 //! * pressure p_i = k(ρ_i − ρ0) (or Tait, p = B((ρ/ρ0)^γ − 1)), optionally clamped at zero
 //! * pressure force, in one of two symmetric (momentum-conserving) forms:
 //!   - [`PressureForce::Muller2003`], the paper's f_i^p = −Σ_j m (p_i + p_j)/(2ρ_j) ∇W_spiky;
@@ -34,12 +38,12 @@ use crate::vector::Vector;
 pub enum EquationOfState {
     /// Müller 2003: p = k(ρ − ρ0); k = c0² makes c0 the speed of sound.
     Linear {
-        /// Gas stiffness k [m²/s²].
+        /// Gas stiffness k (m²/s²).
         stiffness: f32,
     },
     /// Tait / Cole (Monaghan 1994): p = B((ρ/ρ0)^γ − 1), B = ρ0 c0²/γ.
     Tait {
-        /// Pressure constant B [Pa].
+        /// Pressure constant B (Pa).
         stiffness: f32,
         /// Exponent γ (7 for water).
         gamma: i32,
@@ -103,7 +107,7 @@ pub struct Muller2003Options {
     pub pressure_force: PressureForce,
     /// Set negative pressures to zero (stops the tensile instability at the free surface).
     pub clamp_negative_pressure: bool,
-    /// Dynamic viscosity μ [Pa·s] of Müller's viscosity term.
+    /// Dynamic viscosity μ (Pa·s) of Müller's viscosity term.
     pub viscosity: f32,
     /// Monaghan's artificial viscosity α (0 = off).
     pub artificial_viscosity: f32,
