@@ -339,6 +339,8 @@ pub struct NeighborList {
     stride: usize,
     counts: Vec<u32>,
     indices: Vec<u32>,
+    /// Σ counts, kept from the last build.
+    pairs: usize,
 }
 
 impl NeighborList {
@@ -366,7 +368,7 @@ impl NeighborList {
 
     /// Total number of pairs.
     pub fn pair_count(&self) -> usize {
-        self.counts.iter().map(|&c| c as usize).sum()
+        self.pairs
     }
 
     /// The most neighbours a query has.
@@ -467,6 +469,7 @@ impl NeighborList {
                 });
             let max = self.max_count();
             if max <= capacity {
+                self.pairs = self.counts.iter().map(|&c| c as usize).sum();
                 return;
             }
             self.stride = max + max / 4 + 2;
@@ -517,13 +520,16 @@ mod tests {
         let mut list = NeighborList::new();
         let mut counted = vec![0.0; sorted.len()];
         list.build(&grid, &sorted, radius, &mut counted, |_, _| 1.0);
+        let mut total = 0;
         for (k, &original) in order.iter().enumerate() {
             let mut found: Vec<usize> = list.of(k).iter().map(|&j| order[j as usize] as usize).collect();
             found.sort_unstable();
             let expected = brute_force(&points, points[original as usize], radius);
             assert_eq!(found, expected, "neighbours of particle {original} ({order_kind:?})");
             assert_eq!(counted[k] as usize, expected.len());
+            total += expected.len();
         }
+        assert_eq!(list.pair_count(), total);
     }
 
     /// Points snapped to multiples of `radius / 4` lie exactly on cell faces and at radius.
