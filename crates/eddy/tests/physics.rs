@@ -4,7 +4,9 @@
 
 use eddy::boundary::Shape;
 use eddy::glam::{Vec2, Vec3A};
+use eddy::kernel::KernelChoice;
 use eddy::solver::TimeStep;
+use eddy::solver::{Muller2003Options, PressureForce};
 use eddy::{Scene, SimError, SolverChoice, Vector, World};
 
 /// Column of width `a` and height 2a (Martin & Moyce n² = 2) in a tank 5a × 3a.
@@ -399,4 +401,47 @@ fn verlet_skin_lists_match_rebuilding_every_step() {
         assert!(worst < 1e-3 * dx, "trajectories differ by {} dx", worst / dx);
     }
     println!("skin 0.1: {rebuilds_skinned} rebuilds in 1000 steps");
+}
+
+/// A 1 × 0.5 m tank at rest with the given solver options and kernels.
+fn tank_with(options: impl Fn(&mut Muller2003Options), kernel: KernelChoice) -> World<Vec2> {
+    let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.0), 0.025, (Vec2::ZERO, Vec2::new(1.0, 0.5)));
+    scene.kernel = kernel;
+    let mut o = Muller2003Options::stable(&scene.parameters().unwrap());
+    options(&mut o);
+    scene.solver = SolverChoice::Custom(o);
+    scene.gravity_ramp = 0.3;
+    scene.build().unwrap()
+}
+
+#[test]
+fn mullers_pressure_average_doubles_the_hydrostatic_pressure() {
+    // README finding 1: −Σ m (p_i + p_j)/(2ρ_j)∇W is half the pressure gradient, so the tank
+    // settles at about twice ρ0·g·depth; the symmetric form (the default) does not.
+    let mut world = tank_with(|o| o.pressure_force = PressureForce::Muller2003, KernelChoice::CubicSpline);
+    let (measured, expected, _, _) = hydrostatic(&mut world, 0.5, 1.5, 0.5);
+    let ratio = measured / expected;
+    println!("Müller's pressure average: mid-depth pressure {ratio:.2} × ρ0·g·depth");
+    assert!((1.6..2.4).contains(&ratio), "ratio {ratio}");
+}
+
+#[test]
+fn mullers_kernel_pair_feeds_energy_into_a_tank_at_rest() {
+    // README finding 2: poly6 density with the spiky gradient is not the gradient of an energy;
+    // at low viscosity a tank at rest gains energy. One kernel for both (the default) loses it.
+    let run = |kernel: KernelChoice| {
+        let mut world = tank_with(|o| o.artificial_viscosity = 0.02, kernel);
+        let e0 = world.mechanical_energy();
+        let mut peak = e0;
+        while world.time < 2.0 {
+            world.step().unwrap();
+            peak = peak.max(world.mechanical_energy());
+        }
+        (peak - e0) / e0.abs()
+    };
+    let muller = run(KernelChoice::Muller2003);
+    let cubic = run(KernelChoice::CubicSpline);
+    println!("energy gained in 2 s: Müller pair {:.1} % of E0, cubic spline {:.2} %", muller * 100.0, cubic * 100.0);
+    assert!(muller > 0.5, "Müller's pair gained only {muller} of E0");
+    assert!(cubic < 0.01, "the cubic spline gained {cubic} of E0");
 }
