@@ -64,18 +64,18 @@ impl<V: Vector> Fluid<V> {
 
     /// Positions in the original particle order (by id).
     pub fn positions_by_id(&self) -> Vec<V> {
-        let mut out = vec![V::ZERO; self.len()];
-        for (&id, &x) in self.id.iter().zip(&self.position) {
-            out[id as usize] = x;
-        }
-        out
+        self.by_id(&self.position)
     }
 
     /// Velocities in the original particle order (by id).
     pub fn velocities_by_id(&self) -> Vec<V> {
+        self.by_id(&self.velocity)
+    }
+
+    fn by_id(&self, data: &[V]) -> Vec<V> {
         let mut out = vec![V::ZERO; self.len()];
-        for (&id, &v) in self.id.iter().zip(&self.velocity) {
-            out[id as usize] = v;
+        for (&id, &x) in self.id.iter().zip(data) {
+            out[id as usize] = x;
         }
         out
     }

@@ -104,7 +104,6 @@ pub struct Grid<V: Vector> {
     outside: usize,
     /// Coordinates of the sorted points, one array per axis (see [`Grid::bind`]).
     coordinates: [Vec<f32>; 3],
-    bound: usize,
 }
 
 impl<V: Vector> Grid<V> {
@@ -168,7 +167,6 @@ impl<V: Vector> Grid<V> {
             order: Vec::new(),
             outside: 0,
             coordinates: Default::default(),
-            bound: 0,
         })
     }
 
@@ -177,7 +175,7 @@ impl<V: Vector> Grid<V> {
         self.dims
     }
 
-    /// The cell size (the support radius).
+    /// The cell size along y and z: the search radius it was built for, a hair larger.
     pub fn cell_size(&self) -> f32 {
         self.cell_size
     }
@@ -264,12 +262,6 @@ impl<V: Vector> Grid<V> {
             // Padding, so that a chunk of candidates can always be read whole.
             coordinate.extend_from_slice(&[0.0; MAX_CHUNK]);
         }
-        self.bound = sorted.len();
-    }
-
-    /// Number of points bound by [`Grid::bind`].
-    pub fn bound_len(&self) -> usize {
-        self.bound
     }
 
     /// Sorted slot → index into the positions given to the last [`Grid::sort`].
