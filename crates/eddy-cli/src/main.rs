@@ -1,71 +1,180 @@
-//! `eddy`: runs the default scene, a 2D dam break, and prints a summary.
+//! `eddy`: run SPH scenes from scene files or presets, explain their parameters, resume runs.
+//! The binary parses, dispatches and reports; the run loop is in `run.rs`.
 
-use std::time::Instant;
+mod params;
+mod run;
+mod snapshot;
+mod summary;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
 
 use anyhow::Context;
-use eddy::glam::Vec2;
-use eddy::{Scene, Vector, World};
+use clap::{Args, Parser, Subcommand};
+use eddy::scene::file::{SceneError, SceneFile};
+use eddy::scene::presets::{preset, DEFAULT_PRESET, PRESETS};
 
-fn front<V: Vector>(world: &World<V>) -> f32 {
-    world.fluid.position.iter().map(|p| p.get(0)).fold(0.0, f32::max)
+/// eddy: smoothed-particle hydrodynamics in 2D and 3D.
+///
+/// Without a subcommand, runs the default preset (a 2D dam break) into out/dam-break-2d/.
+#[derive(Parser)]
+#[command(version, about, long_about = None, after_help = "Examples:\n  eddy                                   the default 2D dam break\n  eddy run --preset dam-break-3d\n  eddy run my-scene.toml --set solver.viscosity=0.01 --out runs/visc\n  eddy presets\n  eddy params --preset hydrostatic-tank-2d\n  eddy resume out/dam-break-2d")]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
 }
 
-fn main() -> anyhow::Result<()> {
-    // The whole step loop in one rayon pool: waking the threads for every parallel loop of a
-    // 2 ms step would cost a good part of it.
-    let pool = rayon::ThreadPoolBuilder::new().build().context("starting the thread pool")?;
-    pool.install(run)
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene file or a preset; writes frames, the final state and a summary.
+    #[command(
+        after_help = "Examples:\n  eddy run                                      (the default preset, dam-break-2d)\n  eddy run --preset drop-into-pool-2d --threads 2\n  eddy run scenes/dam-break-3d.toml --set particles.count=20000 --set duration=0.5\n  eddy run --preset dam-break-2d --checkpoint-every 0.5 --json > summary.json"
+    )]
+    Run(RunArgs),
+    /// List the presets with one-line descriptions.
+    Presets,
+    /// Print every derived parameter of a scene, the rule it came from and the stability limits.
+    #[command(
+        after_help = "Examples:\n  eddy params --preset dam-break-2d\n  eddy params my-scene.toml --set particles.spacing=0.005"
+    )]
+    Params(SceneArgs),
+    /// Continue a stopped or killed run from its last checkpoint (bit-identical to an
+    /// uninterrupted run).
+    #[command(
+        after_help = "Examples:\n  eddy run --preset dam-break-3d --checkpoint-every 0.1 --out runs/db3d\n  (interrupt it)\n  eddy resume runs/db3d"
+    )]
+    Resume(ResumeArgs),
 }
 
-fn run() -> anyhow::Result<()> {
-    let duration = 2.0;
-    let scene = Scene::<Vec2>::dam_break(10_000);
-    let mut world = scene.build().context("building the default dam break")?;
-    let n = world.fluid.len();
-    println!(
-        "eddy: 2D dam break, {n} fluid and {} boundary particles, spacing {:.4} m, support radius {:.4} m, {duration} s",
-        world.boundary.len(),
-        world.params.spacing,
-        world.params.support_radius
-    );
-    let start = Instant::now();
-    let mut max_density_error = 0.0f32;
-    let mut mean_density_error = 0.0f64;
-    let mut next_print = 0.0;
-    while world.time < duration {
-        let report = world.step().context("the simulation stopped")?;
-        max_density_error = max_density_error.max(report.max_density_error);
-        mean_density_error += report.mean_density_error as f64;
-        if world.time >= next_print {
-            println!(
-                "  t = {:5.2} s  step {:6}  dt = {:.2e} s  front x = {:.3} m  max |v| = {:.2} m/s  max density error {:.2} %",
-                world.time,
-                report.step,
-                report.dt,
-                front(&world),
-                report.max_speed,
-                report.max_density_error * 100.0
-            );
-            next_print += 0.25;
+/// Which scene.
+#[derive(Args, Clone)]
+struct SceneArgs {
+    /// A scene file (TOML); see scenes/ for examples.
+    scene: Option<PathBuf>,
+    /// A built-in scene (`eddy presets` lists them).
+    #[arg(long, conflicts_with = "scene")]
+    preset: Option<String>,
+    /// Override any field of the scene: --set solver.viscosity=0.01 --set fluid[0].max=[1,1].
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
+}
+
+/// How a run reports.
+#[derive(Args, Clone)]
+pub struct ReportArgs {
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Print nothing but errors.
+    #[arg(long)]
+    quiet: bool,
+    /// Print the summary as one JSON object (also written as summary.json).
+    #[arg(long)]
+    json: bool,
+    /// Print the time per phase and the pair interactions per second.
+    #[arg(long)]
+    profile: bool,
+}
+
+#[derive(Args)]
+struct RunArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Output folder (default: out/<preset or scene name>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Write a checkpoint every T simulated seconds (overrides output.checkpoint_every).
+    #[arg(long, value_name = "T")]
+    checkpoint_every: Option<f64>,
+    #[command(flatten)]
+    report: ReportArgs,
+}
+
+#[derive(Args)]
+struct ResumeArgs {
+    /// The output folder of the run to continue.
+    dir: PathBuf,
+    #[command(flatten)]
+    report: ReportArgs,
+}
+
+/// A scene file read and checked, with its name for messages and summaries.
+pub struct LoadedScene {
+    /// The checked scene.
+    pub file: SceneFile,
+    /// `preset NAME` or the path.
+    pub label: String,
+    /// The preset's name, when it is one.
+    pub preset: Option<String>,
+    /// The scene file's path, when it is one.
+    pub path: Option<PathBuf>,
+    /// The text (for locating errors found later).
+    pub text: String,
+}
+
+fn load(args: &SceneArgs) -> anyhow::Result<LoadedScene> {
+    if let Some(path) = &args.scene {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading the scene file {}", path.display()))?;
+        let label = path.display().to_string();
+        let file = SceneFile::parse(&label, &text, &args.overrides)?;
+        Ok(LoadedScene { file, label, preset: None, path: Some(path.clone()), text })
+    } else {
+        let name = args.preset.as_deref().unwrap_or(DEFAULT_PRESET);
+        let found = preset(name).ok_or_else(|| {
+            let names: Vec<_> = PRESETS.iter().map(|p| p.name).collect();
+            anyhow::anyhow!("there is no preset `{name}`; the presets are: {}", names.join(", "))
+        })?;
+        let label = format!("preset {name}");
+        let file = SceneFile::parse(&label, found.text, &args.overrides)?;
+        Ok(LoadedScene { file, label, preset: Some(name.to_string()), path: None, text: found.text.to_string() })
+    }
+}
+
+fn presets() {
+    let width = PRESETS.iter().map(|p| p.name.len()).max().unwrap_or(0);
+    for p in PRESETS {
+        let description = SceneFile::parse(p.name, p.text, &[]).map(|f| f.description).unwrap_or_default();
+        let default = if p.name == DEFAULT_PRESET { " (default)" } else { "" };
+        println!("{:width$}  {description}{default}", p.name);
+    }
+}
+
+fn dispatch(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        None => {
+            let args = SceneArgs { scene: None, preset: None, overrides: Vec::new() };
+            let scene = load(&args)?;
+            run::start(scene, None, None, &ReportArgs { threads: None, quiet: false, json: false, profile: false })
+        }
+        Some(Command::Run(args)) => {
+            let scene = load(&args.scene)?;
+            run::start(scene, args.out, args.checkpoint_every, &args.report)
+        }
+        Some(Command::Presets) => {
+            presets();
+            Ok(())
+        }
+        Some(Command::Params(args)) => params::print(&load(&args)?),
+        Some(Command::Resume(args)) => run::resume(&args.dir, &args.report),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match dispatch(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            if let Some(scene) = error.downcast_ref::<SceneError>() {
+                eprintln!("error: the scene is not valid, {scene}");
+                return ExitCode::from(2);
+            }
+            eprintln!("error: {error:#}");
+            if error.downcast_ref::<eddy::SimError>().is_some() {
+                ExitCode::from(3)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
-    let wall = start.elapsed().as_secs_f64();
-    let steps = world.step;
-    let t = world.timings;
-    println!("summary");
-    println!("  particles            {n}");
-    println!("  steps                {steps} (neighbour lists rebuilt in {})", world.rebuilds);
-    println!("  simulated time       {:.3} s", world.time);
-    println!("  wall time            {wall:.2} s");
-    println!("  particle-steps/s     {:.3e}", n as f64 * steps as f64 / wall);
-    println!("  max density error    {:.3} %", max_density_error * 100.0);
-    println!("  mean density error   {:.3} %", mean_density_error / steps as f64 * 100.0);
-    println!(
-        "  phases               neighbours {:.2} s, density {:.2} s, forces {:.2} s, integration {:.2} s",
-        t.neighbor_search.as_secs_f64(),
-        t.density.as_secs_f64(),
-        t.forces.as_secs_f64(),
-        t.integration.as_secs_f64()
-    );
-    Ok(())
 }

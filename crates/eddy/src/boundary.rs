@@ -56,6 +56,14 @@ impl<V: Vector> Shape<V> {
             Shape::Sphere { center, radius } => (p - center).length() - radius,
         }
     }
+
+    /// The axis-aligned bounding box (lower, upper corner).
+    pub fn bounds(&self) -> (V, V) {
+        match *self {
+            Shape::Box { lo, hi } => (lo, hi),
+            Shape::Sphere { center, radius } => (center - V::splat(radius), center + V::splat(radius)),
+        }
+    }
 }
 
 /// Müller's box walls: keep particles inside `lo..hi`.

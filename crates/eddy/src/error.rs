@@ -35,6 +35,14 @@ pub enum SetupError {
         /// Upper corner of the domain.
         domain_hi: [f32; 3],
     },
+    /// Two fluid regions share particles.
+    #[error("fluid regions {first} and {second} overlap: regions may touch but not overlap")]
+    OverlappingFluid {
+        /// Index of the earlier region.
+        first: usize,
+        /// Index of the later region.
+        second: usize,
+    },
     /// More particles than the safety limit.
     #[error("the scene would have {count} particles, more than the limit of {limit}: use a larger spacing")]
     TooManyParticles {

@@ -18,6 +18,7 @@
 pub mod boundary;
 pub mod error;
 pub mod fluid;
+pub mod io;
 pub mod kernel;
 pub mod neighbors;
 pub mod params;
@@ -31,4 +32,4 @@ pub use fluid::Fluid;
 pub use glam;
 pub use scene::{BoundaryModel, Scene, SolverChoice};
 pub use vector::Vector;
-pub use world::{StepReport, World};
+pub use world::{StepReport, World, WorldState};

@@ -71,6 +71,26 @@ pub struct StepReport {
     pub outside_grid: usize,
 }
 
+/// The state that, with the scene, determines the rest of a run: what a checkpoint holds.
+/// Arrays are in the current particle order (the cell order of the last list build).
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorldState<V: Vector> {
+    /// Steps taken.
+    pub step: u64,
+    /// Simulated time (s).
+    pub time: f64,
+    /// Steps whose neighbour lists were rebuilt.
+    pub rebuilds: u64,
+    /// Positions (m).
+    pub position: Vec<V>,
+    /// Velocities (m/s).
+    pub velocity: Vec<V>,
+    /// Original index of each particle.
+    pub id: Vec<u32>,
+    /// Positions at the last neighbour-list build (`None` before the first step).
+    pub reference: Option<Vec<V>>,
+}
+
 /// A fluid, its boundary, and everything needed to advance it.
 #[derive(Debug)]
 pub struct World<V: Vector> {
@@ -260,6 +280,67 @@ impl<V: Vector> World<V> {
             .map(|(&a, &b)| (b - a).length_squared())
             .reduce(|| 0.0, f32::max);
         drift2.is_nan() || drift2 >= limit * limit
+    }
+
+    /// The state a checkpoint needs to continue the run exactly.
+    pub fn state(&self) -> WorldState<V> {
+        WorldState {
+            step: self.step,
+            time: self.time,
+            rebuilds: self.rebuilds,
+            position: self.fluid.position.clone(),
+            velocity: self.fluid.velocity.clone(),
+            id: self.fluid.id.clone(),
+            reference: self.reference.clone(),
+        }
+    }
+
+    /// Continues from `state` (taken from a world built from the same scene): afterwards the
+    /// run is bit-identical to the one the state was taken from. The neighbour lists are rebuilt
+    /// from the positions of their last build, so they are the lists that run was using.
+    pub fn restore(&mut self, state: WorldState<V>) -> Result<(), crate::error::SetupError> {
+        let n = self.fluid.len();
+        let mut ids = state.id.clone();
+        ids.sort_unstable();
+        let consistent = state.position.len() == n
+            && state.velocity.len() == n
+            && state.reference.as_ref().is_none_or(|r| r.len() == n)
+            && ids.iter().enumerate().all(|(i, &id)| id as usize == i);
+        if !consistent {
+            return Err(crate::error::SetupError::InvalidParameter {
+                field: "checkpoint",
+                value: state.position.len() as f32,
+                allowed: "a state of the same particles as the scene's",
+            });
+        }
+        self.step = state.step;
+        self.time = state.time;
+        self.rebuilds = state.rebuilds;
+        self.fluid.velocity = state.velocity;
+        self.fluid.id = state.id;
+        self.reference = None;
+        self.fluid.position = state.position;
+        if let Some(mut reference) = state.reference {
+            // The lists were built with the particles sorted and at `reference`: sorting them
+            // again finds the same order (the identity), and the scan the same lists.
+            std::mem::swap(&mut self.fluid.position, &mut reference);
+            self.grid.sort(&self.fluid.position);
+            let identity = self.grid.order().iter().enumerate().all(|(i, &k)| k as usize == i);
+            if identity {
+                self.grid.bind(&self.fluid.position);
+                let search = NeighborSearch {
+                    fluid: &self.grid,
+                    boundary: &self.boundary_grid,
+                    radius: self.params.support_radius * (1.0 + self.skin),
+                };
+                self.solver.density(&mut self.fluid, &self.boundary, &mut self.neighborhoods, Some(search));
+            }
+            std::mem::swap(&mut self.fluid.position, &mut reference);
+            if identity {
+                self.reference = Some(reference);
+            }
+        }
+        Ok(())
     }
 
     /// Advances the world by one time step, in the current rayon pool.

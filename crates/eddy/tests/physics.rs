@@ -445,3 +445,33 @@ fn mullers_kernel_pair_feeds_energy_into_a_tank_at_rest() {
     assert!(muller > 0.5, "Müller's pair gained only {muller} of E0");
     assert!(cubic < 0.01, "the cubic spline gained {cubic} of E0");
 }
+
+#[test]
+fn restoring_a_state_continues_bit_identically() {
+    fn check<V: Vector>(particles: usize) {
+        let scene = Scene::<V>::dam_break(particles);
+        let mut straight = scene.build().unwrap();
+        let mut first = scene.build().unwrap();
+        let mut split_at_rebuild = false;
+        for k in 0..60 {
+            let report = first.step().unwrap();
+            straight.step().unwrap();
+            // Stop between two list rebuilds, the hard case: the lists must be rebuilt as they were.
+            if k > 20 && !report.rebuilt {
+                split_at_rebuild = true;
+                break;
+            }
+        }
+        assert!(split_at_rebuild);
+        let mut resumed = scene.build().unwrap();
+        resumed.restore(first.state()).unwrap();
+        for _ in 0..40 {
+            let a = straight.step().unwrap();
+            let b = resumed.step().unwrap();
+            assert_eq!(a, b);
+        }
+        assert_eq!(straight.state(), resumed.state());
+    }
+    check::<Vec2>(2000);
+    check::<Vec3A>(4000);
+}

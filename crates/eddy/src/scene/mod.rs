@@ -10,6 +10,9 @@ use crate::solver::{Muller2003, Muller2003Options, TimeStep};
 use crate::vector::Vector;
 use crate::world::World;
 
+pub mod file;
+pub mod presets;
+
 /// The most particles a scene may have.
 pub const MAX_PARTICLES: u64 = 500_000_000;
 
@@ -49,8 +52,9 @@ pub struct Scene<V: Vector> {
     pub domain_hi: V,
     /// Particle spacing dx (m).
     pub spacing: f32,
-    /// Fluid blocks (lower, upper corner), filled on the lattice `domain_lo + (i + ½)dx`.
-    pub fluid_blocks: Vec<(V, V)>,
+    /// Regions filled with fluid on the lattice `domain_lo + (i + ½)dx` (boxes or balls); they
+    /// may touch but not overlap.
+    pub fluid: Vec<Shape<V>>,
     /// Static obstacles, sampled as boundary particles.
     pub obstacles: Vec<Shape<V>>,
     /// Wall model of the container.
@@ -88,7 +92,7 @@ impl<V: Vector> Scene<V> {
             domain_lo,
             domain_hi,
             spacing,
-            fluid_blocks: vec![block],
+            fluid: vec![Shape::Box { lo: block.0, hi: block.1 }],
             obstacles: Vec::new(),
             boundary: BoundaryModel::Particles,
             rest_density: 1000.0,
@@ -120,7 +124,7 @@ impl<V: Vector> Scene<V> {
 
     /// Height of the fluid above the container floor (m) (the highest block top).
     pub fn fluid_height(&self) -> f32 {
-        self.fluid_blocks.iter().map(|(_, hi)| hi.up() - self.domain_lo.up()).fold(0.0, f32::max)
+        self.fluid.iter().map(|s| s.bounds().1.up() - self.domain_lo.up()).fold(0.0, f32::max)
     }
 
     /// The derived parameters.
@@ -168,7 +172,8 @@ impl<V: Vector> Scene<V> {
             });
         }
         let mut volume = 0.0f64;
-        for (index, &(lo, hi)) in self.fluid_blocks.iter().enumerate() {
+        for (index, shape) in self.fluid.iter().enumerate() {
+            let (lo, hi) = shape.bounds();
             let inside = (0..V::DIM).all(|a| {
                 lo.get(a) >= self.domain_lo.get(a) && hi.get(a) <= self.domain_hi.get(a) && lo.get(a) <= hi.get(a)
             });
@@ -199,13 +204,28 @@ impl<V: Vector> Scene<V> {
         let layers = (h / dx).ceil() as usize;
         let thickness = layers as f32 * dx;
         let mut positions = Vec::new();
-        for (k, &(lo, hi)) in self.fluid_blocks.iter().enumerate() {
-            let earlier = &self.fluid_blocks[..k];
+        // A lattice point on the common face of two touching regions belongs to the first; one
+        // inside both (deeper than this) is an overlap.
+        let on_face = 1e-3 * dx;
+        for (index, shape) in self.fluid.iter().enumerate() {
+            let earlier = &self.fluid[..index];
+            let (lo, hi) = shape.bounds();
+            let mut overlap = None;
             positions.extend(lattice_points(self.domain_lo, dx, lo, hi, |p| {
-                let in_earlier =
-                    earlier.iter().any(|&(a, b)| (0..V::DIM).all(|i| p.get(i) >= a.get(i) && p.get(i) <= b.get(i)));
-                !in_earlier && self.obstacles.iter().all(|s| s.signed_distance(p) > 0.0)
+                if shape.signed_distance(p) > on_face {
+                    return false;
+                }
+                if let Some(other) = earlier.iter().position(|s| s.signed_distance(p) <= on_face) {
+                    if earlier[other].signed_distance(p) < -on_face && shape.signed_distance(p) < -on_face {
+                        overlap.get_or_insert(other);
+                    }
+                    return false;
+                }
+                self.obstacles.iter().all(|s| s.signed_distance(p) > 0.0)
             }));
+            if let Some(other) = overlap {
+                return Err(SetupError::OverlappingFluid { first: other, second: index });
+            }
         }
         if positions.is_empty() {
             return Err(SetupError::NoFluid { spacing: dx });

@@ -1,0 +1,211 @@
+//! `eddy params`: every derived parameter of a scene, the rule it came from, and the stability
+//! limits of the time step.
+
+use anyhow::Context;
+use eddy::glam::{Vec2, Vec3A};
+use eddy::solver::{EquationOfState, TimeStep};
+use eddy::{Scene, SolverChoice, Vector};
+
+use crate::LoadedScene;
+
+/// One row: name, value, unit, where it came from.
+struct Row {
+    name: String,
+    value: String,
+    rule: String,
+}
+
+fn row(name: &str, value: String, rule: impl Into<String>) -> Row {
+    Row { name: name.to_string(), value, rule: rule.into() }
+}
+
+/// Prints the parameters of `scene`.
+pub fn print(scene: &LoadedScene) -> anyhow::Result<()> {
+    let rows = match scene.file.dimension {
+        2 => rows::<Vec2>(scene)?,
+        _ => rows::<Vec3A>(scene)?,
+    };
+    println!("{}: {}", scene.label, scene.file.description);
+    let width = rows.iter().map(|r| r.name.chars().count()).max().unwrap_or(0);
+    let value_width = rows.iter().map(|r| r.value.chars().count()).max().unwrap_or(0);
+    for r in rows {
+        println!("  {:width$}  {:value_width$}  {}", r.name, r.value, r.rule);
+    }
+    Ok(())
+}
+
+fn rows<V: Vector>(loaded: &LoadedScene) -> anyhow::Result<Vec<Row>> {
+    let file = &loaded.file;
+    let scene: Scene<V> = file.scene().map_err(|e| eddy::scene::file::locate_field(&loaded.label, &loaded.text, e))?;
+    let world = scene
+        .build()
+        .map_err(|e| eddy::scene::file::locate_field(&loaded.label, &loaded.text, eddy::scene::file::setup_field(e)))
+        .context("building the scene")?;
+    let params = world.params;
+    let solver = &world.solver;
+    let h = params.support_radius;
+    let mut rows = vec![
+        row("dimension", format!("{}", V::DIM), ""),
+        row("duration", format!("{} s", file.duration), "simulated time"),
+        row(
+            "particles",
+            format!("{} fluid", world.fluid.len()),
+            format!("{} boundary particles; sampled on the lattice domain.min + (i + ½)·dx", world.boundary.len()),
+        ),
+        row(
+            "spacing",
+            format!("{:.5} m", params.spacing),
+            if file.particles.spacing.is_some() {
+                "given in the scene".to_string()
+            } else {
+                format!(
+                    "dx = (fluid volume / count)^(1/{}) for the target count of {}",
+                    V::DIM,
+                    file.particles.count.unwrap_or(0)
+                )
+            },
+        ),
+        row(
+            "rest_density",
+            format!("{} kg/m³", params.rest_density),
+            if file.physics.rest_density.is_some() { "given in the scene" } else { "default: water" },
+        ),
+        row(
+            "gravity",
+            format!("{:.3} m/s²", scene.gravity.length()),
+            if scene.gravity_ramp > 0.0 {
+                format!("ramped up smoothly over {} s", scene.gravity_ramp)
+            } else {
+                "full from the start".to_string()
+            },
+        ),
+        row(
+            "fluid_height",
+            format!("{:.4} m", file.physics.fluid_height.unwrap_or(scene.fluid_height().max(params.spacing))),
+            if file.physics.fluid_height.is_some() {
+                "given in the scene"
+            } else {
+                "H: the highest fluid region's top above the floor"
+            },
+        ),
+    ];
+    for d in params.explain() {
+        if d.name == "linear_stiffness" || d.name == "tait_stiffness" || d.name == "sound_speed" {
+            continue;
+        }
+        rows.push(row(d.name, format!("{:.6e} {}", d.value, d.unit), d.rule));
+    }
+    let c = solver.sound_speed();
+    let reference = (2.0 * scene.gravity.length() * scene.fluid_height().max(params.spacing)).sqrt();
+    let c_rule = if file.solver.stiffness.is_some() {
+        "from the given stiffness".to_string()
+    } else if file.solver.sound_speed.is_some() {
+        "given in the scene".to_string()
+    } else {
+        format!(
+            "c0 = {}·√(2gH): the fastest free-fall speed is {:.3} m/s, so the Mach number stays below {:.2} and the density varies by about {:.2} %",
+            scene.sound_speed_factor,
+            reference,
+            reference / c,
+            100.0 * (reference / c).powi(2)
+        )
+    };
+    rows.push(row("sound_speed", format!("{c:.4} m/s"), c_rule));
+    let options = match scene.solver {
+        SolverChoice::Custom(o) => o,
+        _ => solver.options,
+    };
+    let (eos, stiffness) = match options.equation_of_state {
+        EquationOfState::Linear { stiffness } => ("linear, p = k(ρ − ρ0)", format!("k = {stiffness:.6e} m²/s²")),
+        EquationOfState::Tait { stiffness, gamma } => {
+            ("Tait", format!("B = {stiffness:.6e} Pa (γ = {gamma}, B = ρ0·c0²/γ)"))
+        }
+    };
+    rows.push(row("equation_of_state", eos.to_string(), stiffness));
+    rows.push(row("kernel", format!("{:?}", params.kernel), "density kernel and pressure gradient"));
+    rows.push(row("pressure_force", format!("{:?}", options.pressure_force), ""));
+    rows.push(row(
+        "clamp_negative_pressure",
+        format!("{}", options.clamp_negative_pressure),
+        "negative pressures set to zero at the free surface",
+    ));
+    let nu = solver.kinematic_viscosity(V::DIM);
+    rows.push(row(
+        "viscosity",
+        format!("{:.3e} Pa·s", options.viscosity),
+        format!(
+            "dynamic μ of Müller's Laplacian; kinematic ν = μ/ρ0 = {:.3e} m²/s",
+            options.viscosity / params.rest_density
+        ),
+    ));
+    rows.push(row(
+        "artificial_viscosity",
+        format!("{}", options.artificial_viscosity),
+        format!(
+            "Monaghan α; acts like ν ≈ α·c0·(h/2)/(2(D + 2)) = {:.3e} m²/s",
+            options.artificial_viscosity * c * 0.5 * h / (2.0 * (V::DIM as f32 + 2.0))
+        ),
+    ));
+    rows.push(row("xsph", format!("{}", options.xsph), "XSPH velocity smoothing ε"));
+    rows.push(row("neighbor_skin", format!("{}", world.skin()), "Verlet skin of the neighbour lists, fraction of h"));
+    // Stability limits.
+    let cfl_number = match world.time_step {
+        TimeStep::Adaptive { cfl, .. } => cfl,
+        TimeStep::Fixed(_) => 0.4,
+    };
+    let cfl_limit = cfl_number * h / c;
+    let g = scene.gravity.length();
+    let force_limit = if g > 0.0 { 0.25 * (h / g).sqrt() } else { f32::INFINITY };
+    let viscous_limit = if nu > 0.0 { 0.125 * h * h / nu } else { f32::INFINITY };
+    match world.time_step {
+        TimeStep::Adaptive { cfl, min, max } => {
+            rows.push(row(
+                "time_step",
+                "adaptive".to_string(),
+                format!("dt = min(CFL·h/(c0 + |v|max), 0.25·√(h/|a|max), 0.125·h²/ν), CFL = {cfl}, within [{min:.2e}, {max:.2e}] s"),
+            ));
+            rows.push(row(
+                "  at rest",
+                format!("{:.3e} s", cfl_limit.min(force_limit).min(viscous_limit)),
+                format!("CFL {cfl_limit:.3e} s, gravity {force_limit:.3e} s, viscous {viscous_limit:.3e} s"),
+            ));
+            let steps = file.duration / cfl_limit.min(force_limit).min(viscous_limit) as f64;
+            rows.push(row(
+                "  steps",
+                format!("≈ {steps:.0}"),
+                format!("{:.2e} particle-steps over the duration (at rest)", steps * world.fluid.len() as f64),
+            ));
+        }
+        TimeStep::Fixed(dt) => {
+            let verdict = |limit: f32| if dt <= limit { "respected" } else { "VIOLATED" };
+            rows.push(row("time_step", format!("{dt:.3e} s"), "fixed, given in the scene"));
+            rows.push(row(
+                "  CFL limit",
+                format!("{cfl_limit:.3e} s"),
+                format!("0.4·h/c0: {} (the sound crosses 0.4 h per step at most)", verdict(cfl_limit)),
+            ));
+            rows.push(row(
+                "  gravity limit",
+                format!("{force_limit:.3e} s"),
+                format!("0.25·√(h/g): {}", verdict(force_limit)),
+            ));
+            rows.push(row(
+                "  viscous limit",
+                format!("{viscous_limit:.3e} s"),
+                format!("0.125·h²/ν: {}", verdict(viscous_limit)),
+            ));
+        }
+    }
+    let interval = file.frame_interval();
+    rows.push(row(
+        "output",
+        format!("every {interval} s"),
+        format!(
+            "{:.0} frames as {:?}{}",
+            (file.duration / interval).floor() + 1.0,
+            file.output.formats,
+            file.output.checkpoint_every.map(|c| format!(", a checkpoint every {c} s")).unwrap_or_default()
+        ),
+    ));
+    Ok(rows)
+}

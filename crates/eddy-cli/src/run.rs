@@ -1,0 +1,516 @@
+//! `eddy run` and `eddy resume`: the run loop with its outputs (frames, snapshots, checkpoints,
+//! summary) and progress reporting.
+//!
+//! The output folder holds `scene.toml` (the scene with every override applied), `frames/`
+//! (`frame_NNNNN.vtu|ply|csv|png`), `particles.pvd` (the VTK series for ParaView), `final.*`
+//! (the last state), `checkpoint.bin` (with `--checkpoint-every`, and always at the end) and
+//! `summary.json`. Every file is written to a temporary name and renamed.
+
+use std::collections::BTreeSet;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context};
+use eddy::glam::{Vec2, Vec3A};
+use eddy::io::checkpoint;
+use eddy::io::particles::{write_pvd, ParticleFrame};
+use eddy::io::write_atomic;
+use eddy::scene::file::{locate_field, setup_field, Format, SceneFile};
+use eddy::{Vector, World};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
+
+use crate::snapshot::{render, View};
+use crate::summary::{Phases, Summary};
+use crate::{LoadedScene, ReportArgs};
+
+/// The run's bookkeeping, kept in checkpoints so a resumed run continues its outputs and its
+/// summary.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+struct Book {
+    preset: Option<String>,
+    scene: Option<String>,
+    /// VTK frames written, (time, path relative to the output folder), for the `.pvd`.
+    vtk_frames: Vec<(f64, String)>,
+    /// The next frame's number.
+    frame_index: u64,
+    /// The next checkpoint's number.
+    checkpoint_index: u64,
+    max_density_error: f64,
+    density_error_sum: f64,
+    pair_sum: f64,
+    /// Wall time of earlier sessions (s).
+    wall_time: f64,
+    /// Time spent stepping in earlier sessions (s).
+    step_time: f64,
+    phases: Phases,
+    /// Files written (relative to the output folder).
+    outputs: BTreeSet<String>,
+    /// The step the current session started from.
+    #[serde(skip)]
+    resumed_from_step: u64,
+}
+
+/// The name of the checkpoint in the output folder.
+const CHECKPOINT: &str = "checkpoint.bin";
+
+/// Bytes per particle, measured (peak resident memory over particles) with some margin.
+fn bytes_per_particle(dimension: usize) -> u64 {
+    if dimension == 2 {
+        400
+    } else {
+        1200
+    }
+}
+
+/// Memory available to a new process (bytes), where the system says.
+fn available_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+fn check_memory(scene: &LoadedScene) -> anyhow::Result<()> {
+    let file = &scene.file;
+    let count = file.estimated_particles().map_err(|e| locate_field(&scene.label, &scene.text, e))?;
+    let need = count * bytes_per_particle(file.dimension);
+    if let Some(available) = available_memory() {
+        if need > available {
+            let field = if file.particles.spacing.is_some() { "particles.spacing" } else { "particles.count" };
+            let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+            return Err(locate_field(
+                &scene.label,
+                &scene.text,
+                eddy::scene::file::FieldError {
+                    field: field.into(),
+                    message: format!(
+                        "{count} particles need about {:.1} GiB, more than the {:.1} GiB of memory available: use a larger spacing or fewer particles",
+                        gib(need),
+                        gib(available)
+                    ),
+                },
+            )
+            .into());
+        }
+    }
+    Ok(())
+}
+
+/// Starts a fresh run of `scene` into `out` (default `out/<name>`).
+pub fn start(
+    mut scene: LoadedScene,
+    out: Option<PathBuf>,
+    checkpoint_every: Option<f64>,
+    report: &ReportArgs,
+) -> anyhow::Result<()> {
+    if let Some(every) = checkpoint_every {
+        scene.file.output.checkpoint_every = Some(every);
+        if !(every > 0.0 && every.is_finite()) {
+            bail!("--checkpoint-every {every} is not allowed: a positive number of simulated seconds");
+        }
+    }
+    check_memory(&scene)?;
+    let name = match (&scene.preset, &scene.path) {
+        (Some(p), _) => p.clone(),
+        (None, Some(path)) => path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or("scene".into()),
+        (None, None) => "scene".into(),
+    };
+    let out = out.unwrap_or_else(|| Path::new("out").join(&name));
+    let book = Book {
+        preset: scene.preset.clone(),
+        scene: scene.path.as_ref().map(|p| p.display().to_string()),
+        outputs: BTreeSet::from(["scene.toml".to_string()]),
+        ..Book::default()
+    };
+    match scene.file.dimension {
+        2 => fresh::<Vec2>(&scene, &out, book, report),
+        _ => fresh::<Vec3A>(&scene, &out, book, report),
+    }
+}
+
+/// Creates the output folder, and removes the outputs of an earlier run in it.
+fn prepare_folder(out: &Path) -> anyhow::Result<()> {
+    let frames = out.join("frames");
+    std::fs::create_dir_all(&frames).with_context(|| format!("creating the output folder {}", frames.display()))?;
+    for folder in [out, frames.as_path()] {
+        for entry in std::fs::read_dir(folder).with_context(|| format!("reading {}", folder.display()))? {
+            let path = entry?.path();
+            let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let ours = name.starts_with("frame_")
+                || name.starts_with("final.")
+                || matches!(name.as_str(), "particles.pvd" | "summary.json" | CHECKPOINT);
+            if ours && path.is_file() {
+                std::fs::remove_file(&path).with_context(|| format!("removing the old output {}", path.display()))?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Builds the world (so that every error of the scene comes before any file is touched), then
+/// prepares the output folder and runs.
+fn fresh<V: Vector>(scene: &LoadedScene, out: &Path, book: Book, report: &ReportArgs) -> anyhow::Result<()> {
+    let world = build::<V>(&scene.file, &scene.label, &scene.text)?;
+    prepare_folder(out)?;
+    let text = scene.file.to_toml();
+    write_atomic(&out.join("scene.toml"), |w| w.write_all(text.as_bytes()))
+        .with_context(|| format!("writing {}", out.join("scene.toml").display()))?;
+    drive(&scene.file, world, book, out, report)
+}
+
+fn build<V: Vector>(file: &SceneFile, label: &str, text: &str) -> anyhow::Result<World<V>> {
+    let scene = file.scene::<V>().map_err(|e| locate_field(label, text, e))?;
+    Ok(scene.build().map_err(|e| locate_field(label, text, setup_field(e)))?)
+}
+
+/// Continues the run in `dir` from its checkpoint.
+pub fn resume(dir: &Path, report: &ReportArgs) -> anyhow::Result<()> {
+    let scene_path = dir.join("scene.toml");
+    let text = std::fs::read_to_string(&scene_path).with_context(|| {
+        format!("reading {} (is {} the output folder of a run?)", scene_path.display(), dir.display())
+    })?;
+    let label = scene_path.display().to_string();
+    let file = SceneFile::parse(&label, &text, &[])?;
+    let bytes = std::fs::read(dir.join(CHECKPOINT)).with_context(|| {
+        format!(
+            "reading the checkpoint {}: the run wrote none (run it with --checkpoint-every T)",
+            dir.join(CHECKPOINT).display()
+        )
+    })?;
+    match file.dimension {
+        2 => resume_with::<Vec2>(&file, &label, &text, &bytes, dir, report),
+        _ => resume_with::<Vec3A>(&file, &label, &text, &bytes, dir, report),
+    }
+}
+
+fn resume_with<V: Vector>(
+    file: &SceneFile,
+    label: &str,
+    text: &str,
+    bytes: &[u8],
+    dir: &Path,
+    report: &ReportArgs,
+) -> anyhow::Result<()> {
+    let path = dir.join(CHECKPOINT);
+    let (state, extra) = checkpoint::decode::<V>(bytes).with_context(|| format!("reading {}", path.display()))?;
+    let mut book: Book = serde_json::from_slice(&extra)
+        .with_context(|| format!("reading the run's bookkeeping in {}", path.display()))?;
+    let mut world = build::<V>(file, label, text)?;
+    if state.time >= file.duration {
+        bail!(
+            "the run in {} has already finished (t = {:.4} s of {} s); start a new one with `eddy run`",
+            dir.display(),
+            state.time,
+            file.duration
+        );
+    }
+    book.resumed_from_step = state.step;
+    world.restore(state).with_context(|| format!("the checkpoint {} does not fit the scene", path.display()))?;
+    drive(file, world, book, dir, report)
+}
+
+/// Writes the files of one frame and returns their paths (relative to `out`).
+fn write_frame<V: Vector>(
+    world: &World<V>,
+    file: &SceneFile,
+    out: &Path,
+    stem: &str,
+    view: &View,
+) -> anyhow::Result<Vec<String>> {
+    let frame = ParticleFrame::from_fluid(&world.fluid, world.time);
+    let mut written = Vec::new();
+    for format in &file.output.formats {
+        let name = match format {
+            Format::Vtk => format!("{stem}.vtu"),
+            Format::Ply => format!("{stem}.ply"),
+            Format::Csv => format!("{stem}.csv"),
+            Format::Png => format!("{stem}.png"),
+        };
+        let path = out.join(&name);
+        match format {
+            Format::Vtk => write_atomic(&path, |w| frame.write_vtu(w)),
+            Format::Ply => write_atomic(&path, |w| frame.write_ply(w)),
+            Format::Csv => write_atomic(&path, |w| frame.write_csv(w)),
+            Format::Png => write_atomic(&path, |w| render(&frame, view).write_png(w)),
+        }
+        .with_context(|| format!("writing {}", path.display()))?;
+        written.push(name);
+    }
+    Ok(written)
+}
+
+fn view_of<V: Vector>(world: &World<V>, file: &SceneFile) -> View {
+    let lo = V::from_fn(|a| file.domain.min[a]).to_xyz();
+    let hi = V::from_fn(|a| file.domain.max[a]).to_xyz();
+    let solids = world
+        .boundary
+        .position
+        .iter()
+        .map(|p| p.to_xyz())
+        .filter(|p| V::DIM == 2 || (p[2] >= lo[2] && p[2] <= hi[2]))
+        .collect();
+    let height = world.fluid.position.iter().map(|p| p.up()).fold(0.0f32, f32::max) - lo[1];
+    View {
+        lo,
+        hi,
+        spacing: world.params.spacing,
+        width: file.output.image_width.unwrap_or(800),
+        max_speed: (2.0 * world.gravity.length() * height.max(world.params.spacing)).sqrt().max(0.1),
+        solids,
+    }
+}
+
+/// Progress on the terminal: a bar on a terminal, plain lines otherwise, nothing when quiet.
+enum Progress {
+    /// The bar and when it was last updated (ten times a second at most).
+    Bar(ProgressBar, Instant),
+    Lines { next: f64, every: f64 },
+    Quiet,
+}
+
+impl Progress {
+    fn new(report: &ReportArgs, duration: f64, time: f64) -> Self {
+        if report.quiet {
+            Progress::Quiet
+        } else if std::io::stderr().is_terminal() {
+            let bar = ProgressBar::new(10_000);
+            bar.set_style(
+                ProgressStyle::with_template("{bar:30.cyan/blue} {msg} | ETA {eta}")
+                    .expect("a valid template")
+                    .progress_chars("█▉▊▋▌▍▎▏ "),
+            );
+            bar.set_position((time / duration * 10_000.0) as u64);
+            bar.reset_eta();
+            Progress::Bar(bar, Instant::now())
+        } else {
+            let every = duration / 10.0;
+            Progress::Lines { next: ((time / every).floor() + 1.0) * every, every }
+        }
+    }
+
+    fn update(&mut self, time: f64, duration: f64, line: impl FnOnce() -> String) {
+        match self {
+            Progress::Bar(bar, last) => {
+                if last.elapsed() >= Duration::from_millis(100) || time >= duration {
+                    *last = Instant::now();
+                    bar.set_position((time / duration * 10_000.0).min(10_000.0) as u64);
+                    bar.set_message(line());
+                }
+            }
+            Progress::Lines { next, every } => {
+                if time + 1e-12 >= *next {
+                    eprintln!("  {}", line());
+                    while *next <= time + 1e-12 {
+                        *next += *every;
+                    }
+                }
+            }
+            Progress::Quiet => {}
+        }
+    }
+
+    fn finish(&self) {
+        if let Progress::Bar(bar, _) = self {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+fn drive<V: Vector>(
+    file: &SceneFile,
+    world: World<V>,
+    book: Book,
+    out: &Path,
+    report: &ReportArgs,
+) -> anyhow::Result<()> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(threads) = report.threads {
+        if threads == 0 {
+            bail!("--threads 0 is not allowed: at least 1");
+        }
+        builder = builder.num_threads(threads);
+    }
+    // The whole loop in one pool: waking the threads for every parallel loop of a short step
+    // would cost a good part of it.
+    let pool = builder.build().context("starting the thread pool")?;
+    let threads = pool.current_num_threads();
+    pool.install(|| drive_in_pool(file, world, book, out, report, threads))
+}
+
+fn drive_in_pool<V: Vector>(
+    file: &SceneFile,
+    mut world: World<V>,
+    mut book: Book,
+    out: &Path,
+    report: &ReportArgs,
+    threads: usize,
+) -> anyhow::Result<()> {
+    let session = Instant::now();
+    let duration = file.duration;
+    let every = file.frame_interval();
+    let view = view_of(&world, file);
+    let mut output_time = Duration::ZERO;
+    let mut step_time = Duration::ZERO;
+    if !report.quiet && !report.json {
+        let resumed = if book.resumed_from_step > 0 {
+            format!(", resuming at step {} (t = {:.4} s)", book.resumed_from_step, world.time)
+        } else {
+            String::new()
+        };
+        eprintln!(
+            "eddy: {}: {} fluid and {} boundary particles, spacing {:.4} m, {duration} s simulated, {threads} threads{resumed}",
+            book.preset.clone().or(book.scene.clone()).unwrap_or_default(),
+            world.fluid.len(),
+            world.boundary.len(),
+            world.params.spacing,
+        );
+        eprintln!("  output in {}", out.display());
+    }
+    let write = |world: &World<V>, book: &mut Book, output_time: &mut Duration| -> anyhow::Result<()> {
+        let t0 = Instant::now();
+        let stem = format!("frames/frame_{:05}", book.frame_index);
+        let written = write_frame(world, file, out, &stem, &view)?;
+        if file.output.formats.contains(&Format::Vtk) {
+            book.vtk_frames.push((world.time, format!("{stem}.vtu")));
+            let frames = book.vtk_frames.clone();
+            write_atomic(&out.join("particles.pvd"), |w| write_pvd(w, &frames))
+                .with_context(|| format!("writing {}", out.join("particles.pvd").display()))?;
+            book.outputs.insert("particles.pvd".into());
+        }
+        book.outputs.extend(written);
+        book.frame_index += 1;
+        *output_time += t0.elapsed();
+        Ok(())
+    };
+    let save = |world: &World<V>, book: &Book, extra_wall: f64, extra_step: f64| -> anyhow::Result<()> {
+        let mut saved = book.clone();
+        saved.wall_time += extra_wall;
+        saved.step_time += extra_step;
+        saved.outputs.insert(CHECKPOINT.into());
+        let extra = serde_json::to_vec(&saved).expect("the bookkeeping serialises");
+        let bytes = checkpoint::encode(&world.state(), &extra);
+        let path = out.join(CHECKPOINT);
+        write_atomic(&path, |w| w.write_all(&bytes)).with_context(|| format!("writing {}", path.display()))
+    };
+    if world.step == 0 && book.frame_index == 0 {
+        write(&world, &mut book, &mut output_time)?;
+    }
+    let checkpoint_every = file.output.checkpoint_every;
+    let mut progress = Progress::new(report, duration, world.time);
+    let start_step = world.step;
+    let start_phases = world.timings;
+    let mut status = Ok(());
+    while world.time < duration {
+        let t0 = Instant::now();
+        let result = world.step();
+        step_time += t0.elapsed();
+        let r = match result {
+            Ok(r) => r,
+            Err(e) => {
+                status = Err(e);
+                break;
+            }
+        };
+        book.max_density_error = book.max_density_error.max(r.max_density_error as f64);
+        book.density_error_sum += r.mean_density_error as f64;
+        book.pair_sum += (r.fluid_pairs + r.boundary_pairs) as f64;
+        if world.time + 1e-9 * every >= book.frame_index as f64 * every {
+            write(&world, &mut book, &mut output_time)?;
+        }
+        if let Some(c) = checkpoint_every {
+            if world.time + 1e-9 * c >= (book.checkpoint_index + 1) as f64 * c && world.time < duration {
+                let t0 = Instant::now();
+                book.checkpoint_index += 1;
+                book.outputs.insert(CHECKPOINT.into());
+                let phases = phases_of(&book, &world, start_phases, output_time);
+                let saved = Book { phases, ..book.clone() };
+                save(&world, &saved, session.elapsed().as_secs_f64(), step_time.as_secs_f64())?;
+                output_time += t0.elapsed();
+            }
+        }
+        let n = world.fluid.len() as f64;
+        let steps = (world.step - start_step) as f64;
+        let seconds = step_time.as_secs_f64().max(1e-9);
+        progress.update(world.time, duration, || {
+            format!(
+                "t = {:.3}/{duration} s | step {} | {:.0} steps/s | {:.2e} particle-steps/s | max density error {:.2} %",
+                world.time,
+                world.step,
+                steps / seconds,
+                n * steps / seconds,
+                r.max_density_error * 100.0
+            )
+        });
+    }
+    progress.finish();
+    if status.is_ok() {
+        let t0 = Instant::now();
+        let final_written = write_frame(&world, file, out, "final", &view)?;
+        book.outputs.extend(final_written);
+        output_time += t0.elapsed();
+        book.outputs.insert(CHECKPOINT.into());
+    }
+    let wall = book.wall_time + session.elapsed().as_secs_f64();
+    let phases = phases_of(&book, &world, start_phases, output_time);
+    let stepping = book.step_time + step_time.as_secs_f64();
+    if status.is_ok() {
+        let saved = Book { phases, ..book.clone() };
+        save(&world, &saved, session.elapsed().as_secs_f64(), step_time.as_secs_f64())?;
+    }
+    let steps = world.step;
+    let n = world.fluid.len();
+    let mut outputs: Vec<String> = book.outputs.iter().map(|p| out.join(p).display().to_string()).collect();
+    outputs.push(out.join("summary.json").display().to_string());
+    let summary = Summary {
+        preset: book.preset.clone(),
+        scene: book.scene.clone(),
+        dimension: V::DIM,
+        solver: "muller2003".into(),
+        particles: n,
+        boundary_particles: world.boundary.len(),
+        steps,
+        simulated_time: world.time,
+        wall_time: wall,
+        particle_steps_per_second: n as f64 * steps as f64 / wall.max(1e-9),
+        pair_interactions_per_second: book.pair_sum / stepping.max(1e-9),
+        max_density_error: book.max_density_error,
+        mean_density_error: book.density_error_sum / steps.max(1) as f64,
+        neighbor_rebuilds: world.rebuilds,
+        phases,
+        threads,
+        resumed_from_step: book.resumed_from_step,
+        outputs,
+        status: match &status {
+            Ok(()) => "ok".into(),
+            Err(e) => e.to_string(),
+        },
+    };
+    let json = serde_json::to_string_pretty(&summary).expect("the summary serialises");
+    write_atomic(&out.join("summary.json"), |w| writeln!(w, "{json}"))
+        .with_context(|| format!("writing {}", out.join("summary.json").display()))?;
+    if report.json {
+        println!("{}", serde_json::to_string(&summary).expect("the summary serialises"));
+    } else if !report.quiet {
+        print!("{}", summary.table(report.profile));
+    }
+    status.map_err(|e| {
+        anyhow::Error::new(e).context(format!(
+            "the simulation stopped; the frames written so far are in {} (ParaView: particles.pvd)",
+            out.display()
+        ))
+    })
+}
+
+/// The phases over all sessions: earlier ones from the book, this one from the world's timers.
+fn phases_of<V: Vector>(book: &Book, world: &World<V>, start: eddy::world::PhaseTimes, output: Duration) -> Phases {
+    let t = world.timings;
+    Phases {
+        neighbor_search: book.phases.neighbor_search + (t.neighbor_search - start.neighbor_search).as_secs_f64(),
+        density: book.phases.density + (t.density - start.density).as_secs_f64(),
+        forces: book.phases.forces + (t.forces - start.forces).as_secs_f64(),
+        integration: book.phases.integration + (t.integration - start.integration).as_secs_f64(),
+        output: book.phases.output + output.as_secs_f64(),
+    }
+}

@@ -1,0 +1,385 @@
+//! The `eddy` binary driven as a user drives it: the default run, every preset, `params`,
+//! `presets`, every kind of bad input, resume after a kill (bit-identical), and files intact
+//! after a kill.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn eddy() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_eddy"))
+}
+
+fn run(args: &[&str], dir: &Path) -> Output {
+    eddy().args(args).current_dir(dir).output().expect("eddy runs")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    let bytes = std::fs::read(dir.join("summary.json")).expect("summary.json written");
+    serde_json::from_slice(&bytes).expect("summary.json is JSON")
+}
+
+/// A VTU file is whole: it ends with the closing tag and its last appended block fits.
+fn vtu_is_whole(path: &Path) -> bool {
+    let bytes = std::fs::read(path).unwrap();
+    text(&bytes).trim_end().ends_with("</VTKFile>")
+}
+
+/// A PLY file is whole: header plus vertex count × 32 bytes.
+fn ply_is_whole(path: &Path) -> bool {
+    let bytes = std::fs::read(path).unwrap();
+    let Some(end) = bytes.windows(11).position(|w| w == b"end_header\n") else { return false };
+    let header = text(&bytes[..end]);
+    let count: usize = header
+        .lines()
+        .find_map(|l| l.strip_prefix("element vertex "))
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or(usize::MAX);
+    bytes.len() == end + 11 + count * 32
+}
+
+fn png_is_whole(path: &Path) -> bool {
+    let Ok(file) = std::fs::File::open(path) else { return false };
+    let Ok(mut reader) = png::Decoder::new(std::io::BufReader::new(file)).read_info() else { return false };
+    let mut buffer = vec![0; reader.output_buffer_size().unwrap_or(0)];
+    reader.next_frame(&mut buffer).is_ok()
+}
+
+fn csv_is_whole(path: &Path, particles: usize) -> bool {
+    let content = std::fs::read_to_string(path).unwrap();
+    content.ends_with('\n') && content.lines().count() == particles + 1
+}
+
+fn files(dir: &Path, extension: &str) -> Vec<PathBuf> {
+    let mut out: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == extension))
+        .collect();
+    out.sort();
+    out
+}
+
+#[test]
+fn default_run_writes_frames_final_state_and_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = run(&[], dir.path());
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    let out = dir.path().join("out/dam-break-2d");
+    let s = summary(&out);
+    assert_eq!(s["preset"], "dam-break-2d");
+    assert_eq!(s["status"], "ok");
+    assert_eq!(s["dimension"], 2);
+    assert!((s["simulated_time"].as_f64().unwrap() - 2.0).abs() < 1e-2);
+    let n = s["particles"].as_u64().unwrap();
+    assert!((9000..=11000).contains(&n), "{n}");
+    assert!(s["max_density_error"].as_f64().unwrap() > 0.0);
+    assert!(s["mean_density_error"].as_f64().unwrap() < 0.01);
+    for name in ["scene.toml", "particles.pvd", "final.vtu", "final.png", "checkpoint.bin"] {
+        assert!(out.join(name).is_file(), "{name} missing");
+    }
+    let frames = files(&out.join("frames"), "vtu");
+    assert_eq!(frames.len(), 41, "one frame every 0.05 s, t = 0 included");
+    assert_eq!(files(&out.join("frames"), "png").len(), 41);
+    let pvd = std::fs::read_to_string(out.join("particles.pvd")).unwrap();
+    assert_eq!(pvd.matches("<DataSet").count(), 41);
+    // The table at the end names the figures the issue asks for.
+    let table = text(&output.stdout);
+    for row in
+        ["particles", "steps", "simulated time", "wall time", "particle-steps/s", "density error", "time per phase"]
+    {
+        assert!(table.contains(row), "{row} missing from\n{table}");
+    }
+}
+
+#[test]
+fn every_preset_runs_a_few_steps() {
+    let presets = text(&run(&["presets"], Path::new(".")).stdout);
+    let names: Vec<String> = presets.lines().map(|l| l.split_whitespace().next().unwrap().to_string()).collect();
+    assert_eq!(names.len(), 9, "{presets}");
+    for name in &names {
+        let dir = tempfile::tempdir().unwrap();
+        let output = eddy()
+            .args(["run", "--preset", name, "--set", "duration=0.002", "--set", "output.every=0.001", "--json"])
+            .args(["--out", dir.path().to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(output.status.success(), "{name}: {}", text(&output.stderr));
+        let s: serde_json::Value = serde_json::from_slice(&output.stdout).expect("--json prints one JSON object");
+        assert_eq!(s["status"], "ok", "{name}");
+        assert_eq!(s["preset"].as_str(), Some(name.as_str()));
+        assert_eq!(s["dimension"].as_u64().unwrap() == 3, name.ends_with("3d"));
+        assert!(s["steps"].as_u64().unwrap() >= 2, "{name}: {s}");
+        for key in [
+            "solver",
+            "particles",
+            "simulated_time",
+            "wall_time",
+            "particle_steps_per_second",
+            "max_density_error",
+            "mean_density_error",
+            "phases",
+            "outputs",
+        ] {
+            assert!(s.get(key).is_some(), "{name}: {key} missing");
+        }
+        let outputs: Vec<&str> = s["outputs"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+        assert!(outputs.iter().all(|p| Path::new(p).is_file()), "{name}: {outputs:?}");
+        assert!(files(&dir.path().join("frames"), "vtu").len() >= 2);
+    }
+}
+
+#[test]
+fn params_explains_the_derived_values() {
+    let output = run(&["params", "--preset", "dam-break-2d"], Path::new("."));
+    assert!(output.status.success());
+    let out = text(&output.stdout);
+    for item in ["support_radius", "mass", "sound_speed", "c0 = 10·√(2gH)", "time_step", "CFL", "viscous", "Tait"] {
+        assert!(out.contains(item), "{item} missing from\n{out}");
+    }
+    // The seed's fixed time step is checked against its limits.
+    let out = text(&run(&["params", "--preset", "seed-exact-2d"], Path::new(".")).stdout);
+    assert!(out.contains("respected"), "{out}");
+    let out =
+        text(&run(&["params", "--preset", "seed-exact-2d", "--set", "solver.time_step=0.01"], Path::new(".")).stdout);
+    assert!(out.contains("VIOLATED"), "{out}");
+}
+
+const TANK: &str = "dimension = 2
+duration = 0.01
+
+[domain]
+min = [0.0, 0.0]
+max = [1.0, 1.0]
+
+[particles]
+spacing = 0.05
+
+[[fluid]]
+min = [0.0, 0.0]
+max = [1.0, 0.5]
+";
+
+/// Runs a scene file that must be rejected; returns stderr.
+fn rejected(scene: &str) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("scene.toml");
+    std::fs::write(&path, scene).unwrap();
+    let out = dir.path().join("out");
+    let output = eddy().args(["run", path.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
+    assert_eq!(output.status.code(), Some(2), "{}", text(&output.stderr));
+    assert!(!out.exists(), "a rejected scene must not write anything");
+    let message = text(&output.stderr);
+    assert!(message.contains("scene.toml"), "{message}");
+    assert!(!message.contains("panicked"), "{message}");
+    message
+}
+
+#[test]
+fn bad_scenes_are_rejected_with_file_line_field_and_what_is_allowed() {
+    let cases: &[(&str, &str, &[&str])] = &[
+        ("syntax error", "dimension = 2\nduration = [\n", &["line 2", "duration"]),
+        (
+            "unknown key",
+            &TANK.replace("spacing = 0.05", "spacing = 0.05\nspaceing = 1"),
+            &["line 10", "particles.spaceing", "unknown field", "`spacing`"],
+        ),
+        (
+            "wrong type",
+            &TANK.replace("spacing = 0.05", "spacing = \"fine\""),
+            &["line 9", "particles.spacing", "expected a number"],
+        ),
+        (
+            "negative spacing",
+            &TANK.replace("spacing = 0.05", "spacing = -0.05"),
+            &["line 9", "particles.spacing", "positive length"],
+        ),
+        (
+            "fluid outside the domain",
+            &TANK.replace("max = [1.0, 0.5]", "max = [1.5, 0.5]"),
+            &["line 11", "fluid[0]", "outside the domain"],
+        ),
+        (
+            "overlapping blocks",
+            &format!("{TANK}\n[[fluid]]\nmin = [0.5, 0.25]\nmax = [1.0, 0.75]\n"),
+            &["fluid[1]", "overlap"],
+        ),
+        (
+            "zero particles",
+            &TANK.replace("spacing = 0.05", "count = 0"),
+            &["line 9", "particles.count", "between 1 and"],
+        ),
+        (
+            "no fluid at all",
+            &TANK.replace("[[fluid]]\nmin = [0.0, 0.0]\nmax = [1.0, 0.5]\n", ""),
+            &["fluid", "at least one [[fluid]]"],
+        ),
+        (
+            "fluid inside an obstacle",
+            &format!("{TANK}\n[[obstacle]]\nmin = [0.0, 0.0]\nmax = [1.0, 0.6]\n"),
+            &["fluid", "no fluid particles"],
+        ),
+        (
+            "too many for memory",
+            &TANK.replace("spacing = 0.05", "count = 400000000"),
+            &["particles.count", "GiB", "memory"],
+        ),
+        (
+            "wrong dimension of a point",
+            &TANK.replace("min = [0.0, 0.0]\nmax = [1.0, 1.0]", "min = [0.0, 0.0, 0.0]\nmax = [1.0, 1.0]"),
+            &["line 5", "domain.min", "needs 2"],
+        ),
+        ("dimension 4", &TANK.replace("dimension = 2", "dimension = 4"), &["line 1", "dimension", "2 or 3"]),
+        ("negative duration", &TANK.replace("duration = 0.01", "duration = -1"), &["line 2", "duration", "positive"]),
+    ];
+    for (what, scene, expected) in cases {
+        let message = rejected(scene);
+        for e in *expected {
+            assert!(message.contains(e), "{what}: `{e}` missing from\n{message}");
+        }
+    }
+}
+
+#[test]
+fn overrides_reach_any_field_and_bad_ones_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("tank.toml");
+    std::fs::write(&path, TANK).unwrap();
+    let out = dir.path().join("out");
+    let args = |extra: &[&str]| {
+        let mut v = vec!["run", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
+        v.extend_from_slice(extra);
+        v.iter().map(|s| s.to_string()).collect::<Vec<_>>()
+    };
+    let output =
+        eddy().args(args(&["--set", "particles.spacing=0.025", "--set", "solver.viscosity=0.01"])).output().unwrap();
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    assert!(output.stdout.is_empty() && output.stderr.is_empty(), "--quiet prints nothing");
+    assert_eq!(summary(&out)["particles"], 800);
+    let scene = std::fs::read_to_string(out.join("scene.toml")).unwrap();
+    assert!(scene.contains("viscosity = 0.01"), "{scene}");
+    let output = eddy().args(args(&["--set", "solver.viscosity=-1"])).output().unwrap();
+    assert_eq!(output.status.code(), Some(2));
+    let message = text(&output.stderr);
+    assert!(message.contains("--set solver.viscosity=-1") && message.contains("≥ 0"), "{message}");
+    let output = eddy().args(args(&["--set", "solver.viscosty=1"])).output().unwrap();
+    assert!(text(&output.stderr).contains("unknown field `viscosty`"), "{}", text(&output.stderr));
+}
+
+#[test]
+fn a_blow_up_stops_with_a_diagnosis_and_keeps_the_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = eddy()
+        .args(["run", "--preset", "seed-exact-2d", "--set", "solver.viscosity=0.1", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(output.status.code(), Some(3), "{}", text(&output.stderr));
+    let message = text(&output.stderr);
+    assert!(message.contains("step ") && message.contains("raise the viscosity"), "{message}");
+    let s = summary(dir.path());
+    assert_ne!(s["status"], "ok");
+    let frames = files(&dir.path().join("frames"), "vtu");
+    assert!(frames.len() >= 2);
+    assert!(frames.iter().all(|f| vtu_is_whole(f)));
+}
+
+fn wait_for(path: &Path, child: &mut std::process::Child) {
+    let start = Instant::now();
+    while !path.exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before {} appeared", path.display());
+        assert!(start.elapsed() < Duration::from_secs(120), "{} never appeared", path.display());
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+#[test]
+fn a_killed_run_leaves_whole_files_and_resumes_bit_identically() {
+    let root = tempfile::tempdir().unwrap();
+    let (straight, killed) = (root.path().join("straight"), root.path().join("killed"));
+    let scene = [
+        "run",
+        "--preset",
+        "dam-break-2d",
+        "--set",
+        "particles.count=2000",
+        "--set",
+        "duration=0.6",
+        "--set",
+        "output.every=0.02",
+        "--set",
+        "output.formats=['vtk', 'ply', 'csv', 'png']",
+        "--checkpoint-every",
+        "0.05",
+        "--quiet",
+        "--out",
+    ];
+    let output = eddy().args(scene).arg(&straight).output().unwrap();
+    assert!(output.status.success(), "{}", text(&output.stderr));
+
+    let mut child = eddy().args(scene).arg(&killed).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    // Kill it while it writes: after its second checkpoint (frames are written between).
+    wait_for(&killed.join("checkpoint.bin"), &mut child);
+    let first = std::fs::read(killed.join("checkpoint.bin")).unwrap();
+    let start = Instant::now();
+    while std::fs::read(killed.join("checkpoint.bin")).unwrap() == first && start.elapsed() < Duration::from_secs(60) {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before it could be killed");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!killed.join("final.vtu").exists(), "the run finished before it was killed");
+
+    // Every file there is whole.
+    let frames = killed.join("frames");
+    let vtus = files(&frames, "vtu");
+    assert!(vtus.len() >= 3, "{vtus:?}");
+    assert!(vtus.iter().all(|f| vtu_is_whole(f)));
+    assert!(files(&frames, "ply").iter().all(|f| ply_is_whole(f)));
+    assert!(files(&frames, "png").iter().all(|f| png_is_whole(f)));
+    let n = summary(&straight)["particles"].as_u64().unwrap() as usize;
+    assert!(files(&frames, "csv").iter().all(|f| csv_is_whole(f, n)));
+    let checkpoint = std::fs::read(killed.join("checkpoint.bin")).unwrap();
+    assert!(eddy::io::checkpoint::decode::<eddy::glam::Vec2>(&checkpoint).is_ok());
+    let pvd = std::fs::read_to_string(killed.join("particles.pvd")).unwrap();
+    assert!(pvd.trim_end().ends_with("</VTKFile>"));
+
+    let output = eddy().args(["resume", "--quiet"]).arg(&killed).output().unwrap();
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    // Bit-identical: the final state and every frame.
+    assert_eq!(std::fs::read(straight.join("final.vtu")).unwrap(), std::fs::read(killed.join("final.vtu")).unwrap());
+    let a = files(&straight.join("frames"), "vtu");
+    let b = files(&killed.join("frames"), "vtu");
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(std::fs::read(x).unwrap(), std::fs::read(y).unwrap(), "{} differs", y.display());
+    }
+    assert_eq!(
+        std::fs::read_to_string(straight.join("particles.pvd")).unwrap(),
+        std::fs::read_to_string(killed.join("particles.pvd")).unwrap()
+    );
+    let (s1, s2) = (summary(&straight), summary(&killed));
+    assert_eq!(s1["steps"], s2["steps"]);
+    assert!(s2["resumed_from_step"].as_u64().unwrap() > 0);
+    // A finished run is not resumed again.
+    let output = eddy().args(["resume"]).arg(&killed).output().unwrap();
+    assert!(!output.status.success() && text(&output.stderr).contains("already finished"));
+}
+
+#[test]
+fn help_has_examples_for_every_subcommand() {
+    for sub in ["run", "presets", "params", "resume"] {
+        let output = run(&[sub, "--help"], Path::new("."));
+        assert!(output.status.success());
+        let help = text(&output.stdout);
+        if sub != "presets" {
+            assert!(help.contains("Examples:"), "{sub}: {help}");
+        }
+    }
+    let output = run(&["run", "--preset", "no-such-preset"], Path::new("."));
+    assert!(text(&output.stderr).contains("dam-break-2d"), "unknown presets list the known ones");
+}

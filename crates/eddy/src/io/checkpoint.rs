@@ -1,0 +1,191 @@
+//! Checkpoints: the full [`WorldState`] and the run's own bookkeeping (`extra`, opaque bytes),
+//! in a little-endian binary file with a magic number, a format version and a CRC-32 of
+//! everything before it.
+//!
+//! Layout (version 1): `EDDY-CHECKPOINT\0`, u32 version, u32 dimension, u64 particle count n,
+//! u64 step, f64 time, u64 rebuilds, u8 has-reference, n·D f32 positions, n·D f32 velocities,
+//! n u32 ids, [n·D f32 reference positions], u64 extra length, extra bytes, u32 CRC-32.
+
+use crate::vector::Vector;
+use crate::world::WorldState;
+
+const MAGIC: &[u8; 16] = b"EDDY-CHECKPOINT\0";
+
+/// The format version written and read.
+pub const VERSION: u32 = 1;
+
+/// A checkpoint that cannot be read.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CheckpointError {
+    /// Not a checkpoint at all.
+    #[error("not an eddy checkpoint (the file does not start with the checkpoint's magic number)")]
+    NotACheckpoint,
+    /// Written by another format version.
+    #[error("checkpoint format version {found}, this eddy reads version {VERSION}")]
+    Version {
+        /// The file's version.
+        found: u32,
+    },
+    /// For the other dimension.
+    #[error("the checkpoint is of a {found}D simulation, the scene is {expected}D")]
+    Dimension {
+        /// The file's dimension.
+        found: u32,
+        /// The scene's.
+        expected: u32,
+    },
+    /// Cut short or corrupted.
+    #[error("the checkpoint is damaged: {0}")]
+    Damaged(String),
+}
+
+/// Serialises `state` and `extra` into a checkpoint.
+pub fn encode<V: Vector>(state: &WorldState<V>, extra: &[u8]) -> Vec<u8> {
+    let n = state.position.len();
+    let mut out = Vec::with_capacity(64 + n * (4 * 3 * V::DIM + 4) + extra.len());
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&VERSION.to_le_bytes());
+    out.extend_from_slice(&(V::DIM as u32).to_le_bytes());
+    out.extend_from_slice(&(n as u64).to_le_bytes());
+    out.extend_from_slice(&state.step.to_le_bytes());
+    out.extend_from_slice(&state.time.to_le_bytes());
+    out.extend_from_slice(&state.rebuilds.to_le_bytes());
+    out.push(u8::from(state.reference.is_some()));
+    let vectors = |out: &mut Vec<u8>, values: &[V]| {
+        for v in values {
+            for a in 0..V::DIM {
+                out.extend_from_slice(&v.get(a).to_le_bytes());
+            }
+        }
+    };
+    vectors(&mut out, &state.position);
+    vectors(&mut out, &state.velocity);
+    for id in &state.id {
+        out.extend_from_slice(&id.to_le_bytes());
+    }
+    if let Some(reference) = &state.reference {
+        vectors(&mut out, reference);
+    }
+    out.extend_from_slice(&(extra.len() as u64).to_le_bytes());
+    out.extend_from_slice(extra);
+    let crc = crc32fast::hash(&out);
+    out.extend_from_slice(&crc.to_le_bytes());
+    out
+}
+
+struct Reader<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Reader<'a> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8], CheckpointError> {
+        let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len());
+        let end = end.ok_or_else(|| CheckpointError::Damaged(format!("cut short at byte {}", self.bytes.len())))?;
+        let slice = &self.bytes[self.at..end];
+        self.at = end;
+        Ok(slice)
+    }
+    fn u32(&mut self) -> Result<u32, CheckpointError> {
+        Ok(u32::from_le_bytes(self.take(4)?.try_into().expect("4 bytes")))
+    }
+    fn u64(&mut self) -> Result<u64, CheckpointError> {
+        Ok(u64::from_le_bytes(self.take(8)?.try_into().expect("8 bytes")))
+    }
+    fn f32(&mut self) -> Result<f32, CheckpointError> {
+        Ok(f32::from_le_bytes(self.take(4)?.try_into().expect("4 bytes")))
+    }
+    fn vectors<V: Vector>(&mut self, n: usize) -> Result<Vec<V>, CheckpointError> {
+        let mut out = Vec::with_capacity(n);
+        for _ in 0..n {
+            let mut v = V::ZERO;
+            for a in 0..V::DIM {
+                v.set(a, self.f32()?);
+            }
+            out.push(v);
+        }
+        Ok(out)
+    }
+}
+
+/// Reads a checkpoint: the state and the extra bytes.
+pub fn decode<V: Vector>(bytes: &[u8]) -> Result<(WorldState<V>, Vec<u8>), CheckpointError> {
+    if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
+        return Err(CheckpointError::NotACheckpoint);
+    }
+    let mut r = Reader { bytes, at: MAGIC.len() };
+    let version = r.u32()?;
+    if version != VERSION {
+        return Err(CheckpointError::Version { found: version });
+    }
+    if bytes.len() < 4 {
+        return Err(CheckpointError::Damaged("too short".into()));
+    }
+    let (body, tail) = bytes.split_at(bytes.len() - 4);
+    let stored = u32::from_le_bytes(tail.try_into().expect("4 bytes"));
+    if crc32fast::hash(body) != stored {
+        return Err(CheckpointError::Damaged("the checksum does not match (the file was cut short or altered)".into()));
+    }
+    let dimension = r.u32()?;
+    if dimension != V::DIM as u32 {
+        return Err(CheckpointError::Dimension { found: dimension, expected: V::DIM as u32 });
+    }
+    let n = r.u64()? as usize;
+    if n > body.len() {
+        return Err(CheckpointError::Damaged(format!("{n} particles cannot fit in {} bytes", body.len())));
+    }
+    let step = r.u64()?;
+    let time = f64::from_le_bytes(r.take(8)?.try_into().expect("8 bytes"));
+    let rebuilds = r.u64()?;
+    let has_reference = r.take(1)?[0] != 0;
+    let position = r.vectors(n)?;
+    let velocity = r.vectors(n)?;
+    let mut id = Vec::with_capacity(n);
+    for _ in 0..n {
+        id.push(r.u32()?);
+    }
+    let reference = if has_reference { Some(r.vectors(n)?) } else { None };
+    let extra_len = r.u64()? as usize;
+    let extra = r.take(extra_len)?.to_vec();
+    if r.at != body.len() {
+        return Err(CheckpointError::Damaged(format!("{} bytes left over", body.len() - r.at)));
+    }
+    Ok((WorldState { step, time, rebuilds, position, velocity, id, reference }, extra))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec2;
+
+    fn state() -> WorldState<Vec2> {
+        WorldState {
+            step: 7,
+            time: 0.125,
+            rebuilds: 3,
+            position: vec![Vec2::new(1.0, 2.0), Vec2::new(3.0, 4.0)],
+            velocity: vec![Vec2::new(-1.0, 0.5), Vec2::ZERO],
+            id: vec![1, 0],
+            reference: Some(vec![Vec2::new(1.0, 2.5), Vec2::new(3.0, 4.5)]),
+        }
+    }
+
+    #[test]
+    fn round_trip() {
+        let bytes = encode(&state(), b"extra");
+        let (back, extra) = decode::<Vec2>(&bytes).unwrap();
+        assert_eq!(back, state());
+        assert_eq!(extra, b"extra");
+    }
+
+    #[test]
+    fn damage_is_detected() {
+        let mut bytes = encode(&state(), b"");
+        bytes[40] ^= 1;
+        assert!(matches!(decode::<Vec2>(&bytes), Err(CheckpointError::Damaged(_))));
+        let bytes = encode(&state(), b"");
+        assert!(matches!(decode::<Vec2>(&bytes[..bytes.len() - 9]), Err(CheckpointError::Damaged(_))));
+        assert!(matches!(decode::<glam::Vec3A>(&bytes), Err(CheckpointError::Dimension { .. })));
+        assert_eq!(decode::<Vec2>(b"hello"), Err(CheckpointError::NotACheckpoint));
+    }
+}

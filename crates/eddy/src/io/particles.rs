@@ -1,0 +1,248 @@
+//! Particle frames: position, velocity, density and pressure of every fluid particle, in the
+//! particles' original order (by id), so that frame k's vertex i is the same particle in every
+//! frame.
+
+use std::io::Write;
+
+use crate::fluid::Fluid;
+use crate::vector::Vector;
+
+/// One frame's particle data, by id, as 3-component vectors (z = 0 in 2D).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParticleFrame {
+    /// Dimension of the simulation (2 or 3).
+    pub dimension: usize,
+    /// Simulated time (s).
+    pub time: f64,
+    /// Positions (m).
+    pub position: Vec<[f32; 3]>,
+    /// Velocities (m/s).
+    pub velocity: Vec<[f32; 3]>,
+    /// Densities (kg/m³).
+    pub density: Vec<f32>,
+    /// Pressures (Pa).
+    pub pressure: Vec<f32>,
+}
+
+impl ParticleFrame {
+    /// The fluid's state, reordered by particle id.
+    pub fn from_fluid<V: Vector>(fluid: &Fluid<V>, time: f64) -> Self {
+        let n = fluid.len();
+        let mut frame = Self {
+            dimension: V::DIM,
+            time,
+            position: vec![[0.0; 3]; n],
+            velocity: vec![[0.0; 3]; n],
+            density: vec![0.0; n],
+            pressure: vec![0.0; n],
+        };
+        for (k, &id) in fluid.id.iter().enumerate() {
+            let i = id as usize;
+            frame.position[i] = fluid.position[k].to_xyz();
+            frame.velocity[i] = fluid.velocity[k].to_xyz();
+            frame.density[i] = fluid.density[k];
+            frame.pressure[i] = fluid.pressure[k];
+        }
+        frame
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+
+    /// True when there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+
+    /// VTK XML unstructured grid (`.vtu`), one VTK_VERTEX cell per particle, raw appended
+    /// little-endian binary data; point data `velocity`, `speed`, `density`, `pressure`.
+    pub fn write_vtu(&self, out: &mut dyn Write) -> std::io::Result<()> {
+        let n = self.len();
+        let arrays: [(&str, &str, usize, usize); 8] = [
+            ("velocity", "Float32", 3, 4),
+            ("speed", "Float32", 1, 4),
+            ("density", "Float32", 1, 4),
+            ("pressure", "Float32", 1, 4),
+            ("points", "Float32", 3, 4),
+            ("connectivity", "Int64", 1, 8),
+            ("offsets", "Int64", 1, 8),
+            ("types", "UInt8", 1, 1),
+        ];
+        let mut offsets = [0usize; 8];
+        let mut offset = 0;
+        for (k, &(_, _, components, size)) in arrays.iter().enumerate() {
+            offsets[k] = offset;
+            offset += 8 + n * components * size;
+        }
+        let tag = |k: usize| {
+            let (name, ty, components, _) = arrays[k];
+            format!(
+                "<DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{components}\" format=\"appended\" offset=\"{}\"/>",
+                offsets[k]
+            )
+        };
+        writeln!(out, "<?xml version=\"1.0\"?>")?;
+        writeln!(
+            out,
+            "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">"
+        )?;
+        writeln!(out, "<UnstructuredGrid>")?;
+        writeln!(out, "<FieldData><DataArray type=\"Float64\" Name=\"TimeValue\" NumberOfTuples=\"1\" format=\"ascii\">{}</DataArray></FieldData>", self.time)?;
+        writeln!(out, "<Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">")?;
+        writeln!(out, "<PointData Scalars=\"density\" Vectors=\"velocity\">")?;
+        for k in 0..4 {
+            writeln!(out, "{}", tag(k))?;
+        }
+        writeln!(out, "</PointData>")?;
+        writeln!(out, "<Points>{}</Points>", tag(4))?;
+        writeln!(out, "<Cells>{}{}{}</Cells>", tag(5), tag(6), tag(7))?;
+        writeln!(out, "</Piece>")?;
+        writeln!(out, "</UnstructuredGrid>")?;
+        write!(out, "<AppendedData encoding=\"raw\">_")?;
+        let block = |out: &mut dyn Write, bytes: usize| out.write_all(&(bytes as u64).to_le_bytes());
+        let floats = |out: &mut dyn Write, values: &mut dyn Iterator<Item = f32>| -> std::io::Result<()> {
+            for v in values {
+                out.write_all(&v.to_le_bytes())?;
+            }
+            Ok(())
+        };
+        block(out, n * 12)?;
+        floats(out, &mut self.velocity.iter().flatten().copied())?;
+        block(out, n * 4)?;
+        floats(out, &mut self.velocity.iter().map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()))?;
+        block(out, n * 4)?;
+        floats(out, &mut self.density.iter().copied())?;
+        block(out, n * 4)?;
+        floats(out, &mut self.pressure.iter().copied())?;
+        block(out, n * 12)?;
+        floats(out, &mut self.position.iter().flatten().copied())?;
+        block(out, n * 8)?;
+        for i in 0..n as i64 {
+            out.write_all(&i.to_le_bytes())?;
+        }
+        block(out, n * 8)?;
+        for i in 1..=n as i64 {
+            out.write_all(&i.to_le_bytes())?;
+        }
+        block(out, n)?;
+        out.write_all(&vec![1u8; n])?;
+        writeln!(out, "\n</AppendedData>")?;
+        writeln!(out, "</VTKFile>")
+    }
+
+    /// Binary little-endian PLY: vertices with x y z, vx vy vz, density, pressure (floats).
+    pub fn write_ply(&self, out: &mut dyn Write) -> std::io::Result<()> {
+        writeln!(out, "ply")?;
+        writeln!(out, "format binary_little_endian 1.0")?;
+        writeln!(out, "comment eddy SPH particles, t = {} s, {}D", self.time, self.dimension)?;
+        writeln!(out, "element vertex {}", self.len())?;
+        for name in ["x", "y", "z", "vx", "vy", "vz", "density", "pressure"] {
+            writeln!(out, "property float {name}")?;
+        }
+        writeln!(out, "end_header")?;
+        let mut record = [0u8; 32];
+        for i in 0..self.len() {
+            let values = [
+                self.position[i][0],
+                self.position[i][1],
+                self.position[i][2],
+                self.velocity[i][0],
+                self.velocity[i][1],
+                self.velocity[i][2],
+                self.density[i],
+                self.pressure[i],
+            ];
+            for (k, v) in values.iter().enumerate() {
+                record[4 * k..4 * k + 4].copy_from_slice(&v.to_le_bytes());
+            }
+            out.write_all(&record)?;
+        }
+        Ok(())
+    }
+
+    /// CSV with a header: id, x, y, (z), vx, vy, (vz), density, pressure.
+    pub fn write_csv(&self, out: &mut dyn Write) -> std::io::Result<()> {
+        let d = self.dimension;
+        let axes = ["x", "y", "z"];
+        let mut header = vec!["id".to_string()];
+        header.extend(axes[..d].iter().map(|a| a.to_string()));
+        header.extend(axes[..d].iter().map(|a| format!("v{a}")));
+        header.extend(["density".to_string(), "pressure".to_string()]);
+        writeln!(out, "{}", header.join(","))?;
+        for i in 0..self.len() {
+            write!(out, "{i}")?;
+            for a in 0..d {
+                write!(out, ",{}", self.position[i][a])?;
+            }
+            for a in 0..d {
+                write!(out, ",{}", self.velocity[i][a])?;
+            }
+            writeln!(out, ",{},{}", self.density[i], self.pressure[i])?;
+        }
+        Ok(())
+    }
+}
+
+/// A ParaView collection (`.pvd`) listing `(time, file)` frames, so ParaView opens the whole
+/// sequence with its times.
+pub fn write_pvd(out: &mut dyn Write, frames: &[(f64, String)]) -> std::io::Result<()> {
+    writeln!(out, "<?xml version=\"1.0\"?>")?;
+    writeln!(out, "<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">")?;
+    writeln!(out, "<Collection>")?;
+    for (time, file) in frames {
+        writeln!(out, "<DataSet timestep=\"{time}\" group=\"\" part=\"0\" file=\"{file}\"/>")?;
+    }
+    writeln!(out, "</Collection>")?;
+    writeln!(out, "</VTKFile>")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame() -> ParticleFrame {
+        ParticleFrame {
+            dimension: 2,
+            time: 0.5,
+            position: vec![[0.0, 1.0, 0.0], [2.0, 3.0, 0.0]],
+            velocity: vec![[3.0, 4.0, 0.0], [0.0, 0.0, 0.0]],
+            density: vec![1000.0, 1001.0],
+            pressure: vec![0.0, 5.0],
+        }
+    }
+
+    #[test]
+    fn ply_has_header_and_records() {
+        let mut bytes = Vec::new();
+        frame().write_ply(&mut bytes).unwrap();
+        let end = bytes.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+        assert_eq!(bytes.len() - end, 2 * 32);
+        let y1 = f32::from_le_bytes(bytes[end + 36..end + 40].try_into().unwrap());
+        assert_eq!(y1, 3.0);
+    }
+
+    #[test]
+    fn vtu_offsets_match_the_appended_blocks() {
+        let mut bytes = Vec::new();
+        frame().write_vtu(&mut bytes).unwrap();
+        let text = String::from_utf8_lossy(&bytes);
+        let start = text.find("encoding=\"raw\">_").unwrap() + "encoding=\"raw\">_".len();
+        // The speed block (second) starts after the velocity block: 8 + 2·12 bytes.
+        assert!(text.contains("Name=\"speed\" NumberOfComponents=\"1\" format=\"appended\" offset=\"32\""));
+        let speed = f32::from_le_bytes(bytes[start + 32 + 8..start + 32 + 12].try_into().unwrap());
+        assert_eq!(speed, 5.0);
+        assert!(text.trim_end().ends_with("</VTKFile>"));
+    }
+
+    #[test]
+    fn csv_has_one_line_per_particle() {
+        let mut bytes = Vec::new();
+        frame().write_csv(&mut bytes).unwrap();
+        let text = String::from_utf8(bytes).unwrap();
+        let lines: Vec<_> = text.lines().collect();
+        assert_eq!(lines[0], "id,x,y,vx,vy,density,pressure");
+        assert_eq!(lines[2], "1,2,3,0,0,1001,5");
+    }
+}

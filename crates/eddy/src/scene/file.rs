@@ -1,0 +1,1001 @@
+//! Scene files: a TOML description of a scene ([`SceneFile`]), read with `serde` and
+//! `deny_unknown_fields`, with command-line overrides (`--set solver.viscosity=0.01`), checked
+//! field by field, and turned into a [`Scene`]. Every error names the file, line and column, the
+//! field, and what is allowed ([`SceneError`]).
+//!
+//! Every physical parameter is optional: absent, it is derived from the spacing (or the target
+//! particle count), the rest density, gravity, the fluid height and the viscosity by the rules of
+//! [`crate::params`]; given, it overrides the derived one and is range-checked.
+
+use serde::{Deserialize, Serialize};
+
+use crate::boundary::Shape;
+use crate::error::SetupError;
+use crate::kernel::KernelChoice;
+use crate::scene::{BoundaryModel, Scene, SolverChoice, MAX_PARTICLES};
+use crate::solver::{EquationOfState, Muller2003Options, PressureForce, TimeStep};
+use crate::vector::Vector;
+
+/// A scene file. Sections: `[domain]`, `[particles]`, `[physics]`, `[[fluid]]`,
+/// `[[obstacle]]`, `[solver]`, `[output]`; `dimension` and `duration` at the top.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    /// One line on what the scene shows.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub description: String,
+    /// 2 or 3.
+    pub dimension: usize,
+    /// Simulated time (s).
+    pub duration: f64,
+    /// The container.
+    pub domain: Domain,
+    /// Resolution.
+    #[serde(default)]
+    pub particles: Particles,
+    /// Physical constants.
+    #[serde(default)]
+    pub physics: Physics,
+    /// Regions filled with fluid.
+    #[serde(default)]
+    pub fluid: Vec<Region>,
+    /// Static obstacles.
+    #[serde(default, rename = "obstacle", skip_serializing_if = "Vec::is_empty")]
+    pub obstacles: Vec<Region>,
+    /// The solver and its options.
+    #[serde(default)]
+    pub solver: Solver,
+    /// What is written, and how often.
+    #[serde(default)]
+    pub output: Output,
+}
+
+/// `[domain]`: the container, a box with walls on every side.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Domain {
+    /// Lower corner (m), one number per axis.
+    pub min: Vec<f32>,
+    /// Upper corner (m).
+    pub max: Vec<f32>,
+    /// How the walls act: `"particles"` (Akinci 2012 boundary particles, default) or
+    /// `"box-walls"` (Müller 2003 push-out only).
+    #[serde(default)]
+    pub boundary: BoundaryKind,
+    /// Restitution of the box walls, 0 to 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub restitution: Option<f32>,
+}
+
+/// The wall model of a scene file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BoundaryKind {
+    /// Boundary particles (and the box walls behind them).
+    #[default]
+    Particles,
+    /// Box walls only.
+    BoxWalls,
+}
+
+/// `[particles]`: the resolution, by spacing or by a target count.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Particles {
+    /// Particle spacing dx (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spacing: Option<f32>,
+    /// Target number of fluid particles (the spacing is derived from the fluid volume).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub count: Option<u64>,
+    /// Support radius over spacing, h/dx (default 2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub support_ratio: Option<f32>,
+}
+
+/// `[physics]`: physical constants.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Physics {
+    /// Rest density ρ0 (kg/m³), default 1000 (water).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rest_density: Option<f32>,
+    /// Gravity vector (m/s²), default −9.81 along y.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gravity: Option<Vec<f32>>,
+    /// Seconds over which gravity is ramped up smoothly (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gravity_ramp: Option<f64>,
+    /// Fluid height H (m) for the speed of sound; default: the highest fluid region's top
+    /// above the floor.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fluid_height: Option<f32>,
+}
+
+/// The shape of a region.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ShapeKind {
+    /// An axis-aligned box: `min`, `max`.
+    #[default]
+    Box,
+    /// A ball (disc in 2D): `center`, `radius`.
+    Sphere,
+}
+
+/// `[[fluid]]` and `[[obstacle]]`: a box (`min`, `max`) or a sphere (`center`, `radius`).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Region {
+    /// `"box"` (default) or `"sphere"`.
+    #[serde(default)]
+    pub shape: ShapeKind,
+    /// Lower corner of a box (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<Vec<f32>>,
+    /// Upper corner of a box (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<Vec<f32>>,
+    /// Centre of a sphere (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub center: Option<Vec<f32>>,
+    /// Radius of a sphere (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f32>,
+}
+
+/// The solver method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// Weakly compressible SPH after Müller, Charypar & Gross 2003.
+    #[default]
+    Muller2003,
+}
+
+/// Kernel names in scene files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum KernelName {
+    /// Cubic spline for density and gradient.
+    CubicSpline,
+    /// Poly6 density, spiky gradient (the paper's pair).
+    Muller2003,
+    /// Wendland C2 for both.
+    WendlandC2,
+}
+
+/// Equation-of-state names in scene files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EosName {
+    /// p = B((ρ/ρ0)^7 − 1).
+    Tait,
+    /// p = k(ρ − ρ0).
+    Linear,
+}
+
+/// Pressure-force names in scene files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PressureForceName {
+    /// Monaghan 1992 symmetric form.
+    Symmetric,
+    /// The paper's (p_i + p_j)/2 average.
+    Muller2003,
+}
+
+/// `[solver]`: the method and its options; every option defaults to the stable configuration
+/// ([`Muller2003Options::stable`]).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Solver {
+    /// `"muller2003"`.
+    #[serde(default)]
+    pub method: Method,
+    /// `"cubic-spline"` (default), `"muller2003"` (poly6 + spiky) or `"wendland-c2"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kernel: Option<KernelName>,
+    /// `"tait"` (default) or `"linear"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub equation_of_state: Option<EosName>,
+    /// Speed of sound c0 (m/s); default 10·√(2gH) (`sound_speed_factor` × √(2gH)).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sound_speed: Option<f32>,
+    /// c0 over √(2gH) (default 10).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sound_speed_factor: Option<f32>,
+    /// Stiffness: k (m²/s²) of the linear law or B (Pa) of Tait's; default from c0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stiffness: Option<f32>,
+    /// `"symmetric"` (default) or `"muller2003"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pressure_force: Option<PressureForceName>,
+    /// Clamp negative pressures to zero (default true).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clamp_negative_pressure: Option<bool>,
+    /// Dynamic viscosity μ (Pa·s) of Müller's viscosity term (default 10⁻³, water).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub viscosity: Option<f32>,
+    /// Monaghan's artificial viscosity α (default 0.05).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub artificial_viscosity: Option<f32>,
+    /// XSPH ε (default 0.5).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub xsph: Option<f32>,
+    /// A fixed time step (s); default adaptive.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_step: Option<f32>,
+    /// CFL number of the adaptive step (default 0.2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cfl: Option<f32>,
+    /// Verlet skin of the neighbour lists, fraction of h (default 0.1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub neighbor_skin: Option<f32>,
+}
+
+/// Particle output formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Format {
+    /// VTK XML unstructured grid (`.vtu`) with a `.pvd` series (ParaView).
+    Vtk,
+    /// Binary little-endian PLY (Blender, Houdini, splashsurf).
+    Ply,
+    /// Comma-separated values.
+    Csv,
+    /// A PNG snapshot.
+    Png,
+}
+
+/// `[output]`: frames and checkpoints.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Output {
+    /// Simulated seconds between frames (default: 50 frames over the duration).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub every: Option<f64>,
+    /// Formats of each frame.
+    #[serde(default = "default_formats")]
+    pub formats: Vec<Format>,
+    /// Simulated seconds between checkpoints (default: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checkpoint_every: Option<f64>,
+    /// Width of PNG snapshots in pixels (default 800).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub image_width: Option<u32>,
+}
+
+fn default_formats() -> Vec<Format> {
+    vec![Format::Vtk, Format::Png]
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Self { every: None, formats: default_formats(), checkpoint_every: None, image_width: None }
+    }
+}
+
+/// A scene file that cannot be used: where, which field, what is wrong and what is allowed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}", self.render())]
+pub struct SceneError {
+    /// The file's name (or `preset NAME`).
+    pub file: String,
+    /// 1-based line and column of the offending text, when it is in the file.
+    pub location: Option<(u32, u32)>,
+    /// The field, as a path (`solver.viscosity`, `fluid[1].max`); empty for syntax errors.
+    pub field: String,
+    /// What is wrong and what is allowed.
+    pub message: String,
+    /// The line of the file, for display.
+    pub line_text: Option<Box<str>>,
+    /// Set on the command line by this override instead of in the file.
+    pub from_override: Option<Box<str>>,
+}
+
+impl SceneError {
+    fn render(&self) -> String {
+        let mut out = format!("in {}", self.file);
+        if let Some((line, column)) = self.location {
+            out += &format!(", line {line}, column {column}");
+        }
+        if !self.field.is_empty() {
+            out += &format!(", field `{}`", self.field);
+        }
+        if let Some(set) = &self.from_override {
+            out += &format!(" (from --set {set})");
+        }
+        out += &format!(": {}", self.message);
+        if let (Some(text), Some((line, column))) = (&self.line_text, self.location) {
+            let gutter = line.to_string().len();
+            let column = column as usize;
+            out += &format!("\n {line} | {text}\n {:gutter$} | {:>column$}", "", "^");
+        }
+        out
+    }
+}
+
+/// A field error before it is located in the file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FieldError {
+    /// Path of the field.
+    pub field: String,
+    /// What is wrong and what is allowed.
+    pub message: String,
+}
+
+fn field_error(field: impl Into<String>, message: impl Into<String>) -> FieldError {
+    FieldError { field: field.into(), message: message.into() }
+}
+
+/// One path segment of a field path.
+#[derive(Debug, Clone, PartialEq)]
+enum Segment {
+    Key(String),
+    Index(usize),
+}
+
+/// Splits `fluid[1].max` or `fluid.1.max` into segments.
+fn parse_path(path: &str) -> Vec<Segment> {
+    let mut out = Vec::new();
+    for part in path.split('.') {
+        let mut rest = part;
+        if let Some(open) = rest.find('[') {
+            let (key, indices) = rest.split_at(open);
+            if !key.is_empty() {
+                out.push(Segment::Key(key.to_string()));
+            }
+            rest = indices;
+            for index in rest.split('[').filter(|s| !s.is_empty()) {
+                match index.trim_end_matches(']').parse() {
+                    Ok(i) => out.push(Segment::Index(i)),
+                    Err(_) => out.push(Segment::Key(index.to_string())),
+                }
+            }
+        } else if let Ok(i) = rest.parse() {
+            out.push(Segment::Index(i));
+        } else {
+            out.push(Segment::Key(rest.to_string()));
+        }
+    }
+    out
+}
+
+/// Byte offset → 1-based (line, column), columns in characters.
+fn line_column(text: &str, offset: usize) -> (u32, u32) {
+    let offset = offset.min(text.len());
+    let before = &text[..offset];
+    let line = before.matches('\n').count() + 1;
+    let start = before.rfind('\n').map_or(0, |i| i + 1);
+    (line as u32, before[start..].chars().count() as u32 + 1)
+}
+
+/// The text of 1-based line `line`.
+fn line_text(text: &str, location: Option<(u32, u32)>) -> Option<Box<str>> {
+    location.and_then(|(line, _)| text.lines().nth(line as usize - 1)).map(Box::from)
+}
+
+/// The byte span of the value at `path` in the TOML `text` (or of the deepest part of the path
+/// that exists).
+fn span_of(text: &str, path: &[Segment]) -> Option<std::ops::Range<usize>> {
+    use toml::de::{DeTable, DeValue};
+    fn child<'a, 'i>(value: &'a DeValue<'i>, segment: &Segment) -> Option<&'a toml::Spanned<DeValue<'i>>> {
+        match (segment, value) {
+            (Segment::Key(key), DeValue::Table(table)) => {
+                table.iter().find(|(k, _)| k.get_ref().as_ref() == key.as_str()).map(|(_, v)| v)
+            }
+            (Segment::Index(i), DeValue::Array(items)) => items.get(*i),
+            _ => None,
+        }
+    }
+    let document = DeTable::parse(text).ok()?;
+    let root = DeValue::Table(document.into_inner());
+    let (first, rest) = path.split_first()?;
+    let mut current = child(&root, first)?;
+    for segment in rest {
+        match child(current.get_ref(), segment) {
+            Some(next) => current = next,
+            None => break,
+        }
+    }
+    Some(current.span())
+}
+
+/// The path of the innermost field whose value (or key) spans byte `offset` of `text`.
+fn path_at(text: &str, offset: usize) -> String {
+    use toml::de::{DeTable, DeValue};
+    // Table headers do not span their bodies, so every node is visited and the narrowest
+    // span that holds the offset wins.
+    fn walk(value: &DeValue<'_>, offset: usize, path: &str, best: &mut Option<(usize, String)>) {
+        fn consider(best: &mut Option<(usize, String)>, span: std::ops::Range<usize>, offset: usize, name: &str) {
+            if span.contains(&offset) && best.as_ref().is_none_or(|(width, _)| span.len() <= *width) {
+                *best = Some((span.len(), name.to_string()));
+            }
+        }
+        match value {
+            DeValue::Table(table) => {
+                for (k, v) in table.iter() {
+                    let name =
+                        if path.is_empty() { k.get_ref().to_string() } else { format!("{path}.{}", k.get_ref()) };
+                    consider(best, k.span(), offset, &name);
+                    consider(best, v.span(), offset, &name);
+                    walk(v.get_ref(), offset, &name, best);
+                }
+            }
+            DeValue::Array(items) => {
+                for (i, v) in items.iter().enumerate() {
+                    let name = format!("{path}[{i}]");
+                    consider(best, v.span(), offset, &name);
+                    walk(v.get_ref(), offset, &name, best);
+                }
+            }
+            _ => {}
+        }
+    }
+    let mut best = None;
+    if let Ok(document) = DeTable::parse(text) {
+        walk(&DeValue::Table(document.into_inner()), offset, "", &mut best);
+    }
+    best.map(|(_, path)| path).unwrap_or_default()
+}
+
+fn locate(file: &str, text: &str, field: &str, message: String) -> SceneError {
+    let span = span_of(text, &parse_path(field));
+    let location = span.as_ref().map(|s| line_column(text, s.start));
+    let line_text = line_text(text, location);
+    SceneError { file: file.to_string(), location, field: field.to_string(), message, line_text, from_override: None }
+}
+
+/// serde's type names in words.
+fn plain_types(message: &str) -> String {
+    message
+        .trim()
+        .replace("expected f32", "expected a number")
+        .replace("expected f64", "expected a number")
+        .replace("expected u64", "expected a whole number ≥ 0")
+        .replace("expected u32", "expected a whole number ≥ 0")
+        .replace("expected usize", "expected a whole number (2 or 3)")
+}
+
+/// Turns a TOML error (syntax, unknown key, wrong type) into a [`SceneError`].
+fn toml_error(file: &str, text: &str, error: &toml::de::Error) -> SceneError {
+    let location = error.span().map(|s| line_column(text, s.start));
+    let line_text = line_text(text, location);
+    let field = error.span().map(|s| path_at(text, s.start)).unwrap_or_default();
+    SceneError {
+        file: file.to_string(),
+        location,
+        field,
+        message: plain_types(error.message()),
+        line_text,
+        from_override: None,
+    }
+}
+
+/// Sets `path` to `value` in a TOML value, creating tables on the way.
+fn set_path(target: &mut toml::Value, path: &[Segment], value: toml::Value) -> Result<(), String> {
+    let Some((first, rest)) = path.split_first() else {
+        *target = value;
+        return Ok(());
+    };
+    let slot = match (first, target) {
+        (Segment::Key(key), toml::Value::Table(table)) => {
+            table.entry(key.clone()).or_insert_with(|| toml::Table::new().into())
+        }
+        (Segment::Index(i), toml::Value::Array(items)) => {
+            let len = items.len();
+            items.get_mut(*i).ok_or(format!("index {i} is past the end of a list of {len}"))?
+        }
+        (Segment::Key(key), _) => return Err(format!("`{key}` is inside a value that is not a table")),
+        (Segment::Index(i), _) => return Err(format!("[{i}] indexes a value that is not a list")),
+    };
+    set_path(slot, rest, value)
+}
+
+/// Parses the value of an override: TOML syntax (`0.01`, `true`, `[0, 1]`, `"tait"`), or a bare
+/// word taken as a string (`solver.method=muller2003`).
+fn override_value(text: &str) -> toml::Value {
+    let wrapped = format!("value = {text}");
+    match wrapped.parse::<toml::Table>() {
+        Ok(mut table) => table.remove("value").unwrap_or(toml::Value::String(text.to_string())),
+        Err(_) => toml::Value::String(text.to_string()),
+    }
+}
+
+impl SceneFile {
+    /// Reads a scene from TOML `text` (named `file` in messages), applies the `overrides`
+    /// (`key=value`, keys as paths: `solver.viscosity`, `fluid[0].max`) and checks every field.
+    pub fn parse(file: &str, text: &str, overrides: &[String]) -> Result<Self, SceneError> {
+        let plain: Self = toml::from_str(text).map_err(|e| toml_error(file, text, &e))?;
+        let mut scene = plain;
+        let mut overridden: Vec<(String, String)> = Vec::new();
+        if !overrides.is_empty() {
+            let table: toml::Table = toml::from_str(text).map_err(|e| toml_error(file, text, &e))?;
+            let mut table = toml::Value::Table(table);
+            for item in overrides {
+                let bad = |message: String| SceneError {
+                    file: file.to_string(),
+                    location: None,
+                    field: String::new(),
+                    message,
+                    line_text: None,
+                    from_override: Some(item.as_str().into()),
+                };
+                let (key, value) = item
+                    .split_once('=')
+                    .ok_or_else(|| bad("an override is written key=value, e.g. solver.viscosity=0.01".into()))?;
+                let key = key.trim();
+                set_path(&mut table, &parse_path(key), override_value(value.trim()))
+                    .map_err(|m| SceneError { field: key.to_string(), ..bad(format!("cannot set {key}: {m}")) })?;
+                overridden.push((key.to_string(), item.clone()));
+            }
+            scene = Self::deserialize(table).map_err(|e| SceneError {
+                file: file.to_string(),
+                location: None,
+                field: String::new(),
+                message: plain_types(e.message()),
+                line_text: None,
+                from_override: Some(overrides.join(" ").into()),
+            })?;
+        }
+        if let Err(e) = scene.check() {
+            let from = overridden
+                .iter()
+                .rev()
+                .find(|(key, _)| {
+                    let (a, b) = (parse_path(key), parse_path(&e.field));
+                    b.starts_with(&a) || a.starts_with(&b)
+                })
+                .map(|(_, item)| Box::from(item.as_str()));
+            let mut error = locate(file, text, &e.field, e.message);
+            if from.is_some() {
+                error.location = None;
+                error.line_text = None;
+                error.from_override = from;
+            }
+            return Err(error);
+        }
+        Ok(scene)
+    }
+
+    /// The scene as TOML (with the overrides applied), for the output folder and `resume`.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a scene file always serialises")
+    }
+
+    /// Checks every field (for the file's dimension) without sampling particles.
+    pub fn check(&self) -> Result<(), FieldError> {
+        match self.dimension {
+            2 => self.scene::<glam::Vec2>().map(|_| ()),
+            3 => self.scene::<glam::Vec3A>().map(|_| ()),
+            d => Err(field_error("dimension", format!("{d} is not allowed: 2 or 3"))),
+        }
+    }
+
+    /// The frame interval (s).
+    pub fn frame_interval(&self) -> f64 {
+        self.output.every.unwrap_or(self.duration / 50.0)
+    }
+
+    /// Volume of the fluid regions (m³, or m² in 2D), before obstacles are cut out.
+    fn fluid_volume(&self) -> f64 {
+        let d = self.dimension as i32;
+        self.fluid
+            .iter()
+            .map(|r| match r.shape {
+                ShapeKind::Box => match (&r.min, &r.max) {
+                    (Some(lo), Some(hi)) => lo.iter().zip(hi).map(|(a, b)| (b - a).max(0.0) as f64).product(),
+                    _ => 0.0,
+                },
+                ShapeKind::Sphere => {
+                    let r = r.radius.unwrap_or(0.0) as f64;
+                    if d == 2 {
+                        std::f64::consts::PI * r * r
+                    } else {
+                        4.0 / 3.0 * std::f64::consts::PI * r.powi(3)
+                    }
+                }
+            })
+            .sum()
+    }
+
+    /// The particle spacing: given, or from the target count and the fluid volume.
+    pub fn spacing(&self) -> Result<f32, FieldError> {
+        match (self.particles.spacing, self.particles.count) {
+            (Some(_), Some(_)) => Err(field_error(
+                "particles",
+                "give either `spacing` or `count`, not both (the spacing follows from the count)",
+            )),
+            (Some(dx), None) => {
+                if dx > 0.0 && dx.is_finite() {
+                    Ok(dx)
+                } else {
+                    Err(field_error("particles.spacing", format!("{dx} is not allowed: a positive length in metres")))
+                }
+            }
+            (None, Some(count)) => {
+                if count == 0 || count > MAX_PARTICLES {
+                    return Err(field_error(
+                        "particles.count",
+                        format!("{count} is not allowed: between 1 and {MAX_PARTICLES}"),
+                    ));
+                }
+                let volume = self.fluid_volume();
+                Ok((volume / count as f64).powf(1.0 / self.dimension as f64) as f32)
+            }
+            (None, None) => Err(field_error(
+                "particles",
+                "the resolution is missing: give `spacing` (m) or `count` (target number of fluid particles) in [particles]",
+            )),
+        }
+    }
+
+    /// The estimated number of fluid particles (fluid volume / dx^D).
+    pub fn estimated_particles(&self) -> Result<u64, FieldError> {
+        let dx = self.spacing()? as f64;
+        Ok((self.fluid_volume() / dx.powi(self.dimension as i32)).round() as u64)
+    }
+
+    /// Turns the file into a [`Scene`] of dimension `V::DIM`, checking every field.
+    pub fn scene<V: Vector>(&self) -> Result<Scene<V>, FieldError> {
+        if self.dimension != V::DIM {
+            return Err(field_error("dimension", format!("{} is not allowed: 2 or 3", self.dimension)));
+        }
+        if !(self.duration > 0.0 && self.duration.is_finite()) {
+            return Err(field_error(
+                "duration",
+                format!("{} is not allowed: a positive number of simulated seconds", self.duration),
+            ));
+        }
+        let vector = |field: &str, values: &[f32]| -> Result<V, FieldError> {
+            if values.len() != V::DIM {
+                return Err(field_error(
+                    field,
+                    format!("{} numbers given: a point needs {} (one per axis)", values.len(), V::DIM),
+                ));
+            }
+            if let Some(bad) = values.iter().find(|x| !x.is_finite()) {
+                return Err(field_error(field, format!("{bad} is not allowed: finite numbers")));
+            }
+            Ok(V::from_fn(|a| values[a]))
+        };
+        let lo = vector("domain.min", &self.domain.min)?;
+        let hi = vector("domain.max", &self.domain.max)?;
+        if (0..V::DIM).any(|a| hi.get(a) <= lo.get(a)) {
+            return Err(field_error("domain.max", "the upper corner must be above the lower corner on every axis"));
+        }
+        if self.fluid.is_empty() {
+            return Err(field_error("fluid", "no fluid: add at least one [[fluid]] region (min/max or center/radius)"));
+        }
+        let region = |field: String, r: &Region| -> Result<Shape<V>, FieldError> {
+            match r.shape {
+                ShapeKind::Box => {
+                    if r.center.is_some() || r.radius.is_some() {
+                        return Err(field_error(field, "a box has `min` and `max`, not `center` or `radius`"));
+                    }
+                    let (Some(a), Some(b)) = (&r.min, &r.max) else {
+                        return Err(field_error(field, "a box needs `min` and `max` (its corners)"));
+                    };
+                    let a = vector(&format!("{field}.min"), a)?;
+                    let b = vector(&format!("{field}.max"), b)?;
+                    if (0..V::DIM).any(|k| b.get(k) <= a.get(k)) {
+                        return Err(field_error(
+                            format!("{field}.max"),
+                            "the upper corner must be above the lower corner on every axis",
+                        ));
+                    }
+                    Ok(Shape::Box { lo: a, hi: b })
+                }
+                ShapeKind::Sphere => {
+                    if r.min.is_some() || r.max.is_some() {
+                        return Err(field_error(field, "a sphere has `center` and `radius`, not `min` or `max`"));
+                    }
+                    let (Some(c), Some(radius)) = (&r.center, r.radius) else {
+                        return Err(field_error(field, "a sphere needs `center` and `radius`"));
+                    };
+                    let center = vector(&format!("{field}.center"), c)?;
+                    if !(radius > 0.0 && radius.is_finite()) {
+                        return Err(field_error(
+                            format!("{field}.radius"),
+                            format!("{radius} is not allowed: a positive length in metres"),
+                        ));
+                    }
+                    Ok(Shape::Sphere { center, radius })
+                }
+            }
+        };
+        let mut fluid = Vec::new();
+        for (i, r) in self.fluid.iter().enumerate() {
+            let shape = region(format!("fluid[{i}]"), r)?;
+            let (a, b) = shape.bounds();
+            let tolerance = 1e-6 * (hi - lo).length();
+            if (0..V::DIM).any(|k| a.get(k) < lo.get(k) - tolerance || b.get(k) > hi.get(k) + tolerance) {
+                return Err(field_error(
+                    format!("fluid[{i}]"),
+                    format!(
+                        "the region reaches outside the domain ({:?} to {:?}): fluid must lie inside it",
+                        &self.domain.min, &self.domain.max
+                    ),
+                ));
+            }
+            fluid.push(shape);
+        }
+        let mut obstacles = Vec::new();
+        for (i, r) in self.obstacles.iter().enumerate() {
+            obstacles.push(region(format!("obstacle[{i}]"), r)?);
+        }
+        let spacing = self.spacing()?;
+        let smallest = (0..V::DIM).map(|a| hi.get(a) - lo.get(a)).fold(f32::INFINITY, f32::min);
+        if spacing > 0.5 * smallest {
+            return Err(field_error(
+                if self.particles.spacing.is_some() { "particles.spacing" } else { "particles.count" },
+                format!("a spacing of {spacing} m is too coarse for a domain {smallest} m wide: at most half of it"),
+            ));
+        }
+        let estimate = self.estimated_particles()?;
+        if estimate > MAX_PARTICLES {
+            return Err(field_error(
+                if self.particles.spacing.is_some() { "particles.spacing" } else { "particles.count" },
+                format!("{estimate} particles is more than the limit of {MAX_PARTICLES}: use a larger spacing"),
+            ));
+        }
+        let mut scene = Scene::new(lo, hi, spacing, (lo, hi));
+        scene.fluid = fluid;
+        scene.obstacles = obstacles;
+        scene.boundary = match self.domain.boundary {
+            BoundaryKind::Particles => BoundaryModel::Particles,
+            BoundaryKind::BoxWalls => BoundaryModel::BoxWalls,
+        };
+        if let Some(r) = self.domain.restitution {
+            if !(0.0..=1.0).contains(&r) {
+                return Err(field_error("domain.restitution", format!("{r} is not allowed: between 0 and 1")));
+            }
+            scene.restitution = r;
+        }
+        let positive = |field: &str, value: f32, what: &str| -> Result<f32, FieldError> {
+            if value > 0.0 && value.is_finite() {
+                Ok(value)
+            } else {
+                Err(field_error(field, format!("{value} is not allowed: {what}")))
+            }
+        };
+        let at_least_zero = |field: &str, value: f32, what: &str| -> Result<f32, FieldError> {
+            if value >= 0.0 && value.is_finite() {
+                Ok(value)
+            } else {
+                Err(field_error(field, format!("{value} is not allowed: {what}")))
+            }
+        };
+        let physics = &self.physics;
+        if let Some(rho) = physics.rest_density {
+            scene.rest_density = positive("physics.rest_density", rho, "a positive density in kg/m³")?;
+        }
+        if let Some(g) = &physics.gravity {
+            scene.gravity = vector("physics.gravity", g)?;
+        }
+        if let Some(ramp) = physics.gravity_ramp {
+            if !(ramp >= 0.0 && ramp.is_finite()) {
+                return Err(field_error("physics.gravity_ramp", format!("{ramp} is not allowed: seconds ≥ 0")));
+            }
+            scene.gravity_ramp = ramp;
+        }
+        if let Some(ratio) = self.particles.support_ratio {
+            if !(1.5..=5.0).contains(&ratio) {
+                return Err(field_error(
+                    "particles.support_ratio",
+                    format!("{ratio} is not allowed: between 1.5 and 5 spacings (2 is the default)"),
+                ));
+            }
+            scene.support_ratio = ratio;
+        }
+        let solver = &self.solver;
+        scene.kernel = match solver.kernel {
+            None | Some(KernelName::CubicSpline) => KernelChoice::CubicSpline,
+            Some(KernelName::Muller2003) => KernelChoice::Muller2003,
+            Some(KernelName::WendlandC2) => KernelChoice::WendlandC2,
+        };
+        let height = match physics.fluid_height {
+            Some(h) => positive("physics.fluid_height", h, "a positive height in metres")?,
+            None => scene.fluid_height().max(spacing),
+        };
+        let reference_speed = (2.0 * scene.gravity.length() * height).sqrt();
+        let reference_speed = if reference_speed > 0.0 { reference_speed } else { 1.0 };
+        if let Some(factor) = solver.sound_speed_factor {
+            if !(factor >= 1.0 && factor.is_finite()) {
+                return Err(field_error(
+                    "solver.sound_speed_factor",
+                    format!("{factor} is not allowed: at least 1 (10 keeps the density within about 1 %)"),
+                ));
+            }
+            scene.sound_speed_factor = factor;
+        }
+        if let Some(c) = solver.sound_speed {
+            positive("solver.sound_speed", c, "a positive speed in m/s")?;
+            if solver.sound_speed_factor.is_some() {
+                return Err(field_error("solver.sound_speed", "give `sound_speed` or `sound_speed_factor`, not both"));
+            }
+            scene.sound_speed_factor = c / reference_speed;
+        }
+        let rest_density = scene.rest_density;
+        let sound_speed = scene.sound_speed_factor * reference_speed;
+        let eos = solver.equation_of_state.unwrap_or(EosName::Tait);
+        let equation_of_state = match (eos, solver.stiffness) {
+            (EosName::Tait, None) => EquationOfState::tait(sound_speed, rest_density),
+            (EosName::Linear, None) => EquationOfState::linear(sound_speed),
+            (EosName::Tait, Some(b)) => EquationOfState::Tait {
+                stiffness: positive("solver.stiffness", b, "a positive pressure constant B in Pa")?,
+                gamma: 7,
+            },
+            (EosName::Linear, Some(k)) => EquationOfState::Linear {
+                stiffness: positive("solver.stiffness", k, "a positive gas stiffness k in m²/s²")?,
+            },
+        };
+        if solver.stiffness.is_some() && (solver.sound_speed.is_some() || solver.sound_speed_factor.is_some()) {
+            return Err(field_error(
+                "solver.stiffness",
+                "give `stiffness` or the speed of sound (`sound_speed`, `sound_speed_factor`), not both: one sets the other",
+            ));
+        }
+        if solver.stiffness.is_some() {
+            scene.sound_speed_factor = equation_of_state.sound_speed(rest_density) / reference_speed;
+        }
+        let options = Muller2003Options {
+            equation_of_state,
+            pressure_force: match solver.pressure_force {
+                None | Some(PressureForceName::Symmetric) => PressureForce::Symmetric,
+                Some(PressureForceName::Muller2003) => PressureForce::Muller2003,
+            },
+            clamp_negative_pressure: solver.clamp_negative_pressure.unwrap_or(true),
+            viscosity: at_least_zero(
+                "solver.viscosity",
+                solver.viscosity.unwrap_or(1e-3),
+                "a dynamic viscosity ≥ 0 in Pa·s",
+            )?,
+            artificial_viscosity: at_least_zero(
+                "solver.artificial_viscosity",
+                solver.artificial_viscosity.unwrap_or(0.05),
+                "α ≥ 0 (0.01–0.1 is usual)",
+            )?,
+            xsph: solver.xsph.unwrap_or(0.5),
+        };
+        if !(0.0..=1.0).contains(&options.xsph) {
+            return Err(field_error("solver.xsph", format!("{} is not allowed: between 0 and 1", options.xsph)));
+        }
+        scene.solver = SolverChoice::Custom(options);
+        if solver.time_step.is_some() && solver.cfl.is_some() {
+            return Err(field_error("solver.time_step", "give a fixed `time_step` or a `cfl` number, not both"));
+        }
+        if let Some(dt) = solver.time_step {
+            scene.time_step = Some(TimeStep::Fixed(positive("solver.time_step", dt, "a positive time step in s")?));
+        }
+        if let Some(cfl) = solver.cfl {
+            if !(cfl > 0.0 && cfl <= 1.0) {
+                return Err(field_error("solver.cfl", format!("{cfl} is not allowed: between 0 and 1 (0.2 default)")));
+            }
+            let typical = cfl * scene.support_ratio * spacing / sound_speed;
+            scene.time_step = Some(TimeStep::Adaptive { cfl, min: 1e-4 * typical, max: 0.01 });
+        }
+        if let Some(skin) = solver.neighbor_skin {
+            if !(0.0..=1.0).contains(&skin) {
+                return Err(field_error(
+                    "solver.neighbor_skin",
+                    format!("{skin} is not allowed: a fraction of the support radius between 0 and 1"),
+                ));
+            }
+            scene.neighbor_skin = skin;
+        }
+        let output = &self.output;
+        let interval = self.frame_interval();
+        if !(interval > 0.0 && interval.is_finite()) {
+            return Err(field_error(
+                "output.every",
+                format!("{interval} is not allowed: a positive number of simulated seconds"),
+            ));
+        }
+        if let Some(c) = output.checkpoint_every {
+            if !(c > 0.0 && c.is_finite()) {
+                return Err(field_error(
+                    "output.checkpoint_every",
+                    format!("{c} is not allowed: a positive number of simulated seconds"),
+                ));
+            }
+        }
+        if let Some(w) = output.image_width {
+            if !(16..=8192).contains(&w) {
+                return Err(field_error("output.image_width", format!("{w} is not allowed: 16 to 8192 pixels")));
+            }
+        }
+        scene.parameters().map_err(setup_field)?;
+        Ok(scene)
+    }
+}
+
+/// The scene-file field behind a [`SetupError`] of [`Scene::build`].
+pub fn setup_field(error: SetupError) -> FieldError {
+    let field = match &error {
+        SetupError::InvalidParameter { field, .. } => match *field {
+            "spacing" => "particles.spacing".to_string(),
+            "support_ratio" => "particles.support_ratio".to_string(),
+            "rest_density" => "physics.rest_density".to_string(),
+            "gravity" => "physics.gravity".to_string(),
+            "fluid_height" => "physics.fluid_height".to_string(),
+            "gravity_ramp" => "physics.gravity_ramp".to_string(),
+            "restitution" => "domain.restitution".to_string(),
+            other => format!("solver.{other}"),
+        },
+        SetupError::NoFluid { .. } => "fluid".to_string(),
+        SetupError::FluidOutsideDomain { index, .. } => format!("fluid[{index}]"),
+        SetupError::OverlappingFluid { second, .. } => format!("fluid[{second}]"),
+        SetupError::TooManyParticles { .. } => "particles".to_string(),
+        SetupError::Grid(_) => "domain".to_string(),
+    };
+    FieldError { field, message: error.to_string() }
+}
+
+/// Locates a [`FieldError`] (for example from building the scene) in the file's text.
+pub fn locate_field(file: &str, text: &str, error: FieldError) -> SceneError {
+    locate(file, text, &error.field, error.message)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TANK: &str = r#"
+dimension = 2
+duration = 1.0
+
+[domain]
+min = [0.0, 0.0]
+max = [1.0, 1.0]
+
+[particles]
+spacing = 0.05
+
+[[fluid]]
+min = [0.0, 0.0]
+max = [1.0, 0.5]
+"#;
+
+    #[test]
+    fn a_minimal_file_builds() {
+        let file = SceneFile::parse("tank.toml", TANK, &[]).unwrap();
+        let world = file.scene::<glam::Vec2>().unwrap().build().unwrap();
+        assert_eq!(world.fluid.len(), 200);
+    }
+
+    #[test]
+    fn errors_point_at_the_line() {
+        let bad = TANK.replace("spacing = 0.05", "spacing = -0.05");
+        let e = SceneFile::parse("tank.toml", &bad, &[]).unwrap_err();
+        assert_eq!(e.location.map(|l| l.0), Some(10), "{e}");
+        assert_eq!(e.field, "particles.spacing");
+        let text = e.to_string();
+        assert!(text.contains("tank.toml, line 10") && text.contains("positive length"), "{text}");
+    }
+
+    #[test]
+    fn overrides_set_any_field_and_are_blamed() {
+        let file =
+            SceneFile::parse("t", TANK, &["solver.viscosity=0.01".into(), "fluid[0].max=[0.5, 0.5]".into()]).unwrap();
+        assert_eq!(file.solver.viscosity, Some(0.01));
+        assert_eq!(file.fluid[0].max, Some(vec![0.5, 0.5]));
+        let e = SceneFile::parse("t", TANK, &["particles.spacing=0".into()]).unwrap_err();
+        assert_eq!(e.from_override.as_deref(), Some("particles.spacing=0"), "{e}");
+    }
+
+    #[test]
+    fn round_trip_through_toml() {
+        let file =
+            SceneFile::parse("t", TANK, &["solver.kernel=muller2003".into(), "output.formats=['ply']".into()]).unwrap();
+        let again = SceneFile::parse("t", &file.to_toml(), &[]).unwrap();
+        assert_eq!(file, again);
+    }
+
+    #[test]
+    fn paths_parse_both_ways() {
+        assert_eq!(parse_path("fluid[1].max"), parse_path("fluid.1.max"));
+        assert_eq!(line_column("a\nbc", 3), (2, 2));
+    }
+}
