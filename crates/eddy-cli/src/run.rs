@@ -266,7 +266,10 @@ fn view_of<V: Vector>(world: &World<V>, file: &SceneFile) -> View {
 enum Progress {
     /// The bar and when it was last updated (ten times a second at most).
     Bar(ProgressBar, Instant),
-    Lines { next: f64, every: f64 },
+    Lines {
+        next: f64,
+        every: f64,
+    },
     Quiet,
 }
 

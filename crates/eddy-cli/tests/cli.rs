@@ -383,3 +383,15 @@ fn help_has_examples_for_every_subcommand() {
     let output = run(&["run", "--preset", "no-such-preset"], Path::new("."));
     assert!(text(&output.stderr).contains("dam-break-2d"), "unknown presets list the known ones");
 }
+
+#[test]
+fn the_readme_scene_example_is_valid() {
+    let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md")).unwrap();
+    let start = readme.find("```toml\n").expect("a TOML example in the README") + "```toml\n".len();
+    let end = start + readme[start..].find("```").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("example.toml");
+    std::fs::write(&path, &readme[start..end]).unwrap();
+    let output = run(&["params", path.to_str().unwrap()], dir.path());
+    assert!(output.status.success(), "{}", text(&output.stderr));
+}
