@@ -370,6 +370,15 @@ fn drive_in_pool<V: Vector>(
             world.params.spacing,
         );
         eprintln!("  output in {}", out.display());
+        if let eddy::solver::TimeStep::Fixed(dt) = world.time_step {
+            let limit = 0.4 * world.params.support_radius / world.solver.sound_speed();
+            if dt > limit {
+                eprintln!(
+                    "  warning: the fixed time step {dt:.3e} s is above the CFL limit 0.4·h/c0 = {limit:.3e} s; \
+                     expect a blow-up (`eddy params` lists the limits)"
+                );
+            }
+        }
     }
     let write = |world: &World<V>, book: &mut Book, output_time: &mut Duration| -> anyhow::Result<()> {
         let t0 = Instant::now();
