@@ -24,6 +24,7 @@ pub mod neighbors;
 pub mod params;
 pub mod scene;
 pub mod solver;
+pub mod surface;
 pub mod vector;
 pub mod world;
 
