@@ -1,9 +1,10 @@
 //! `eddy`: run SPH scenes from scene files or presets, explain their parameters, resume runs.
 //! The binary parses, dispatches and reports; the run loop is in `run.rs`.
 
+mod frames;
 mod params;
+mod post;
 mod run;
-mod snapshot;
 mod summary;
 
 use std::path::PathBuf;
@@ -18,7 +19,7 @@ use eddy::scene::presets::{preset, DEFAULT_PRESET, PRESETS};
 ///
 /// Without a subcommand, runs the default preset (a 2D dam break) into out/dam-break-2d/.
 #[derive(Parser)]
-#[command(version, about, long_about = None, after_help = "Examples:\n  eddy                                   the default 2D dam break\n  eddy run --preset dam-break-3d\n  eddy run my-scene.toml --set solver.viscosity=0.01 --out runs/visc\n  eddy presets\n  eddy params --preset hydrostatic-tank-2d\n  eddy resume out/dam-break-2d")]
+#[command(version, about, long_about = None, after_help = "Examples:\n  eddy                                   the default 2D dam break\n  eddy run --preset dam-break-3d\n  eddy run my-scene.toml --set solver.viscosity=0.01 --out runs/visc\n  eddy presets\n  eddy params --preset hydrostatic-tank-2d\n  eddy resume out/dam-break-2d\n  eddy render out/dam-break-2d --color-by pressure\n  eddy mesh out/dam-break-3d")]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -44,6 +45,66 @@ enum Command {
         after_help = "Examples:\n  eddy run --preset dam-break-3d --checkpoint-every 0.1 --out runs/db3d\n  (interrupt it)\n  eddy resume runs/db3d"
     )]
     Resume(ResumeArgs),
+    /// Re-render the PNG frames and the video of a saved run with other settings.
+    #[command(
+        after_help = "Examples:\n  eddy render out/dam-break-2d --color-by pressure\n  eddy render out/dam-break-2d --surface --width 1200 --fps 30\n  eddy render out/dam-break-3d --no-surface     (particles as spheres)"
+    )]
+    Render(RenderArgs),
+    /// Reconstruct the fluid surface of every saved frame: SVG in 2D, OBJ and PLY in 3D.
+    #[command(
+        after_help = "Examples:\n  eddy mesh out/dam-break-3d\n  eddy mesh out/dam-break-3d --grid-ratio 0.35 --iso 0.6"
+    )]
+    Mesh(MeshArgs),
+}
+
+/// Colour choices on the command line.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ColorArg {
+    Speed,
+    Pressure,
+    Density,
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    /// The output folder of a run (with frames/frame_NNNNN.vtu).
+    dir: PathBuf,
+    /// The quantity that colours the particles.
+    #[arg(long, value_enum)]
+    color_by: Option<ColorArg>,
+    /// Draw the reconstructed surface (the default in 3D).
+    #[arg(long, conflicts_with = "no_surface")]
+    surface: bool,
+    /// Draw the particles, not the surface (the default in 2D).
+    #[arg(long)]
+    no_surface: bool,
+    /// Image width in pixels.
+    #[arg(long)]
+    width: Option<u32>,
+    /// Video frames per second.
+    #[arg(long)]
+    fps: Option<f32>,
+    /// Do not make the video.
+    #[arg(long)]
+    no_video: bool,
+    /// Print nothing but errors.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Args)]
+struct MeshArgs {
+    /// The output folder of a run (with frames/frame_NNNNN.vtu).
+    dir: PathBuf,
+    /// Grid spacing of the surface field, as a fraction of the particle spacing.
+    #[arg(long, default_value_t = 0.5)]
+    grid_ratio: f32,
+    /// Iso-level of the colour field (½: the free surface).
+    #[arg(long, default_value_t = 0.5)]
+    iso: f32,
+    /// Print nothing but errors.
+    #[arg(long)]
+    quiet: bool,
 }
 
 /// Which scene.
@@ -157,6 +218,32 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
         }
         Some(Command::Params(args)) => params::print(&load(&args)?),
         Some(Command::Resume(args)) => run::resume(&args.dir, &args.report),
+        Some(Command::Render(args)) => {
+            let options = post::RenderOptions {
+                color_by: args.color_by.map(|c| match c {
+                    ColorArg::Speed => eddy::scene::file::ColorName::Speed,
+                    ColorArg::Pressure => eddy::scene::file::ColorName::Pressure,
+                    ColorArg::Density => eddy::scene::file::ColorName::Density,
+                }),
+                surface: if args.surface {
+                    Some(true)
+                } else if args.no_surface {
+                    Some(false)
+                } else {
+                    None
+                },
+                width: args.width,
+                fps: args.fps,
+                no_video: args.no_video,
+                quiet: args.quiet,
+            };
+            post::render(&args.dir, &options)
+        }
+        Some(Command::Mesh(args)) => post::mesh(
+            &args.dir,
+            eddy::surface::SurfaceOptions { grid_ratio: args.grid_ratio, iso: args.iso },
+            args.quiet,
+        ),
     }
 }
 

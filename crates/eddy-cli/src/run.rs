@@ -21,7 +21,7 @@ use eddy::{Vector, World};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
-use crate::snapshot::{render, View};
+use crate::frames::{geometry_of, make_video, style_of, write_frame};
 use crate::summary::{Phases, Summary};
 use crate::{LoadedScene, ReportArgs};
 
@@ -211,57 +211,6 @@ fn resume_with<V: Vector>(
     drive(file, world, book, dir, report)
 }
 
-/// Writes the files of one frame and returns their paths (relative to `out`).
-fn write_frame<V: Vector>(
-    world: &World<V>,
-    file: &SceneFile,
-    out: &Path,
-    stem: &str,
-    view: &View,
-) -> anyhow::Result<Vec<String>> {
-    let frame = ParticleFrame::from_fluid(&world.fluid, world.time);
-    let mut written = Vec::new();
-    for format in &file.output.formats {
-        let name = match format {
-            Format::Vtk => format!("{stem}.vtu"),
-            Format::Ply => format!("{stem}.ply"),
-            Format::Csv => format!("{stem}.csv"),
-            Format::Png => format!("{stem}.png"),
-        };
-        let path = out.join(&name);
-        match format {
-            Format::Vtk => write_atomic(&path, |w| frame.write_vtu(w)),
-            Format::Ply => write_atomic(&path, |w| frame.write_ply(w)),
-            Format::Csv => write_atomic(&path, |w| frame.write_csv(w)),
-            Format::Png => write_atomic(&path, |w| render(&frame, view).write_png(w)),
-        }
-        .with_context(|| format!("writing {}", path.display()))?;
-        written.push(name);
-    }
-    Ok(written)
-}
-
-fn view_of<V: Vector>(world: &World<V>, file: &SceneFile) -> View {
-    let lo = V::from_fn(|a| file.domain.min[a]).to_xyz();
-    let hi = V::from_fn(|a| file.domain.max[a]).to_xyz();
-    let solids = world
-        .boundary
-        .position
-        .iter()
-        .map(|p| p.to_xyz())
-        .filter(|p| V::DIM == 2 || (p[2] >= lo[2] && p[2] <= hi[2]))
-        .collect();
-    let height = world.fluid.position.iter().map(|p| p.up()).fold(0.0f32, f32::max) - lo[1];
-    View {
-        lo,
-        hi,
-        spacing: world.params.spacing,
-        width: file.output.image_width.unwrap_or(800),
-        max_speed: (2.0 * world.gravity.length() * height.max(world.params.spacing)).sqrt().max(0.1),
-        solids,
-    }
-}
-
 /// Progress on the terminal: a bar on a terminal, plain lines otherwise, nothing when quiet.
 enum Progress {
     /// The bar and when it was last updated (ten times a second at most).
@@ -353,7 +302,8 @@ fn drive_in_pool<V: Vector>(
     let session = Instant::now();
     let duration = file.duration;
     let every = file.frame_interval();
-    let view = view_of(&world, file);
+    let geometry = geometry_of(&world, file);
+    let style = style_of(&world, file);
     let mut output_time = Duration::ZERO;
     let mut step_time = Duration::ZERO;
     if !report.quiet && !report.json {
@@ -383,7 +333,8 @@ fn drive_in_pool<V: Vector>(
     let write = |world: &World<V>, book: &mut Book, output_time: &mut Duration| -> anyhow::Result<()> {
         let t0 = Instant::now();
         let stem = format!("frames/frame_{:05}", book.frame_index);
-        let written = write_frame(world, file, out, &stem, &view)?;
+        let frame = ParticleFrame::from_fluid(&world.fluid, world.time);
+        let written = write_frame(&frame, &file.output.formats, out, &stem, &geometry, &style)?;
         if file.output.formats.contains(&Format::Vtk) {
             book.vtk_frames.push((world.time, format!("{stem}.vtu")));
             let frames = book.vtk_frames.clone();
@@ -459,8 +410,16 @@ fn drive_in_pool<V: Vector>(
     progress.finish();
     if status.is_ok() {
         let t0 = Instant::now();
-        let final_written = write_frame(&world, file, out, "final", &view)?;
+        let frame = ParticleFrame::from_fluid(&world.fluid, world.time);
+        let final_written = write_frame(&frame, &file.output.formats, out, "final", &geometry, &style)?;
         book.outputs.extend(final_written);
+        if file.output.video.unwrap_or(true) && file.output.formats.contains(&Format::Png) {
+            let (written, note) = make_video(out, file.output.fps.unwrap_or(20.0))?;
+            book.outputs.extend(written);
+            if let (Some(note), false) = (note, report.quiet || report.json) {
+                eprintln!("  {note}");
+            }
+        }
         output_time += t0.elapsed();
         book.outputs.insert(CHECKPOINT.into());
     }

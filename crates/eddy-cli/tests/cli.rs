@@ -49,6 +49,24 @@ fn png_is_whole(path: &Path) -> bool {
     reader.next_frame(&mut buffer).is_ok()
 }
 
+/// The number of frames of a GIF and its size.
+fn gif_frames(path: &Path) -> (usize, (u32, u32)) {
+    let file = std::fs::File::open(path).unwrap();
+    let mut decoder = gif::DecodeOptions::new().read_info(std::io::BufReader::new(file)).unwrap();
+    let size = (decoder.width() as u32, decoder.height() as u32);
+    let mut count = 0;
+    while decoder.read_next_frame().unwrap().is_some() {
+        count += 1;
+    }
+    (count, size)
+}
+
+fn png_size(path: &Path) -> (u32, u32) {
+    let file = std::fs::File::open(path).unwrap();
+    let reader = png::Decoder::new(std::io::BufReader::new(file)).read_info().unwrap();
+    (reader.info().width, reader.info().height)
+}
+
 fn csv_is_whole(path: &Path, particles: usize) -> bool {
     let content = std::fs::read_to_string(path).unwrap();
     content.ends_with('\n') && content.lines().count() == particles + 1
@@ -79,7 +97,7 @@ fn default_run_writes_frames_final_state_and_summary() {
     assert!((9000..=11000).contains(&n), "{n}");
     assert!(s["max_density_error"].as_f64().unwrap() > 0.0);
     assert!(s["mean_density_error"].as_f64().unwrap() < 0.01);
-    for name in ["scene.toml", "particles.pvd", "final.vtu", "final.png", "checkpoint.bin"] {
+    for name in ["scene.toml", "particles.pvd", "final.vtu", "final.png", "checkpoint.bin", "video.gif"] {
         assert!(out.join(name).is_file(), "{name} missing");
     }
     let frames = files(&out.join("frames"), "vtu");
@@ -87,6 +105,8 @@ fn default_run_writes_frames_final_state_and_summary() {
     assert_eq!(files(&out.join("frames"), "png").len(), 41);
     let pvd = std::fs::read_to_string(out.join("particles.pvd")).unwrap();
     assert_eq!(pvd.matches("<DataSet").count(), 41);
+    // The video has every frame, at the frames' size.
+    assert_eq!(gif_frames(&out.join("video.gif")), (41, png_size(&out.join("frames/frame_00000.png"))));
     // The table at the end names the figures the issue asks for.
     let table = text(&output.stdout);
     for row in
@@ -372,7 +392,7 @@ fn a_killed_run_leaves_whole_files_and_resumes_bit_identically() {
 
 #[test]
 fn help_has_examples_for_every_subcommand() {
-    for sub in ["run", "presets", "params", "resume"] {
+    for sub in ["run", "presets", "params", "resume", "render", "mesh"] {
         let output = run(&[sub, "--help"], Path::new("."));
         assert!(output.status.success());
         let help = text(&output.stdout);
@@ -394,4 +414,46 @@ fn the_readme_scene_example_is_valid() {
     std::fs::write(&path, &readme[start..end]).unwrap();
     let output = run(&["params", path.to_str().unwrap()], dir.path());
     assert!(output.status.success(), "{}", text(&output.stderr));
+}
+
+#[test]
+fn render_and_mesh_work_on_a_saved_run() {
+    for (preset, count, surface_files) in
+        [("dam-break-2d", "1500", &["svg"][..]), ("dam-break-3d", "3000", &["obj", "ply"][..])]
+    {
+        let dir = tempfile::tempdir().unwrap();
+        let output = eddy()
+            .args(["run", "--preset", preset, "--set", &format!("particles.count={count}"), "--set", "duration=0.05"])
+            .args(["--set", "output.every=0.01", "--quiet", "--out"])
+            .arg(dir.path())
+            .output()
+            .unwrap();
+        assert!(output.status.success(), "{}", text(&output.stderr));
+        let frames = dir.path().join("frames");
+        let n = files(&frames, "vtu").len();
+        assert_eq!(n, 6);
+        // 3D frames show the surface by default, 2D frames the particles; both re-render.
+        let first = std::fs::read(frames.join("frame_00003.png")).unwrap();
+        let output = eddy()
+            .args(["render", "--color-by", "pressure", "--width", "320", "--quiet"])
+            .arg(dir.path())
+            .output()
+            .unwrap();
+        assert!(output.status.success(), "{}", text(&output.stderr));
+        assert_ne!(std::fs::read(frames.join("frame_00003.png")).unwrap(), first, "render redraws the frames");
+        assert_eq!(png_size(&frames.join("frame_00003.png")).0, 320);
+        assert_eq!(gif_frames(&dir.path().join("video.gif")).0, n);
+        let output = eddy().args(["mesh"]).arg(dir.path()).output().unwrap();
+        assert!(output.status.success(), "{}", text(&output.stderr));
+        for extension in surface_files {
+            let surfaces: Vec<_> = std::fs::read_dir(&frames)
+                .unwrap()
+                .map(|e| e.unwrap().path())
+                .filter(|p| p.to_string_lossy().ends_with(&format!("_surface.{extension}")))
+                .collect();
+            assert_eq!(surfaces.len(), n, "{preset}: one {extension} per frame");
+        }
+    }
+    let output = eddy().args(["render", "/no/such/run"]).output().unwrap();
+    assert!(!output.status.success() && text(&output.stderr).contains("scene.toml"));
 }

@@ -89,7 +89,12 @@ impl ParticleFrame {
             "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">"
         )?;
         writeln!(out, "<UnstructuredGrid>")?;
-        writeln!(out, "<FieldData><DataArray type=\"Float64\" Name=\"TimeValue\" NumberOfTuples=\"1\" format=\"ascii\">{}</DataArray></FieldData>", self.time)?;
+        writeln!(
+            out,
+            "<FieldData><DataArray type=\"Float64\" Name=\"TimeValue\" NumberOfTuples=\"1\" format=\"ascii\">{}</DataArray>\
+             <DataArray type=\"Int32\" Name=\"Dimension\" NumberOfTuples=\"1\" format=\"ascii\">{}</DataArray></FieldData>",
+            self.time, self.dimension
+        )?;
         writeln!(out, "<Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">")?;
         writeln!(out, "<PointData Scalars=\"density\" Vectors=\"velocity\">")?;
         for k in 0..4 {
@@ -130,6 +135,52 @@ impl ParticleFrame {
         out.write_all(&vec![1u8; n])?;
         writeln!(out, "\n</AppendedData>")?;
         writeln!(out, "</VTKFile>")
+    }
+
+    /// Reads a `.vtu` written by [`ParticleFrame::write_vtu`] (raw appended data, UInt64
+    /// headers).
+    pub fn read_vtu(bytes: &[u8]) -> Result<Self, String> {
+        let marker = b"<AppendedData encoding=\"raw\">_";
+        let start = bytes
+            .windows(marker.len())
+            .position(|w| w == marker)
+            .ok_or("not an eddy .vtu file: no raw appended data")?
+            + marker.len();
+        let header = std::str::from_utf8(&bytes[..start]).map_err(|_| "the XML header is not UTF-8")?;
+        let attribute = |tag: &str, name: &str| -> Option<String> {
+            let at = header.find(tag)?;
+            let rest = &header[at..];
+            let key = format!("{name}=\"");
+            let from = rest.find(&key)? + key.len();
+            Some(rest[from..from + rest[from..].find('"')?].to_string())
+        };
+        let n: usize = attribute("<Piece", "NumberOfPoints").and_then(|v| v.parse().ok()).ok_or("no NumberOfPoints")?;
+        let ascii = |name: &str| -> Option<String> {
+            let at = header.find(&format!("Name=\"{name}\""))?;
+            let rest = &header[at..];
+            let from = rest.find('>')? + 1;
+            Some(rest[from..from + rest[from..].find('<')?].trim().to_string())
+        };
+        let time: f64 = ascii("TimeValue").and_then(|v| v.parse().ok()).unwrap_or(0.0);
+        let dimension: usize = ascii("Dimension").and_then(|v| v.parse().ok()).unwrap_or(3);
+        let array = |name: &str, components: usize| -> Result<Vec<f32>, String> {
+            let offset: usize = attribute(&format!("Name=\"{name}\""), "offset")
+                .and_then(|v| v.parse().ok())
+                .ok_or(format!("no array {name}"))?;
+            let from = start + offset + 8;
+            let to = from + n * components * 4;
+            let data = bytes.get(from..to).ok_or(format!("the array {name} is cut short"))?;
+            Ok(data.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+        };
+        let triples = |v: Vec<f32>| v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect::<Vec<_>>();
+        Ok(Self {
+            dimension,
+            time,
+            position: triples(array("points", 3)?),
+            velocity: triples(array("velocity", 3)?),
+            density: array("density", 1)?,
+            pressure: array("pressure", 1)?,
+        })
     }
 
     /// Binary little-endian PLY: vertices with x y z, vx vy vz, density, pressure (floats).
@@ -234,6 +285,7 @@ mod tests {
         let speed = f32::from_le_bytes(bytes[start + 32 + 8..start + 32 + 12].try_into().unwrap());
         assert_eq!(speed, 5.0);
         assert!(text.trim_end().ends_with("</VTKFile>"));
+        assert_eq!(ParticleFrame::read_vtu(&bytes).unwrap(), frame());
     }
 
     #[test]

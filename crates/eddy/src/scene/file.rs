@@ -244,8 +244,22 @@ pub enum Format {
     Ply,
     /// Comma-separated values.
     Csv,
-    /// A PNG snapshot.
+    /// A PNG frame (the video is made of these).
     Png,
+    /// The reconstructed surface: SVG contour in 2D, OBJ and PLY meshes in 3D.
+    Mesh,
+}
+
+/// The particle quantity that colours the frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ColorName {
+    /// |v|.
+    Speed,
+    /// p.
+    Pressure,
+    /// ρ.
+    Density,
 }
 
 /// `[output]`: frames and checkpoints.
@@ -261,9 +275,22 @@ pub struct Output {
     /// Simulated seconds between checkpoints (default: none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub checkpoint_every: Option<f64>,
-    /// Width of PNG snapshots in pixels (default 800).
+    /// Width of PNG frames in pixels (default 800).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub image_width: Option<u32>,
+    /// Make a video of the PNG frames at the end: GIF, and MP4 when ffmpeg is on the PATH
+    /// (default true).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub video: Option<bool>,
+    /// Frames per second of the video (default 20).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fps: Option<f32>,
+    /// What colours the particles: `"speed"` (default), `"pressure"`, `"density"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub color_by: Option<ColorName>,
+    /// Draw the reconstructed surface in the PNG frames (default: in 3D, not in 2D).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface: Option<bool>,
 }
 
 fn default_formats() -> Vec<Format> {
@@ -272,7 +299,16 @@ fn default_formats() -> Vec<Format> {
 
 impl Default for Output {
     fn default() -> Self {
-        Self { every: None, formats: default_formats(), checkpoint_every: None, image_width: None }
+        Self {
+            every: None,
+            formats: default_formats(),
+            checkpoint_every: None,
+            image_width: None,
+            video: None,
+            fps: None,
+            color_by: None,
+            surface: None,
+        }
     }
 }
 
@@ -899,6 +935,11 @@ impl SceneFile {
                     "output.checkpoint_every",
                     format!("{c} is not allowed: a positive number of simulated seconds"),
                 ));
+            }
+        }
+        if let Some(fps) = output.fps {
+            if !(fps > 0.0 && fps <= 100.0) {
+                return Err(field_error("output.fps", format!("{fps} is not allowed: 0 to 100 frames per second")));
             }
         }
         if let Some(w) = output.image_width {

@@ -1,0 +1,132 @@
+//! Frame files and video, shared by `eddy run` (as it goes) and `eddy render` / `eddy mesh`
+//! (from a saved run): particle formats, PNG frames, surfaces, and the GIF/MP4 at the end.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use eddy::io::particles::ParticleFrame;
+use eddy::io::write_atomic;
+use eddy::scene::file::{ColorName, Format, SceneFile};
+use eddy::surface::SurfaceOptions;
+use eddy::{Vector, World};
+use eddy_render::{ColorBy, FrameStyle, Geometry};
+
+/// The geometry the renderer needs, from the world.
+pub fn geometry_of<V: Vector>(world: &World<V>, file: &SceneFile) -> Geometry {
+    Geometry {
+        lo: V::from_fn(|a| file.domain.min[a]).to_xyz(),
+        hi: V::from_fn(|a| file.domain.max[a]).to_xyz(),
+        spacing: world.params.spacing,
+        support_radius: world.params.support_radius,
+        mass: world.params.mass,
+        solids: world.boundary.position.iter().map(|p| p.to_xyz()).collect(),
+    }
+}
+
+/// How the frames are drawn: the scene's `[output]` choices, and a colour range fixed for the
+/// whole run (so colours compare between frames): speed 0 to √(2gH), pressure 0 to ρ0·g·H,
+/// density ρ0 ± 2 %.
+pub fn style_of<V: Vector>(world: &World<V>, file: &SceneFile) -> FrameStyle {
+    let color_by = match file.output.color_by {
+        None | Some(ColorName::Speed) => ColorBy::Speed,
+        Some(ColorName::Pressure) => ColorBy::Pressure,
+        Some(ColorName::Density) => ColorBy::Density,
+    };
+    // The scene's fluid height, not the current one: a resumed run draws as the first did.
+    let height = file.scene::<V>().map(|s| s.fluid_height()).unwrap_or(1.0).max(world.params.spacing);
+    let g = world.gravity.length();
+    let rho = world.params.rest_density;
+    let range = match color_by {
+        ColorBy::Speed => (0.0, if g > 0.0 { (2.0 * g * height).sqrt() } else { 1.0 }),
+        ColorBy::Pressure => (0.0, if g > 0.0 { rho * g * height } else { rho }),
+        ColorBy::Density => (0.98 * rho, 1.02 * rho),
+    };
+    FrameStyle {
+        width: file.output.image_width.unwrap_or(800),
+        color_by,
+        range,
+        surface: file.output.surface.unwrap_or(V::DIM == 3),
+        legend: true,
+    }
+}
+
+/// Writes the files of one frame in `formats` and returns their paths (relative to `out`).
+pub fn write_frame(
+    frame: &ParticleFrame,
+    formats: &[Format],
+    out: &Path,
+    stem: &str,
+    geometry: &Geometry,
+    style: &FrameStyle,
+) -> anyhow::Result<Vec<String>> {
+    let mut written = Vec::new();
+    let mut write = |name: String, f: &dyn Fn(&mut dyn std::io::Write) -> std::io::Result<()>| -> anyhow::Result<()> {
+        let path = out.join(&name);
+        write_atomic(&path, f).with_context(|| format!("writing {}", path.display()))?;
+        written.push(name);
+        Ok(())
+    };
+    for format in formats {
+        match format {
+            Format::Vtk => write(format!("{stem}.vtu"), &|w| frame.write_vtu(w))?,
+            Format::Ply => write(format!("{stem}.ply"), &|w| frame.write_ply(w))?,
+            Format::Csv => write(format!("{stem}.csv"), &|w| frame.write_csv(w))?,
+            Format::Png => {
+                let image = eddy_render::render(frame, geometry, style);
+                write(format!("{stem}.png"), &|w| image.write_png(w))?
+            }
+            Format::Mesh => {
+                if frame.dimension == 2 {
+                    let contour = eddy_render::frame2d::surface_of(frame, geometry, SurfaceOptions::default());
+                    let (lo, hi) = ([geometry.lo[0], geometry.lo[1]], [geometry.hi[0], geometry.hi[1]]);
+                    write(format!("{stem}_surface.svg"), &|w| contour.write_svg(w, lo, hi, style.width))?;
+                } else {
+                    let mesh = eddy_render::frame3d::surface_of(frame, geometry, SurfaceOptions::default());
+                    write(format!("{stem}_surface.obj"), &|w| mesh.write_obj(w))?;
+                    write(format!("{stem}_surface.ply"), &|w| mesh.write_ply(w))?;
+                }
+            }
+        }
+    }
+    Ok(written)
+}
+
+/// The files `frames/frame_NNNNN.<extension>` in `out`, in order.
+pub fn frame_files(out: &Path, extension: &str) -> anyhow::Result<Vec<PathBuf>> {
+    let folder = out.join("frames");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&folder)
+        .with_context(|| format!("reading {}", folder.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            name.starts_with("frame_")
+                && name.ends_with(&format!(".{extension}"))
+                && name.len() == 11 + extension.len() + 1
+        })
+        .collect();
+    files.sort();
+    Ok(files)
+}
+
+/// Makes `video.gif` (and `video.mp4` when ffmpeg is on the PATH) of the PNG frames in `out`;
+/// returns the paths written (relative to `out`) and a note when the MP4 was skipped.
+pub fn make_video(out: &Path, fps: f32) -> anyhow::Result<(Vec<String>, Option<String>)> {
+    let paths = frame_files(out, "png")?;
+    if paths.is_empty() {
+        return Ok((Vec::new(), Some("no PNG frames, no video".into())));
+    }
+    let images = eddy_render::video::read_frames(&paths)?;
+    eddy_render::video::check_sizes(&paths, &images)?;
+    let gif = out.join("video.gif");
+    write_atomic(&gif, |w| eddy_render::video::write_gif(w, &images, fps).map_err(std::io::Error::other))
+        .with_context(|| format!("writing {}", gif.display()))?;
+    let mut written = vec!["video.gif".to_string()];
+    let note = if eddy_render::video::ffmpeg_available() {
+        eddy_render::video::write_mp4(&out.join("frames/frame_%05d.png"), &out.join("video.mp4"), fps)?;
+        written.push("video.mp4".into());
+        None
+    } else {
+        Some("ffmpeg is not on the PATH: video.gif only (install ffmpeg for video.mp4)".into())
+    };
+    Ok((written, note))
+}
