@@ -107,6 +107,12 @@ fn default_run_writes_frames_final_state_and_summary() {
     assert_eq!(pvd.matches("<DataSet").count(), 41);
     // The video has every frame, at the frames' size.
     assert_eq!(gif_frames(&out.join("video.gif")), (41, png_size(&out.join("frames/frame_00000.png"))));
+    if eddy_render::video::ffmpeg_available() {
+        let mp4 = std::fs::read(out.join("video.mp4")).expect("video.mp4 made when ffmpeg is on the PATH");
+        assert_eq!(&mp4[4..8], b"ftyp");
+    } else {
+        println!("ffmpeg is not on the PATH: video.mp4 not checked");
+    }
     // The table at the end names the figures the issue asks for.
     let table = text(&output.stdout);
     for row in

@@ -213,6 +213,52 @@ impl ParticleFrame {
         Ok(())
     }
 
+    /// Reads a PLY written by [`ParticleFrame::write_ply`] (binary little-endian, eight float
+    /// properties per vertex). The dimension is taken from the comment line (3 if absent).
+    pub fn read_ply(bytes: &[u8]) -> Result<Self, String> {
+        let marker = b"end_header\n";
+        let end = bytes.windows(marker.len()).position(|w| w == marker).ok_or("not a PLY file: no end_header")?
+            + marker.len();
+        let header = std::str::from_utf8(&bytes[..end]).map_err(|_| "the PLY header is not text")?;
+        if !header.contains("format binary_little_endian 1.0") {
+            return Err("only binary little-endian PLY files are read".into());
+        }
+        let n: usize = header
+            .lines()
+            .find_map(|l| l.strip_prefix("element vertex "))
+            .and_then(|v| v.trim().parse().ok())
+            .ok_or("no vertex count")?;
+        let properties: Vec<&str> = header.lines().filter_map(|l| l.strip_prefix("property float ")).collect();
+        if properties != ["x", "y", "z", "vx", "vy", "vz", "density", "pressure"] {
+            return Err(format!("expected the properties x y z vx vy vz density pressure, found {properties:?}"));
+        }
+        let body = bytes.get(end..end + 32 * n).ok_or("the vertex data is cut short")?;
+        let dimension = if header.contains(", 2D") { 2 } else { 3 };
+        let time = header
+            .lines()
+            .find_map(|l| l.strip_prefix("comment eddy SPH particles, t = "))
+            .and_then(|l| l.split(' ').next())
+            .and_then(|t| t.parse().ok())
+            .unwrap_or(0.0);
+        let mut frame = Self {
+            dimension,
+            time,
+            position: Vec::with_capacity(n),
+            velocity: Vec::with_capacity(n),
+            density: Vec::with_capacity(n),
+            pressure: Vec::with_capacity(n),
+        };
+        for record in body.chunks_exact(32) {
+            let v: [f32; 8] =
+                std::array::from_fn(|k| f32::from_le_bytes(record[4 * k..4 * k + 4].try_into().expect("4 bytes")));
+            frame.position.push([v[0], v[1], v[2]]);
+            frame.velocity.push([v[3], v[4], v[5]]);
+            frame.density.push(v[6]);
+            frame.pressure.push(v[7]);
+        }
+        Ok(frame)
+    }
+
     /// CSV with a header: id, x, y, (z), vx, vy, (vz), density, pressure.
     pub fn write_csv(&self, out: &mut dyn Write) -> std::io::Result<()> {
         let d = self.dimension;
@@ -272,6 +318,7 @@ mod tests {
         assert_eq!(bytes.len() - end, 2 * 32);
         let y1 = f32::from_le_bytes(bytes[end + 36..end + 40].try_into().unwrap());
         assert_eq!(y1, 3.0);
+        assert_eq!(ParticleFrame::read_ply(&bytes).unwrap(), frame());
     }
 
     #[test]

@@ -99,11 +99,15 @@ impl Default for SurfaceOptions {
 
 /// The colour field of particles at `positions` (z ignored in 2D), each of volume m/ρ
 /// (`volumes`), with the cubic spline of support radius `support_radius`, on a grid of spacing
-/// `spacing` that covers the particles with a margin of one support radius plus a node, so the
-/// field vanishes on the grid's border and every contour closes.
+/// `spacing` that covers the particles with a margin of one support radius plus two nodes, so
+/// the field vanishes on the grid's border and every contour closes. The grid is offset by a
+/// quarter node from the particles' lattice, so that the surface of a block on the lattice
+/// (whose field is ½ on a lattice plane) does not run through a layer of nodes.
 ///
-/// Gather, in parallel over z-slices (rows in 2D): the particles are binned into cells of one
-/// support radius, and each node sums the 3^D cells around it.
+/// Scatter, in parallel over the grid's layers (z in 3D, y in 2D): the particles are bucketed
+/// by layer, and each layer adds the kernel of every particle within reach to the nodes of its
+/// footprint — about (2h/spacing)^D kernel values per particle, and no two threads write the
+/// same node.
 pub fn color_field(
     positions: &[[f32; 3]],
     volumes: &[f32],
@@ -112,11 +116,12 @@ pub fn color_field(
     spacing: f32,
 ) -> ScalarGrid {
     let h = support_radius;
-    let dims_used = dimension.clamp(2, 3);
+    let d = dimension.clamp(2, 3);
+    let layer_axis = d - 1;
     let mut lo = [f32::INFINITY; 3];
     let mut hi = [f32::NEG_INFINITY; 3];
     for p in positions {
-        for a in 0..dims_used {
+        for a in 0..d {
             lo[a] = lo[a].min(p[a]);
             hi[a] = hi[a].max(p[a]);
         }
@@ -128,73 +133,71 @@ pub fn color_field(
     let margin = h + 2.0 * spacing;
     let mut origin = [0.0f32; 3];
     let mut dims = [1usize; 3];
-    for a in 0..dims_used {
-        origin[a] = lo[a] - margin;
+    for a in 0..d {
+        origin[a] = lo[a] - margin - 0.25 * spacing;
         dims[a] = ((hi[a] + margin - origin[a]) / spacing).ceil() as usize + 1;
     }
-    // Bin the particles into cells of size h.
-    let mut cells = [1usize; 3];
-    for a in 0..dims_used {
-        cells[a] = ((dims[a] as f32 * spacing) / h).ceil() as usize + 1;
+    // Bucket the particles by the layer below them.
+    let layers = dims[layer_axis];
+    let layer_of =
+        |p: &[f32; 3]| (((p[layer_axis] - origin[layer_axis]) / spacing).floor().max(0.0) as usize).min(layers - 1);
+    let mut start = vec![0usize; layers + 1];
+    for p in positions {
+        start[layer_of(p) + 1] += 1;
     }
-    let cell_of = |p: &[f32; 3]| -> [usize; 3] {
-        let mut c = [0usize; 3];
-        for a in 0..dims_used {
-            c[a] = (((p[a] - origin[a]) / h).floor().max(0.0) as usize).min(cells[a] - 1);
-        }
-        c
-    };
-    let cell_index = |c: [usize; 3]| c[0] + cells[0] * (c[1] + cells[1] * c[2]);
-    let cell_count = cells[0] * cells[1] * cells[2];
-    let mut start = vec![0u32; cell_count + 1];
-    let keys: Vec<usize> = positions.par_iter().map(|p| cell_index(cell_of(p))).collect();
-    for &k in &keys {
-        start[k + 1] += 1;
-    }
-    for c in 0..cell_count {
-        start[c + 1] += start[c];
+    for k in 0..layers {
+        start[k + 1] += start[k];
     }
     let mut fill = start.clone();
     let mut sorted = vec![([0.0f32; 3], 0.0f32); positions.len()];
-    for (i, &k) in keys.iter().enumerate() {
-        sorted[fill[k] as usize] = (positions[i], volumes[i]);
+    for (p, &v) in positions.iter().zip(volumes) {
+        let k = layer_of(p);
+        sorted[fill[k]] = (*p, v);
         fill[k] += 1;
     }
-    let kernel = CubicSpline::new(h, dims_used);
+    let kernel = CubicSpline::new(h, d);
     let h2 = h * h;
-    let plane = dims[0] * dims[1];
-    let mut values = vec![0.0f32; plane * dims[2]];
-    let rows = if dims_used == 3 { plane } else { dims[0] };
-    values.par_chunks_mut(rows).enumerate().for_each(|(slab, out)| {
-        // In 3D a chunk is one z-slice, in 2D one row.
-        let (k_range, j_range) = if dims_used == 3 { (slab..slab + 1, 0..dims[1]) } else { (0..1, slab..slab + 1) };
-        for k in k_range {
-            for j in j_range.clone() {
-                for i in 0..dims[0] {
-                    let x = [
-                        origin[0] + i as f32 * spacing,
-                        origin[1] + j as f32 * spacing,
-                        origin[2] + k as f32 * spacing,
-                    ];
-                    let c = cell_of(&x);
-                    let lo_c = |a: usize| if a < dims_used { c[a].saturating_sub(1) } else { 0 };
-                    let hi_c = |a: usize| if a < dims_used { (c[a] + 1).min(cells[a] - 1) } else { 0 };
-                    let mut sum = 0.0f32;
-                    for cz in lo_c(2)..=hi_c(2) {
-                        for cy in lo_c(1)..=hi_c(1) {
-                            let row = cells[0] * (cy + cells[1] * cz);
-                            let (a, b) = (start[row + lo_c(0)] as usize, start[row + hi_c(0) + 1] as usize);
-                            for &(p, volume) in &sorted[a..b] {
-                                let d = [p[0] - x[0], p[1] - x[1], p[2] - x[2]];
-                                let r2 = d[0] * d[0] + d[1] * d[1] + if dims_used == 3 { d[2] * d[2] } else { 0.0 };
-                                if r2 < h2 {
-                                    sum += volume * kernel.density(r2);
-                                }
-                            }
+    let reach = (h / spacing).ceil() as usize + 1;
+    let layer_size = if d == 3 { dims[0] * dims[1] } else { dims[0] };
+    let mut values = vec![0.0f32; layer_size * layers];
+    // The node range [first, last] within distance `radius` of `x` along axis `a`.
+    let span = |a: usize, x: f32, radius: f32| -> (usize, usize) {
+        let first = ((x - radius - origin[a]) / spacing).ceil().max(0.0) as usize;
+        let last = (((x + radius - origin[a]) / spacing).floor().max(0.0) as usize).min(dims[a] - 1);
+        (first, last)
+    };
+    values.par_chunks_mut(layer_size).enumerate().for_each(|(k, layer)| {
+        let z = origin[layer_axis] + k as f32 * spacing;
+        let (from, to) = (k.saturating_sub(reach), (k + reach).min(layers - 1));
+        for &(p, volume) in &sorted[start[from]..start[to + 1]] {
+            let dz = p[layer_axis] - z;
+            let rest = h2 - dz * dz;
+            if rest <= 0.0 {
+                continue;
+            }
+            let radius = rest.sqrt();
+            let (i0, i1) = span(0, p[0], radius);
+            if d == 2 {
+                for (i, node) in layer.iter_mut().enumerate().take(i1 + 1).skip(i0) {
+                    let dx = p[0] - (origin[0] + i as f32 * spacing);
+                    let r2 = dx * dx + dz * dz;
+                    if r2 < h2 {
+                        *node += volume * kernel.density(r2);
+                    }
+                }
+            } else {
+                let (j0, j1) = span(1, p[1], radius);
+                for j in j0..=j1 {
+                    let dy = p[1] - (origin[1] + j as f32 * spacing);
+                    let row = &mut layer[j * dims[0]..(j + 1) * dims[0]];
+                    let r2_row = dy * dy + dz * dz;
+                    for (i, node) in row.iter_mut().enumerate().take(i1 + 1).skip(i0) {
+                        let dx = p[0] - (origin[0] + i as f32 * spacing);
+                        let r2 = dx * dx + r2_row;
+                        if r2 < h2 {
+                            *node += volume * kernel.density(r2);
                         }
                     }
-                    let local = if dims_used == 3 { i + dims[0] * j } else { i };
-                    out[local] = sum;
                 }
             }
         }
@@ -221,10 +224,12 @@ mod tests {
         let volume = (1.0 / sum) as f32;
         let grid = color_field(&positions, &vec![volume; positions.len()], 2, h, 0.5 * dx);
         assert_eq!(grid.dims[2], 1);
+        // Linear between the nodes below and above (the grid is offset from the lattice).
         let value_at = |x: f32, y: f32| {
             let i = ((x - grid.origin[0]) / grid.spacing).round() as usize;
-            let j = ((y - grid.origin[1]) / grid.spacing).round() as usize;
-            grid.at(i, j, 0)
+            let v = (y - grid.origin[1]) / grid.spacing;
+            let (j, t) = (v.floor() as usize, v - v.floor());
+            (1.0 - t) * grid.at(i, j, 0) + t * grid.at(i, j + 1, 0)
         };
         assert!((value_at(0.2, 0.2) - 1.0).abs() < 0.01, "{}", value_at(0.2, 0.2));
         assert!((value_at(0.2, 0.4) - 0.5).abs() < 0.06, "{}", value_at(0.2, 0.4));

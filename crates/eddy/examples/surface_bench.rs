@@ -1,0 +1,58 @@
+//! Times the surface reconstruction of one particle frame (a PLY written by `eddy run` with
+//! the "ply" format): the colour field on a grid of half the particle spacing, then marching
+//! cubes at iso ½ — the settings of `eddy mesh`. Prints one RESULT line with the median of
+//! REPS repetitions of each phase, and optionally writes the mesh.
+//!
+//! cargo run --release -p eddy --example surface_bench -- FRAME.ply SPACING [REPS] [OUT.obj]
+
+use std::time::Instant;
+
+use eddy::io::particles::ParticleFrame;
+use eddy::kernel::KernelChoice;
+use eddy::params::lattice_kernel_sum;
+use eddy::surface::{color_field, marching_cubes};
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    if args.len() < 3 {
+        return Err("usage: surface_bench FRAME.ply SPACING [REPS] [OUT.obj]".into());
+    }
+    let bytes = std::fs::read(&args[1])?;
+    let frame = ParticleFrame::read_ply(&bytes)?;
+    let dx: f32 = args[2].parse()?;
+    let reps: usize = args.get(3).map(|r| r.parse()).transpose()?.unwrap_or(3);
+    let h = 2.0 * dx;
+    let (sum, _) = lattice_kernel_sum(KernelChoice::CubicSpline, 3, dx, h);
+    let mass = (1000.0 / sum) as f32;
+    let volumes: Vec<f32> = frame.density.iter().map(|&rho| mass / rho.max(1e-6)).collect();
+    let (mut field_times, mut mc_times) = (Vec::new(), Vec::new());
+    let mut mesh = Default::default();
+    for _ in 0..reps {
+        let t0 = Instant::now();
+        let grid = color_field(&frame.position, &volumes, 3, h, 0.5 * dx);
+        let t1 = Instant::now();
+        mesh = marching_cubes::surface(&grid, 0.5);
+        let t2 = Instant::now();
+        field_times.push((t1 - t0).as_secs_f64());
+        mc_times.push((t2 - t1).as_secs_f64());
+    }
+    let (field, mc) = (median(field_times), median(mc_times));
+    println!(
+        "RESULT tool=eddy particles={} threads={} field_secs={field:.3} mc_secs={mc:.3} secs={:.3} triangles={} vertices={}",
+        frame.len(),
+        rayon::current_num_threads(),
+        field + mc,
+        mesh.triangles.len(),
+        mesh.positions.len()
+    );
+    if let Some(out) = args.get(4) {
+        let mut file = std::io::BufWriter::new(std::fs::File::create(out)?);
+        mesh.write_obj(&mut file)?;
+    }
+    Ok(())
+}
