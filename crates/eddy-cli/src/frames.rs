@@ -47,6 +47,10 @@ pub fn style_of<V: Vector>(world: &World<V>, file: &SceneFile) -> FrameStyle {
         range,
         surface: file.output.surface.unwrap_or(V::DIM == 3),
         legend: true,
+        surface_options: SurfaceOptions {
+            grid_ratio: file.output.surface_grid_ratio.unwrap_or(0.5),
+            iso: file.output.surface_iso.unwrap_or(0.5),
+        },
     }
 }
 
@@ -77,11 +81,11 @@ pub fn write_frame(
             }
             Format::Mesh => {
                 if frame.dimension == 2 {
-                    let contour = eddy_render::frame2d::surface_of(frame, geometry, SurfaceOptions::default());
+                    let contour = eddy_render::frame2d::surface_of(frame, geometry, style.surface_options);
                     let (lo, hi) = ([geometry.lo[0], geometry.lo[1]], [geometry.hi[0], geometry.hi[1]]);
                     write(format!("{stem}_surface.svg"), &|w| contour.write_svg(w, lo, hi, style.width))?;
                 } else {
-                    let mesh = eddy_render::frame3d::surface_of(frame, geometry, SurfaceOptions::default());
+                    let mesh = eddy_render::frame3d::surface_of(frame, geometry, style.surface_options);
                     write(format!("{stem}_surface.obj"), &|w| mesh.write_obj(w))?;
                     write(format!("{stem}_surface.ply"), &|w| mesh.write_ply(w))?;
                 }

@@ -96,12 +96,14 @@ struct RenderArgs {
 struct MeshArgs {
     /// The output folder of a run (with frames/frame_NNNNN.vtu).
     dir: PathBuf,
-    /// Grid spacing of the surface field, as a fraction of the particle spacing.
-    #[arg(long, default_value_t = 0.5)]
-    grid_ratio: f32,
-    /// Iso-level of the colour field (½: the free surface).
-    #[arg(long, default_value_t = 0.5)]
-    iso: f32,
+    /// Grid spacing of the surface field, as a fraction of the particle spacing (default: the
+    /// scene's output.surface_grid_ratio, or ½).
+    #[arg(long)]
+    grid_ratio: Option<f32>,
+    /// Iso-level of the colour field (default: the scene's output.surface_iso, or ½, the free
+    /// surface).
+    #[arg(long)]
+    iso: Option<f32>,
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
@@ -239,11 +241,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
             };
             post::render(&args.dir, &options)
         }
-        Some(Command::Mesh(args)) => post::mesh(
-            &args.dir,
-            eddy::surface::SurfaceOptions { grid_ratio: args.grid_ratio, iso: args.iso },
-            args.quiet,
-        ),
+        Some(Command::Mesh(args)) => post::mesh(&args.dir, args.grid_ratio, args.iso, args.quiet),
     }
 }
 

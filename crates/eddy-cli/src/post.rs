@@ -102,18 +102,19 @@ pub fn render(dir: &Path, options: &RenderOptions) -> anyhow::Result<()> {
 
 /// Reconstructs the surface of every saved frame of the run in `dir`: SVG contours in 2D, OBJ
 /// and PLY meshes in 3D, beside the frames.
-pub fn mesh(dir: &Path, options: SurfaceOptions, quiet: bool) -> anyhow::Result<()> {
+pub fn mesh(dir: &Path, grid_ratio: Option<f32>, iso: Option<f32>, quiet: bool) -> anyhow::Result<()> {
     let start = Instant::now();
-    if !(options.grid_ratio > 0.0 && options.grid_ratio <= 4.0) {
-        bail!(
-            "--grid-ratio {} is not allowed: a fraction of the particle spacing, above 0 and at most 4",
-            options.grid_ratio
-        );
+    let (file, label, text) = load(dir, |_| {})?;
+    let options = SurfaceOptions {
+        grid_ratio: grid_ratio.or(file.output.surface_grid_ratio).unwrap_or(0.5),
+        iso: iso.or(file.output.surface_iso).unwrap_or(0.5),
+    };
+    if !(0.1..=4.0).contains(&options.grid_ratio) {
+        bail!("--grid-ratio {} is not allowed: 0.1 to 4 particle spacings (½ is the default)", options.grid_ratio);
     }
     if !(options.iso > 0.0 && options.iso < 1.0) {
         bail!("--iso {} is not allowed: a level of the colour field between 0 and 1 (½ is the surface)", options.iso);
     }
-    let (file, label, text) = load(dir, |_| {})?;
     let (geometry, style) = match file.dimension {
         2 => geometry_and_style::<Vec2>(&file, &label, &text)?,
         _ => geometry_and_style::<Vec3A>(&file, &label, &text)?,

@@ -112,7 +112,7 @@ pub fn render(frame: &ParticleFrame, geometry: &Geometry, style: &FrameStyle) ->
         image.fill_disc(x, y, radius, SOLID);
     }
     let particle_radius = if style.surface {
-        fill_contour(&mut image, &view, &surface_of(frame, geometry, SurfaceOptions::default()), SURFACE_FILL);
+        fill_contour(&mut image, &view, &surface_of(frame, geometry, style.surface_options), SURFACE_FILL);
         (0.3 * geometry.spacing * scale).max(0.5)
     } else {
         radius
@@ -170,7 +170,14 @@ mod tests {
     }
 
     fn style(surface: bool) -> FrameStyle {
-        FrameStyle { width: 400, color_by: ColorBy::Speed, range: (0.0, 1.0), surface, legend: false }
+        FrameStyle {
+            width: 400,
+            color_by: ColorBy::Speed,
+            range: (0.0, 1.0),
+            surface,
+            legend: false,
+            surface_options: SurfaceOptions::default(),
+        }
     }
 
     #[test]

@@ -252,7 +252,7 @@ pub fn render(frame: &ParticleFrame, geometry: &Geometry, style: &FrameStyle) ->
         canvas.sphere(&camera, *p, 0.6 * geometry.spacing, [150.0, 150.0, 158.0]);
     }
     if style.surface {
-        let mesh = surface_of(frame, geometry, SurfaceOptions::default());
+        let mesh = surface_of(frame, geometry, style.surface_options);
         let eye = camera.eye;
         let color = |p: V3, n: V3| shade(WATER, n, normalize(sub(eye, p)), 48.0, 0.35);
         for t in &mesh.triangles {
@@ -332,8 +332,14 @@ mod tests {
     #[test]
     fn the_ball_covers_its_projected_disc() {
         let (frame, geometry) = ball();
-        let style =
-            FrameStyle { width: 320, color_by: ColorBy::Speed, range: (0.0, 1.0), surface: true, legend: false };
+        let style = FrameStyle {
+            width: 320,
+            color_by: ColorBy::Speed,
+            range: (0.0, 1.0),
+            surface: true,
+            legend: false,
+            surface_options: SurfaceOptions::default(),
+        };
         let image = render(&frame, &geometry, &style);
         let camera = Camera::for_domain(geometry.lo, geometry.hi, 320);
         // The projected disc of a ball of radius R at distance d: radius f·R/√(d² − R²).

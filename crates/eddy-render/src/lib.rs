@@ -113,6 +113,8 @@ pub struct FrameStyle {
     pub surface: bool,
     /// Draw the legend and the time.
     pub legend: bool,
+    /// Grid and iso-level of the surface.
+    pub surface_options: eddy::surface::SurfaceOptions,
 }
 
 /// Draws `frame` (2D or 3D).

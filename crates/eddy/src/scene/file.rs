@@ -291,6 +291,12 @@ pub struct Output {
     /// Draw the reconstructed surface in the PNG frames (default: in 3D, not in 2D).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub surface: Option<bool>,
+    /// Grid spacing of the surface field in particle spacings (default ½).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface_grid_ratio: Option<f32>,
+    /// Iso-level of the colour field for the surface (default ½).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface_iso: Option<f32>,
 }
 
 fn default_formats() -> Vec<Format> {
@@ -308,6 +314,8 @@ impl Default for Output {
             fps: None,
             color_by: None,
             surface: None,
+            surface_grid_ratio: None,
+            surface_iso: None,
         }
     }
 }
@@ -934,6 +942,22 @@ impl SceneFile {
                 return Err(field_error(
                     "output.checkpoint_every",
                     format!("{c} is not allowed: a positive number of simulated seconds"),
+                ));
+            }
+        }
+        if let Some(r) = output.surface_grid_ratio {
+            if !(0.1..=4.0).contains(&r) {
+                return Err(field_error(
+                    "output.surface_grid_ratio",
+                    format!("{r} is not allowed: 0.1 to 4 particle spacings (½ is the default)"),
+                ));
+            }
+        }
+        if let Some(iso) = output.surface_iso {
+            if !(iso > 0.0 && iso < 1.0) {
+                return Err(field_error(
+                    "output.surface_iso",
+                    format!("{iso} is not allowed: between 0 and 1 (½ is the free surface)"),
                 ));
             }
         }
