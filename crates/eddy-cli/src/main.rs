@@ -55,6 +55,28 @@ enum Command {
         after_help = "Examples:\n  eddy mesh out/dam-break-3d\n  eddy mesh out/dam-break-3d --grid-ratio 0.35 --iso 0.6"
     )]
     Mesh(MeshArgs),
+    /// Check the physics against experiments and exact solutions, with plots; exits non-zero
+    /// when a case misses its tolerance.
+    #[command(
+        after_help = "Examples:\n  eddy validate --quick                  the coarse versions (a minute or two)\n  eddy validate                          the full versions (VALIDATION.md)\n  eddy validate dam-break --out runs/validation"
+    )]
+    Validate(ValidateArgs),
+}
+
+#[derive(Args)]
+struct ValidateArgs {
+    /// The cases to run (default: all): hydrostatic-2d, hydrostatic-3d, hydrostatic-convergence,
+    /// dam-break.
+    cases: Vec<String>,
+    /// Coarse versions with the quick tolerances.
+    #[arg(long)]
+    quick: bool,
+    /// Folder for the plots (default: out/validation).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 /// Colour choices on the command line.
@@ -203,6 +225,53 @@ fn presets() {
     }
 }
 
+fn validate(args: ValidateArgs) -> anyhow::Result<()> {
+    let cases: Vec<&eddy_validate::Case> = if args.cases.is_empty() {
+        eddy_validate::CASES.iter().collect()
+    } else {
+        args.cases
+            .iter()
+            .map(|name| {
+                eddy_validate::case(name).ok_or_else(|| {
+                    let names: Vec<_> = eddy_validate::CASES.iter().map(|c| c.name).collect();
+                    anyhow::anyhow!("there is no validation case `{name}`; the cases are: {}", names.join(", "))
+                })
+            })
+            .collect::<anyhow::Result<_>>()?
+    };
+    let settings =
+        eddy_validate::Settings { quick: args.quick, out: args.out.unwrap_or_else(|| PathBuf::from("out/validation")) };
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(threads) = args.threads {
+        anyhow::ensure!(threads > 0, "--threads 0 is not allowed: at least 1");
+        builder = builder.num_threads(threads);
+    }
+    let pool = builder.build().context("starting the thread pool")?;
+    let mut missed = Vec::new();
+    let mut lines = Vec::new();
+    for case in cases {
+        eprintln!("{}: {} ({})", case.name, case.description, if settings.quick { "quick" } else { "full" });
+        let start = std::time::Instant::now();
+        let outcome =
+            pool.install(|| (case.run)(&settings)).with_context(|| format!("validation case {}", case.name))?;
+        let line = outcome.line();
+        println!("{line}");
+        for file in &outcome.files {
+            println!("    {}", file.display());
+        }
+        eprintln!("    ({:.0} s)", start.elapsed().as_secs_f64());
+        if !outcome.passed {
+            missed.push(case.name);
+        }
+        lines.push(line);
+    }
+    let summary = settings.out.join("summary.txt");
+    eddy::io::write_atomic(&summary, |w| writeln!(w, "{}", lines.join("\n")))
+        .with_context(|| format!("writing {}", summary.display()))?;
+    anyhow::ensure!(missed.is_empty(), "{} case(s) missed their tolerance: {}", missed.len(), missed.join(", "));
+    Ok(())
+}
+
 fn dispatch(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         None => {
@@ -220,6 +289,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
         }
         Some(Command::Params(args)) => params::print(&load(&args)?),
         Some(Command::Resume(args)) => run::resume(&args.dir, &args.report),
+        Some(Command::Validate(args)) => validate(args),
         Some(Command::Render(args)) => {
             let options = post::RenderOptions {
                 color_by: args.color_by.map(|c| match c {

@@ -398,7 +398,7 @@ fn a_killed_run_leaves_whole_files_and_resumes_bit_identically() {
 
 #[test]
 fn help_has_examples_for_every_subcommand() {
-    for sub in ["run", "presets", "params", "resume", "render", "mesh"] {
+    for sub in ["run", "presets", "params", "resume", "render", "mesh", "validate"] {
         let output = run(&[sub, "--help"], Path::new("."));
         assert!(output.status.success());
         let help = text(&output.stdout);
@@ -462,4 +462,17 @@ fn render_and_mesh_work_on_a_saved_run() {
     }
     let output = eddy().args(["render", "/no/such/run"]).output().unwrap();
     assert!(!output.status.success() && text(&output.stderr).contains("scene.toml"));
+}
+
+#[test]
+fn validate_runs_a_case_and_names_the_cases() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = eddy().args(["validate", "dam-break", "--quick", "--out"]).arg(dir.path()).output().unwrap();
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    let out = text(&output.stdout);
+    assert!(out.contains("dam-break") && out.contains("PASS") && out.contains("Martin & Moyce"), "{out}");
+    assert!(dir.path().join("dam-break.png").is_file() && dir.path().join("summary.txt").is_file());
+    let output = eddy().args(["validate", "no-such-case"]).output().unwrap();
+    assert!(!output.status.success());
+    assert!(text(&output.stderr).contains("hydrostatic-2d"), "{}", text(&output.stderr));
 }

@@ -1,0 +1,193 @@
+//! The hydrostatic tank: water at rest in a closed tank, gravity ramped up over 0.5 s (as
+//! PySPH's hydrostatic tank after Adami et al. 2012), settled, then the pressure averaged over
+//! 0.5 s and compared with p = ρ0·g·d at depth d.
+
+use eddy::glam::{Vec2, Vec3A};
+use eddy::{Scene, Vector, World};
+
+use crate::plot::{Plot, Series, Style};
+use crate::{output, Figure, Outcome, Settings, ValidateError};
+
+/// The measured pressure profile of a settled tank.
+pub struct Profile {
+    /// (depth / H, mean pressure / (ρ0 g H)) per layer of one spacing.
+    pub layers: Vec<(f64, f64)>,
+    /// Mean pressure at mid-depth over ρ0·g·H/2, minus one.
+    pub mid_depth_error: f64,
+    /// Highest minus lowest free-surface particle (m), over columns of two spacings.
+    pub surface_spread: f64,
+}
+
+/// Runs a tank of fluid depth `depth` to `settle` s, then averages the pressure over 0.5 s.
+pub fn profile<V: Vector>(world: &mut World<V>, depth: f32, settle: f64) -> Result<Profile, ValidateError> {
+    let rho0 = world.params.rest_density as f64;
+    let g = world.gravity.length() as f64;
+    let dx = world.params.spacing;
+    let layers = (depth / dx).round() as usize;
+    world.run_until(settle)?;
+    let (mut sums, mut counts) = (vec![0.0f64; layers], vec![0usize; layers]);
+    let (mut mid_sum, mut mid_count) = (0.0f64, 0usize);
+    while world.time < settle + 0.5 {
+        world.step()?;
+        for (x, &p) in world.fluid.position.iter().zip(&world.fluid.pressure) {
+            let d = depth - x.up();
+            let k = (d / dx).floor();
+            if k >= 0.0 && (k as usize) < layers {
+                sums[k as usize] += p as f64;
+                counts[k as usize] += 1;
+            }
+            if (x.up() - 0.5 * depth).abs() < dx {
+                mid_sum += p as f64;
+                mid_count += 1;
+            }
+        }
+    }
+    let scale = rho0 * g * depth as f64;
+    let layers = (0..layers)
+        .filter(|&k| counts[k] > 0)
+        .map(|k| (((k as f64 + 0.5) * dx as f64) / depth as f64, sums[k] / counts[k] as f64 / scale))
+        .collect();
+    let mid_depth_error = (mid_sum / mid_count.max(1) as f64) / (0.5 * scale) - 1.0;
+    let width = world.fluid.position.iter().map(|p| p.get(0)).fold(0.0f32, f32::max);
+    let bins = ((width / (2.0 * dx)).floor() as usize).max(1);
+    let mut top = vec![f32::NEG_INFINITY; bins];
+    for p in &world.fluid.position {
+        let b = ((p.get(0) / (2.0 * dx)) as usize).min(bins - 1);
+        top[b] = top[b].max(p.up());
+    }
+    let spread =
+        top.iter().cloned().fold(f32::NEG_INFINITY, f32::max) - top.iter().cloned().fold(f32::INFINITY, f32::min);
+    Ok(Profile { layers, mid_depth_error, surface_spread: spread as f64 })
+}
+
+/// The tank of `V`'s dimension: 2D 1 × 1.4 m with 1 m of water, 3D 0.5 × 0.7 × 0.5 m with 0.5 m.
+fn tank<V: Vector>(per_depth: f32) -> (Scene<V>, f32) {
+    let (size, depth) = if V::DIM == 2 { ([1.0, 1.4, 0.0], 1.0) } else { ([0.5, 0.7, 0.5], 0.5) };
+    let hi = V::from_fn(|a| size[a]);
+    let mut fluid = hi;
+    fluid.set(1, depth);
+    let mut scene = Scene::new(V::ZERO, hi, depth / per_depth, (V::ZERO, fluid));
+    scene.gravity_ramp = 0.5;
+    (scene, depth)
+}
+
+/// The tolerance on the full runs: mid-depth pressure within 2 %.
+const TOLERANCE: f64 = 0.02;
+/// The quick runs are coarse (20 particles over the depth): 5 %, the engine test's bound, which
+/// still catches a wrong pressure force (Müller's average gives +100 %).
+const QUICK_TOLERANCE: f64 = 0.05;
+
+fn tolerance(settings: &Settings) -> f64 {
+    if settings.quick {
+        QUICK_TOLERANCE
+    } else {
+        TOLERANCE
+    }
+}
+
+fn tank_case<V: Vector>(settings: &Settings, name: &'static str) -> Result<Outcome, ValidateError> {
+    let per_depth = match (V::DIM, settings.quick) {
+        (2, true) => 20.0,
+        (2, false) => 80.0,
+        (_, true) => 20.0,
+        (_, false) => 30.0,
+    };
+    let (scene, depth) = tank::<V>(per_depth);
+    let mut world = scene.build()?;
+    let n = world.fluid.len();
+    let settle = if V::DIM == 2 { 2.0 } else { 1.5 };
+    let profile = profile(&mut world, depth, settle)?;
+    let path = output(settings, &format!("{name}.png"))?;
+    Plot {
+        title: format!("Hydrostatic tank {}D, {} particles (H/dx = {per_depth})", V::DIM, n),
+        x_label: "depth / H".into(),
+        y_label: "p / (ρ0 g H)".into(),
+        series: vec![
+            Series::new("ρ0 g d (exact)", vec![(0.0, 0.0), (1.0, 1.0)], Style::Line),
+            Series::new("eddy, mean over 0.5 s", profile.layers.clone(), Style::Markers),
+        ],
+        log_log: false,
+    }
+    .write_png(&path)?;
+    Ok(Outcome {
+        case: name,
+        solver: "muller2003",
+        measure_name: "mid-depth pressure error".into(),
+        measure: profile.mid_depth_error.abs(),
+        tolerance: tolerance(settings),
+        figures: vec![
+            Figure { name: "particles".into(), value: n.to_string() },
+            Figure {
+                name: "mid-depth error (signed)".into(),
+                value: format!("{:+.2} %", profile.mid_depth_error * 100.0),
+            },
+            Figure {
+                name: "free-surface spread".into(),
+                value: format!("{:.2} spacings", profile.surface_spread / world.params.spacing as f64),
+            },
+        ],
+        passed: profile.mid_depth_error.abs() <= tolerance(settings),
+        files: vec![path],
+    })
+}
+
+/// The 2D tank.
+pub fn tank_2d(settings: &Settings) -> Result<Outcome, ValidateError> {
+    tank_case::<Vec2>(settings, "hydrostatic-2d")
+}
+
+/// The 3D tank.
+pub fn tank_3d(settings: &Settings) -> Result<Outcome, ValidateError> {
+    tank_case::<Vec3A>(settings, "hydrostatic-3d")
+}
+
+/// The 2D tank at three resolutions: the mid-depth error against the spacing, and the order
+/// log₂(e(2dx)/e(dx)) between the two finest.
+pub fn convergence(settings: &Settings) -> Result<Outcome, ValidateError> {
+    let resolutions: &[f32] = if settings.quick { &[10.0, 20.0, 40.0] } else { &[20.0, 40.0, 80.0] };
+    let mut errors = Vec::new();
+    for &per_depth in resolutions {
+        let (scene, depth) = tank::<Vec2>(per_depth);
+        let mut world = scene.build()?;
+        let p = profile(&mut world, depth, 2.0)?;
+        errors.push(((depth / per_depth) as f64, p.mid_depth_error.abs()));
+    }
+    let order = |a: (f64, f64), b: (f64, f64)| (a.1 / b.1).ln() / (a.0 / b.0).ln();
+    let last = order(errors[1], errors[2]);
+    let first = order(errors[0], errors[1]);
+    let path = output(settings, "hydrostatic-convergence.png")?;
+    let (dx0, e0) = errors[0];
+    Plot {
+        title: "Hydrostatic tank 2D: mid-depth pressure error against spacing".into(),
+        x_label: "dx / m".into(),
+        y_label: "|p / (ρ0 g H/2) − 1|".into(),
+        series: vec![
+            Series::new("eddy", errors.clone(), Style::LineMarkers),
+            Series::new("order 1", errors.iter().map(|&(dx, _)| (dx, e0 * dx / dx0)).collect(), Style::Line),
+            Series::new("order 2", errors.iter().map(|&(dx, _)| (dx, e0 * (dx / dx0).powi(2))).collect(), Style::Line),
+        ],
+        log_log: true,
+    }
+    .write_png(&path)?;
+    let finest = errors[2].1;
+    Ok(Outcome {
+        case: "hydrostatic-convergence",
+        solver: "muller2003",
+        measure_name: "finest mid-depth error".into(),
+        measure: finest,
+        tolerance: tolerance(settings),
+        figures: vec![
+            Figure {
+                name: "errors".into(),
+                value: errors
+                    .iter()
+                    .map(|(dx, e)| format!("{:.2} % at dx = {dx:.4}", e * 100.0))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            },
+            Figure { name: "observed order".into(), value: format!("{first:.2} then {last:.2}") },
+        ],
+        passed: finest <= tolerance(settings),
+        files: vec![path],
+    })
+}

@@ -1,0 +1,163 @@
+//! # eddy-validate — the physics checked against experiments and exact solutions
+//!
+//! Each [`Case`] runs a simulation, compares it with its reference (data copied into `data/`
+//! with the source headers, or an exact solution), writes a plot (PNG) and returns an
+//! [`Outcome`]: the figures, the measure checked against the tolerance, and whether it passed.
+//! `eddy validate` runs them; `--quick` runs coarse versions (the test suite's), the full ones
+//! are what VALIDATION.md shows.
+#![deny(missing_docs)]
+
+pub mod dam_break;
+pub mod hydrostatic;
+pub mod plot;
+
+use std::path::PathBuf;
+
+use eddy::{SetupError, SimError};
+
+/// Why a case could not be run.
+#[derive(Debug, thiserror::Error)]
+pub enum ValidateError {
+    /// The simulation stopped.
+    #[error("the simulation stopped: {0}")]
+    Sim(#[from] SimError),
+    /// The scene could not be built.
+    #[error("the scene could not be built: {0}")]
+    Setup(#[from] SetupError),
+    /// A file could not be written.
+    #[error("{0}")]
+    Io(String),
+    /// A plot could not be drawn.
+    #[error("drawing a plot: {0}")]
+    Plot(String),
+}
+
+/// How the cases run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    /// Coarse versions, a few minutes for all.
+    pub quick: bool,
+    /// Folder for the plots and frames.
+    pub out: PathBuf,
+}
+
+/// One figure of a case's result, formatted.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Figure {
+    /// What it is.
+    pub name: String,
+    /// Its value with unit.
+    pub value: String,
+}
+
+/// The result of a case.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// The case's name.
+    pub case: &'static str,
+    /// The solver it ran with.
+    pub solver: &'static str,
+    /// What is checked (e.g. "mid-depth pressure error").
+    pub measure_name: String,
+    /// The checked value (a fraction: 0.01 = 1 %).
+    pub measure: f64,
+    /// The tolerance on it (a fraction).
+    pub tolerance: f64,
+    /// Further figures.
+    pub figures: Vec<Figure>,
+    /// Whether `measure` is within `tolerance`.
+    pub passed: bool,
+    /// Files written (plots, frames).
+    pub files: Vec<PathBuf>,
+}
+
+impl Outcome {
+    /// One line: case, solver, the measure against its tolerance, pass or miss, the figures.
+    pub fn line(&self) -> String {
+        let figures: Vec<String> = self.figures.iter().map(|f| format!("{} {}", f.name, f.value)).collect();
+        format!(
+            "{:<24} {:<10} {} {:.2} % (tolerance {:.1} %)  {}  {}",
+            self.case,
+            self.solver,
+            self.measure_name,
+            self.measure * 100.0,
+            self.tolerance * 100.0,
+            if self.passed { "PASS" } else { "MISS" },
+            figures.join(", ")
+        )
+    }
+}
+
+/// A validation case.
+pub struct Case {
+    /// Name (`eddy validate NAME`).
+    pub name: &'static str,
+    /// One line on what it checks.
+    pub description: &'static str,
+    /// Runs it.
+    pub run: fn(&Settings) -> Result<Outcome, ValidateError>,
+}
+
+/// Every case, in the order `eddy validate` runs them.
+pub const CASES: &[Case] = &[
+    Case {
+        name: "hydrostatic-2d",
+        description: "2D tank at rest: pressure against rho0·g·depth",
+        run: hydrostatic::tank_2d,
+    },
+    Case {
+        name: "hydrostatic-3d",
+        description: "3D tank at rest: pressure against rho0·g·depth",
+        run: hydrostatic::tank_3d,
+    },
+    Case {
+        name: "hydrostatic-convergence",
+        description: "2D tank at three resolutions: mid-depth error and observed order",
+        run: hydrostatic::convergence,
+    },
+    Case {
+        name: "dam-break",
+        description: "2D dam break, n² = 2: surge front against Martin & Moyce 1952 and Koshizuka & Oka 1996",
+        run: dam_break::run,
+    },
+];
+
+/// The case called `name`.
+pub fn case(name: &str) -> Option<&'static Case> {
+    CASES.iter().find(|c| c.name == name)
+}
+
+/// `out/NAME`: a file of the case in the output folder.
+pub(crate) fn output(settings: &Settings, name: &str) -> Result<PathBuf, ValidateError> {
+    std::fs::create_dir_all(&settings.out)
+        .map_err(|e| ValidateError::Io(format!("creating {}: {e}", settings.out.display())))?;
+    Ok(settings.out.join(name))
+}
+
+/// (x, y) pairs of a reference CSV copied into `data/`: `#` lines are comments, the first other
+/// line is the header; `columns` picks the x and y columns, `keep` filters rows by their fields.
+pub(crate) fn read_csv(text: &str, columns: (usize, usize), keep: impl Fn(&[&str]) -> bool) -> Vec<(f64, f64)> {
+    text.lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .skip(1)
+        .filter_map(|l| {
+            let fields: Vec<&str> = l.split(',').map(str::trim).collect();
+            if !keep(&fields) {
+                return None;
+            }
+            Some((fields.get(columns.0)?.parse().ok()?, fields.get(columns.1)?.parse().ok()?))
+        })
+        .collect()
+}
+
+/// Linear interpolation in a series sorted by x (clamped at the ends).
+pub(crate) fn interpolate(series: &[(f64, f64)], x: f64) -> f64 {
+    match series.iter().position(|&(sx, _)| sx >= x) {
+        None => series.last().map_or(f64::NAN, |p| p.1),
+        Some(0) => series[0].1,
+        Some(k) => {
+            let ((x0, y0), (x1, y1)) = (series[k - 1], series[k]);
+            y0 + (y1 - y0) * (x - x0) / (x1 - x0)
+        }
+    }
+}

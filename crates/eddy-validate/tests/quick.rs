@@ -1,0 +1,42 @@
+//! Every validation case in its quick version: within its tolerance, with its plot.
+
+use eddy_validate::{Settings, CASES};
+
+#[test]
+fn every_quick_case_passes_and_plots() {
+    let dir = tempfile::tempdir().unwrap();
+    let settings = Settings { quick: true, out: dir.path().to_path_buf() };
+    for case in CASES {
+        let outcome = (case.run)(&settings).unwrap_or_else(|e| panic!("{}: {e}", case.name));
+        println!("{}", outcome.line());
+        assert!(outcome.passed, "{}", outcome.line());
+        assert!(outcome.measure.is_finite());
+        for file in &outcome.files {
+            let bytes = std::fs::read(file).unwrap();
+            let image = eddy_render::Image::read_png(&bytes).unwrap();
+            // A plot is not blank: it has ink (axes, labels, series) and white paper.
+            let dark = image.pixels.chunks(3).filter(|p| p.iter().all(|&c| c < 100)).count();
+            assert!(dark > 500, "{} looks blank", file.display());
+        }
+    }
+}
+
+#[test]
+fn a_plot_has_its_title_text() {
+    let plot = eddy_validate::plot::Plot {
+        title: "Title".into(),
+        x_label: "x".into(),
+        y_label: "y".into(),
+        series: vec![eddy_validate::plot::Series::new(
+            "a",
+            vec![(0.0, 0.0), (1.0, 1.0)],
+            eddy_validate::plot::Style::Line,
+        )],
+        log_log: false,
+    };
+    let image = plot.render(400, 300).unwrap();
+    // The title is drawn in the top band, centred: dark pixels there.
+    let band = (0..30u32).flat_map(|y| (150..250u32).map(move |x| (x, y)));
+    let ink = band.filter(|&(x, y)| image.get(x, y).iter().all(|&c| c < 128)).count();
+    assert!(ink > 20, "no title text ({ink} dark pixels): the bundled font did not load");
+}
