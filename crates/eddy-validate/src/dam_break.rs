@@ -8,7 +8,8 @@
 
 use eddy::glam::Vec2;
 use eddy::io::particles::ParticleFrame;
-use eddy::{Scene, Vector, World};
+use eddy::measure::surge_front;
+use eddy::{Scene, Vector};
 
 use crate::plot::{Plot, Series, Style};
 use crate::{interpolate, output, read_csv, Figure, Outcome, Settings, ValidateError};
@@ -20,20 +21,6 @@ const KOSHIZUKA_OKA: &str = include_str!("../data/koshizuka_oka_1996_surge_front
 pub const GATE_SHIFT: f64 = 0.175;
 
 const TOLERANCE: f64 = 0.10;
-
-/// Surge front (m): the largest x of a particle at ≥ 60 % of ρ0, plus half a spacing.
-pub fn surge_front<V: Vector>(world: &World<V>) -> f32 {
-    let rho0 = world.params.rest_density;
-    let x = world
-        .fluid
-        .position
-        .iter()
-        .zip(&world.fluid.density)
-        .filter(|(_, &rho)| rho >= 0.6 * rho0)
-        .map(|(p, _)| p.get(0))
-        .fold(f32::NEG_INFINITY, f32::max);
-    x + 0.5 * world.params.spacing
-}
 
 /// Mean and maximum relative deviation of `simulated` (a dense (T, Z) series) from the
 /// reference points, with the simulation read at T − `shift`.

@@ -20,6 +20,7 @@ pub mod error;
 pub mod fluid;
 pub mod io;
 pub mod kernel;
+pub mod measure;
 pub mod neighbors;
 pub mod params;
 pub mod scene;

@@ -5,6 +5,7 @@
 use eddy::boundary::Shape;
 use eddy::glam::{Vec2, Vec3A};
 use eddy::kernel::KernelChoice;
+use eddy::measure::surge_front;
 use eddy::solver::TimeStep;
 use eddy::solver::{Muller2003Options, PressureForce};
 use eddy::{Scene, SimError, SolverChoice, Vector, World};
@@ -24,22 +25,6 @@ fn martin_moyce_table() -> Vec<(f64, f64)> {
             (it.next().unwrap(), it.next().unwrap())
         })
         .collect()
-}
-
-/// Surge front: the largest x reached by liquid, i.e. by a particle at ≥ 60 % of the rest
-/// density (isolated spray droplets ahead of the front are not the front), plus half a spacing
-/// (a particle stands for the cell around it).
-fn surge_front<V: Vector>(world: &World<V>) -> f32 {
-    let rho0 = world.params.rest_density;
-    let x = world
-        .fluid
-        .position
-        .iter()
-        .zip(&world.fluid.density)
-        .filter(|(_, &rho)| rho >= 0.6 * rho0)
-        .map(|(p, _)| p.get(0))
-        .fold(f32::NEG_INFINITY, f32::max);
-    x + 0.5 * world.params.spacing
 }
 
 #[test]
