@@ -70,6 +70,25 @@ fn font() {
     });
 }
 
+/// Tick labels with four significant digits at most (plotters prints log-axis ticks such as
+/// 0.0100000001 otherwise).
+fn tick(v: &f64) -> String {
+    if *v == 0.0 {
+        return "0".into();
+    }
+    let magnitude = v.abs().log10().floor() as i32;
+    if !(-3..=4).contains(&magnitude) {
+        return format!("{v:.1e}");
+    }
+    let decimals = (3 - magnitude).clamp(0, 6) as usize;
+    let text = format!("{v:.decimals$}");
+    if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        text
+    }
+}
+
 fn bounds(series: &[Series], log: bool) -> ((f64, f64), (f64, f64)) {
     let points = series.iter().flat_map(|s| s.points.iter()).filter(|p| !log || (p.0 > 0.0 && p.1 > 0.0));
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
@@ -111,6 +130,8 @@ where
                 .x_desc(&plot.x_label)
                 .y_desc(&plot.y_label)
                 .label_style(("sans-serif", 15))
+                .x_label_formatter(&tick)
+                .y_label_formatter(&tick)
                 .draw()
                 .map_err(|e| e.to_string())?;
             for (k, s) in plot.series.iter().enumerate() {
