@@ -13,6 +13,10 @@
 //! support radius still land in cells the stencil covers and every neighbour is still found; one stray
 //! particle only costs time, never memory. [`Grid::outside`] reports how many were clamped.
 //!
+//! Axes can be periodic ([`Grid::periodic`]): the grid then spans exactly one period along them,
+//! the stencil wraps around, and each wrapped run comes with the image offset of its points, so
+//! distances are those of the nearest image ([`Periodicity::min_image`]).
+//!
 //! [`brute_force`] is the all-pairs reference every variant is tested against.
 
 use std::ops::Range;
@@ -53,6 +57,22 @@ pub enum GridError {
         /// Cell size.
         cell_size: f32,
     },
+    /// A periodic axis too short for the stencil.
+    #[error(
+        "a periodic axis of length {length} holds only {cells} cells of the search radius \
+         {cell_size}; it needs at least {needed} (make the domain longer along it, or the \
+         spacing finer)"
+    )]
+    PeriodTooShort {
+        /// Length of the axis.
+        length: f32,
+        /// Cells that fit.
+        cells: usize,
+        /// Cells needed.
+        needed: usize,
+        /// Cell size.
+        cell_size: f32,
+    },
     /// A non-positive or non-finite cell size or box.
     #[error("the neighbour grid needs a positive, finite cell size and box (got cell size {cell_size}, box {lo:?} to {hi:?})")]
     InvalidGeometry {
@@ -63,6 +83,79 @@ pub enum GridError {
         /// Upper corner.
         hi: [f32; 3],
     },
+}
+
+/// The periodic axes of a box: the period along each axis, 0 where the axis is not periodic.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Periodicity<V: Vector> {
+    /// Period per axis (0 = not periodic).
+    pub period: V,
+    half: V,
+    lo: V,
+}
+
+impl<V: Vector> Periodicity<V> {
+    /// No periodic axis.
+    pub fn none() -> Self {
+        Self { period: V::ZERO, half: V::ZERO, lo: V::ZERO }
+    }
+
+    /// Periodic along the axes marked in `periodic`, with the period of the box `lo..hi`.
+    pub fn new(lo: V, hi: V, periodic: [bool; 3]) -> Self {
+        let period = V::from_fn(|a| if periodic[a] { hi.get(a) - lo.get(a) } else { 0.0 });
+        Self { period, half: period * 0.5, lo }
+    }
+
+    /// Whether any axis is periodic.
+    pub fn any(&self) -> bool {
+        (0..V::DIM).any(|a| self.period.get(a) > 0.0)
+    }
+
+    /// Whether axis `a` is periodic.
+    pub fn is_periodic(&self, a: usize) -> bool {
+        self.period.get(a) > 0.0
+    }
+
+    /// The nearest image of a difference of positions (shorter than half a period).
+    #[inline(always)]
+    pub fn min_image(&self, d: V) -> V {
+        d.min_image(self.period, self.half)
+    }
+
+    /// |a − b|² between nearest images, summed over the axes in order as [`distance_squared`].
+    #[inline(always)]
+    pub fn distance_squared(&self, a: V, b: V) -> f32 {
+        let d = self.min_image(a - b);
+        let mut sum = d.get(0) * d.get(0) + d.get(1) * d.get(1);
+        if V::DIM == 3 {
+            sum += d.get(2) * d.get(2);
+        }
+        sum
+    }
+
+    /// `x` moved by whole periods into the box, along the periodic axes.
+    #[inline(always)]
+    pub fn wrap(&self, x: V) -> V {
+        let mut x = x;
+        for a in 0..V::DIM {
+            let l = self.period.get(a);
+            if l > 0.0 {
+                let lo = self.lo.get(a);
+                let mut c = x.get(a);
+                if c < lo {
+                    c += l;
+                } else if c >= lo + l {
+                    c -= l;
+                }
+                // Rounding can land exactly on the upper face.
+                if c >= lo + l {
+                    c = lo;
+                }
+                x.set(a, c);
+            }
+        }
+        x
+    }
 }
 
 /// The order of the cells, and so of the sorted particles.
@@ -104,6 +197,7 @@ pub struct Grid<V: Vector> {
     outside: usize,
     /// Coordinates of the sorted points, one array per axis (see [`Grid::bind`]).
     coordinates: [Vec<f32>; 3],
+    periodicity: Periodicity<V>,
 }
 
 impl<V: Vector> Grid<V> {
@@ -167,7 +261,38 @@ impl<V: Vector> Grid<V> {
             order: Vec::new(),
             outside: 0,
             coordinates: Default::default(),
+            periodicity: Periodicity::none(),
         })
+    }
+
+    /// A linear-order grid over `lo..hi`, periodic along the axes marked in `periodic`: along
+    /// those the grid spans exactly the box, in whole cells at least `cell_size` long (the box
+    /// must hold 3 of them, along x 2·[`X_SPLIT`] + 1 of the finer ones), and the stencil wraps.
+    pub fn periodic(lo: V, hi: V, cell_size: f32, periodic: [bool; 3]) -> Result<Self, GridError> {
+        let mut grid = Self::new(lo, hi, cell_size)?;
+        for a in (0..V::DIM).filter(|&a| periodic[a]) {
+            let length = hi.get(a) - lo.get(a);
+            let split = if a == 0 { X_SPLIT } else { 1 };
+            let cells = (length * split as f32 / grid.cell_size).floor() as usize;
+            let needed = 2 * split + 1;
+            if cells < needed {
+                return Err(GridError::PeriodTooShort { length, cells, needed, cell_size });
+            }
+            let before = grid.dims[a];
+            grid.dims[a] = cells;
+            grid.inv_cell[a] = cells as f32 / length;
+            let total = grid.dims[0] * grid.dims[1] * grid.dims[2];
+            debug_assert!(cells <= before);
+            grid.cell_start = vec![0; total + 1];
+            grid.cursor = vec![0; total + 1];
+        }
+        grid.periodicity = Periodicity::new(lo, hi, periodic);
+        Ok(grid)
+    }
+
+    /// The periodic axes of the grid.
+    pub fn periodicity(&self) -> Periodicity<V> {
+        self.periodicity
     }
 
     /// Cells per axis (1 along z in 2D).
@@ -278,25 +403,70 @@ impl<V: Vector> Grid<V> {
     /// `radius` to `p`: one x-run per row of cells (y, z) that the ball reaches, trimmed to
     /// the x-extent of the ball at that row's distance. Every point within `radius` is in one
     /// of the ranges (clamping is monotone, so this holds for clamped points too).
+    ///
+    /// `f` also gets the image offset of the run's points: the points of a run that wrapped
+    /// around a periodic axis are near `p` as `x + offset` (zero where nothing wrapped).
     #[inline(always)]
-    pub fn for_each_run(&self, p: V, mut f: impl FnMut(Range<usize>)) {
+    pub fn for_each_run(&self, p: V, mut f: impl FnMut(Range<usize>, V)) {
         let (c, _) = self.cell_of(p);
         if self.order_kind == CellOrder::Morton {
-            return self.for_each_morton_cell(c, f);
+            return self.for_each_morton_cell(c, |range| f(range, V::ZERO));
         }
-        let x0 = c[0].saturating_sub(X_SPLIT);
-        let x1 = (c[0] + X_SPLIT).min(self.dims[0] - 1);
-        let (z0, z1) = (c[2].saturating_sub(1), (c[2] + 1).min(self.dims[2] - 1));
-        let (y0, y1) = (c[1].saturating_sub(1), (c[1] + 1).min(self.dims[1] - 1));
-        for z in z0..=z1 {
-            for y in y0..=y1 {
-                let start = self.cell_start[self.linear([x0, y, z])] as usize;
-                let end = self.cell_start[self.linear([x1, y, z]) + 1] as usize;
-                if start < end {
-                    f(start..end);
+        let (zs, nz) = self.rows_along(2, c[2]);
+        let (ys, ny) = self.rows_along(1, c[1]);
+        let (xs, nx) = self.x_segments(c[0]);
+        for &(z, dz) in &zs[..nz] {
+            for &(y, dy) in &ys[..ny] {
+                for &(x0, x1, dx) in &xs[..nx] {
+                    let start = self.cell_start[self.linear([x0, y, z])] as usize;
+                    let end = self.cell_start[self.linear([x1, y, z]) + 1] as usize;
+                    if start < end {
+                        let offset = if self.periodicity.any() { V::from_fn(|a| [dx, dy, dz][a]) } else { V::ZERO };
+                        f(start..end, offset);
+                    }
                 }
             }
         }
+    }
+
+    /// The rows (cell index, image offset) next to cell `c` along axis `a` (y or z), wrapped on
+    /// a periodic axis.
+    #[inline(always)]
+    fn rows_along(&self, a: usize, c: usize) -> ([(usize, f32); 3], usize) {
+        let n = self.dims[a];
+        if a >= V::DIM {
+            return ([(0, 0.0); 3], 1);
+        }
+        if self.periodicity.is_periodic(a) {
+            let l = self.periodicity.period.get(a);
+            let below = if c == 0 { (n - 1, -l) } else { (c - 1, 0.0) };
+            let above = if c + 1 == n { (0, l) } else { (c + 1, 0.0) };
+            return ([below, (c, 0.0), above], 3);
+        }
+        let (lo, hi) = (c.saturating_sub(1), (c + 1).min(n - 1));
+        let mut rows = [(0, 0.0); 3];
+        for (k, r) in (lo..=hi).enumerate() {
+            rows[k] = (r, 0.0);
+        }
+        (rows, hi - lo + 1)
+    }
+
+    /// The x-runs (first cell, last cell, image offset) around cell column `c`: one, or two where
+    /// the run wraps around a periodic x axis.
+    #[inline(always)]
+    fn x_segments(&self, c: usize) -> ([(usize, usize, f32); 2], usize) {
+        let n = self.dims[0];
+        let s = X_SPLIT;
+        if self.periodicity.is_periodic(0) {
+            let l = self.periodicity.period.get(0);
+            if c < s {
+                return ([(c + n - s, n - 1, -l), (0, c + s, 0.0)], 2);
+            }
+            if c + s >= n {
+                return ([(c - s, n - 1, 0.0), (0, c + s - n, l)], 2);
+            }
+        }
+        ([(c.saturating_sub(s), (c + s).min(n - 1), 0.0), (0, 0, 0.0)], 1)
     }
 
     /// The Morton variant of [`Grid::for_each_run`]: one range per stencil cell.
@@ -420,7 +590,10 @@ impl NeighborList {
                     let (qx, qy, qz) = (q.get(0), q.get(1), if V::DIM == 3 { q.get(2) } else { 0.0 });
                     let mut c = 0usize;
                     let mut total = 0.0f32;
-                    grid.for_each_run(q, |run| {
+                    grid.for_each_run(q, |run, offset| {
+                        // Distances to the images x + offset: move the query instead.
+                        let qz = if V::DIM == 3 { qz - offset.get(2) } else { qz };
+                        let (qx, qy) = (qx - offset.get(0), qy - offset.get(1));
                         let mut start = run.start;
                         while start < run.end {
                             // A whole chunk is read (the arrays are padded) and the lanes past
@@ -547,8 +720,53 @@ mod tests {
         )
     }
 
+    /// The periodic grid against brute force with nearest-image distances, points wrapped into
+    /// the box `[0, 1)^D` (some exactly on its lower faces).
+    fn check_periodic<V: Vector>(points: Vec<V>, radius: f32, periodic: [bool; 3]) {
+        let (lo, hi) = (V::ZERO, V::splat(1.0));
+        let Ok(mut grid) = Grid::periodic(lo, hi, radius, periodic) else { return };
+        let images = grid.periodicity();
+        let points: Vec<V> = points.into_iter().map(|p| images.wrap(p).max(lo).min(hi)).collect();
+        grid.sort(&points);
+        let order = grid.order().to_vec();
+        let mut sorted = points.clone();
+        reorder(&mut sorted, &mut Vec::new(), &order);
+        grid.bind(&sorted);
+        let mut list = NeighborList::new();
+        let mut sums = vec![0.0; sorted.len()];
+        list.build(&grid, &sorted, radius, &mut sums, |_, _| 1.0);
+        for (k, &original) in order.iter().enumerate() {
+            let mut found: Vec<usize> = list.of(k).iter().map(|&j| order[j as usize] as usize).collect();
+            found.sort_unstable();
+            let p = points[original as usize];
+            // The grid measures to the image x + L, the reference takes (p − x) ± L: the two
+            // round differently, so pairs within a rounding error of the radius may go either way.
+            let within = |factor: f32| -> Vec<usize> {
+                let r2 = radius * radius * factor;
+                (0..points.len()).filter(|&j| images.distance_squared(p, points[j]) < r2).collect()
+            };
+            let (surely, possibly) = (within(1.0 - 1e-5), within(1.0 + 1e-5));
+            assert!(
+                surely.iter().all(|j| found.contains(j)) && found.iter().all(|j| possibly.contains(j)),
+                "neighbours of particle {original} (periodic {periodic:?}): {found:?} vs {surely:?}"
+            );
+        }
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn periodic_grid_matches_brute_force(
+            (pts, radius) in points_strategy(3),
+            px in any::<bool>(), py in any::<bool>(), pz in any::<bool>(),
+        ) {
+            let radius = radius.min(0.3);
+            let points2: Vec<Vec2> = pts.iter().map(|p| Vec2::new(p[0], p[1])).collect();
+            check_periodic(points2, radius, [px, py, false]);
+            let points3: Vec<Vec3A> = pts.iter().map(|p| Vec3A::from(*p)).collect();
+            check_periodic(points3, radius, [px, py, pz]);
+        }
+
         #[test]
         fn grid_matches_brute_force_2d((pts, radius) in points_strategy(2)) {
             let points: Vec<Vec2> = pts.iter().map(|p| Vec2::new(p[0], p[1])).collect();
@@ -572,6 +790,26 @@ mod tests {
         grid.sort(&points);
         assert_eq!(grid.outside(), 2);
         check_against_brute_force(points, Vec3A::ZERO, Vec3A::ONE, 0.1);
+    }
+
+    #[test]
+    fn periodic_axes_too_short_are_refused_and_pairs_across_faces_are_found() {
+        let err = Grid::<Vec2>::periodic(Vec2::ZERO, Vec2::new(1.0, 1.0), 0.4, [false, true, false]).unwrap_err();
+        assert!(matches!(err, GridError::PeriodTooShort { needed: 3, .. }), "{err}");
+        // Two points on opposite faces, 0.1 apart through the face.
+        let mut grid = Grid::<Vec2>::periodic(Vec2::ZERO, Vec2::ONE, 0.2, [true, true, false]).unwrap();
+        let points = vec![Vec2::new(0.02, 0.5), Vec2::new(0.92, 0.5)];
+        grid.sort(&points);
+        let order = grid.order().to_vec();
+        let mut sorted = points.clone();
+        reorder(&mut sorted, &mut Vec::new(), &order);
+        grid.bind(&sorted);
+        let mut list = NeighborList::new();
+        let mut sums = vec![0.0; 2];
+        list.build(&grid, &sorted, 0.2, &mut sums, |_, _| 1.0);
+        assert_eq!(list.pair_count(), 4, "each point finds itself and the other across the face");
+        let d = grid.periodicity().min_image(points[0] - points[1]);
+        assert!((d.x - 0.1).abs() < 1e-6, "{d:?}");
     }
 
     #[test]

@@ -59,6 +59,10 @@ pub trait Vector:
     fn is_finite(self) -> bool;
     /// The components padded to three with zeros (for output formats).
     fn to_xyz(self) -> [f32; 3];
+    /// The nearest periodic image of the difference `self`: `period` is added where a component
+    /// is below −`half` and subtracted where it is above `half` (components with period and
+    /// half 0 are unchanged). Branch-free.
+    fn min_image(self, period: Self, half: Self) -> Self;
     /// The last component: the vertical axis ("up") of scenes (y in 2D, y in 3D).
     #[inline(always)]
     fn up(self) -> f32 {
@@ -106,6 +110,10 @@ impl Vector for Vec2 {
     fn to_xyz(self) -> [f32; 3] {
         [self.x, self.y, 0.0]
     }
+    #[inline(always)]
+    fn min_image(self, period: Self, half: Self) -> Self {
+        self - Vec2::select(self.cmpgt(half), period, Vec2::ZERO) + Vec2::select(self.cmplt(-half), period, Vec2::ZERO)
+    }
 }
 
 impl Vector for Vec3A {
@@ -147,6 +155,11 @@ impl Vector for Vec3A {
     #[inline(always)]
     fn to_xyz(self) -> [f32; 3] {
         [self.x, self.y, self.z]
+    }
+    #[inline(always)]
+    fn min_image(self, period: Self, half: Self) -> Self {
+        self - Vec3A::select(self.cmpgt(half), period, Vec3A::ZERO)
+            + Vec3A::select(self.cmplt(-half), period, Vec3A::ZERO)
     }
 }
 

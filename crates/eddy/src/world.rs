@@ -7,7 +7,7 @@ use rayon::prelude::*;
 use crate::boundary::{BoundaryParticles, BoxWalls};
 use crate::error::{SimError, BLOW_UP_HINT};
 use crate::fluid::Fluid;
-use crate::neighbors::{reorder, Grid};
+use crate::neighbors::{reorder, Grid, Periodicity};
 use crate::params::Parameters;
 use crate::solver::muller2003::{NeighborSearch, Neighborhoods};
 use crate::solver::{Muller2003, TimeStep};
@@ -128,6 +128,9 @@ pub struct World<V: Vector> {
     boundary_grid: Grid<V>,
     grid_lo: V,
     grid_hi: V,
+    /// Periodic axes (see [`World::with_periodic`]).
+    periodic: [bool; 3],
+    images: Periodicity<V>,
     neighborhoods: Neighborhoods,
     /// Positions at the last list build (in the current particle order); `None` = no lists yet.
     reference: Option<Vec<V>>,
@@ -176,7 +179,8 @@ impl<V: Vector> World<V> {
     ) -> Result<Self, crate::error::SetupError> {
         let skin = DEFAULT_SKIN;
         let mut boundary = boundary;
-        let (grid, boundary_grid) = Self::grids(grid_lo, grid_hi, params.support_radius * (1.0 + skin), &mut boundary)?;
+        let radius = params.support_radius * (1.0 + skin);
+        let (grid, boundary_grid) = Self::grids(grid_lo, grid_hi, radius, [false; 3], &mut boundary)?;
         Ok(Self {
             fluid,
             boundary,
@@ -195,6 +199,8 @@ impl<V: Vector> World<V> {
             boundary_grid,
             grid_lo,
             grid_hi,
+            periodic: [false; 3],
+            images: Periodicity::none(),
             neighborhoods: Neighborhoods::default(),
             reference: None,
             xsph: Vec::new(),
@@ -208,10 +214,11 @@ impl<V: Vector> World<V> {
         lo: V,
         hi: V,
         radius: f32,
+        periodic: [bool; 3],
         boundary: &mut BoundaryParticles<V>,
     ) -> Result<(Grid<V>, Grid<V>), crate::error::SetupError> {
-        let grid = Grid::new(lo, hi, radius)?;
-        let mut boundary_grid = Grid::new(lo, hi, radius)?;
+        let grid = Grid::periodic(lo, hi, radius, periodic)?;
+        let mut boundary_grid = Grid::periodic(lo, hi, radius, periodic)?;
         boundary_grid.sort(&boundary.position);
         let order = boundary_grid.order().to_vec();
         let mut scratch = Vec::new();
@@ -236,12 +243,46 @@ impl<V: Vector> World<V> {
             });
         }
         let radius = self.params.support_radius * (1.0 + skin);
-        let (grid, boundary_grid) = Self::grids(self.grid_lo, self.grid_hi, radius, &mut self.boundary)?;
+        let (grid, boundary_grid) = Self::grids(self.grid_lo, self.grid_hi, radius, self.periodic, &mut self.boundary)?;
         self.grid = grid;
         self.boundary_grid = boundary_grid;
         self.skin = skin;
         self.reference = None;
         Ok(self)
+    }
+
+    /// Makes the axes marked in `periodic` periodic with the period of the box `lo..hi` (the
+    /// domain): a particle leaving through one face comes back through the opposite one, and
+    /// particles near a face interact with those near the opposite face (nearest images). The
+    /// grids then span exactly `lo..hi` along those axes, the box walls act only along the
+    /// others, and the fluid and the boundary must be sampled to tile the period (the scene does
+    /// this). Positions are wrapped into the box at once.
+    pub fn with_periodic(mut self, periodic: [bool; 3], lo: V, hi: V) -> Result<Self, crate::error::SetupError> {
+        for a in (0..V::DIM).filter(|&a| periodic[a]) {
+            self.grid_lo.set(a, lo.get(a));
+            self.grid_hi.set(a, hi.get(a));
+            if let Some(walls) = &mut self.walls {
+                walls.lo.set(a, f32::NEG_INFINITY);
+                walls.hi.set(a, f32::INFINITY);
+            }
+        }
+        self.periodic = periodic;
+        self.images = Periodicity::new(lo, hi, periodic);
+        let images = self.images;
+        for x in &mut self.fluid.position {
+            *x = images.wrap(*x);
+        }
+        let radius = self.params.support_radius * (1.0 + self.skin);
+        let (grid, boundary_grid) = Self::grids(self.grid_lo, self.grid_hi, radius, periodic, &mut self.boundary)?;
+        self.grid = grid;
+        self.boundary_grid = boundary_grid;
+        self.reference = None;
+        Ok(self)
+    }
+
+    /// The periodic axes and their periods.
+    pub fn periodicity(&self) -> Periodicity<V> {
+        self.images
     }
 
     /// The Verlet skin (fraction of the support radius).
@@ -273,11 +314,12 @@ impl<V: Vector> World<V> {
             return true;
         }
         let limit = 0.5 * self.skin * self.params.support_radius;
+        let images = self.images;
         let drift2 = reference
             .par_iter()
             .zip(self.fluid.position.par_iter())
             .with_min_len(4096)
-            .map(|(&a, &b)| (b - a).length_squared())
+            .map(|(&a, &b)| images.min_image(b - a).length_squared())
             .reduce(|| 0.0, f32::max);
         drift2.is_nan() || drift2 >= limit * limit
     }
@@ -333,7 +375,7 @@ impl<V: Vector> World<V> {
                     boundary: &self.boundary_grid,
                     radius: self.params.support_radius * (1.0 + self.skin),
                 };
-                self.solver.density(&mut self.fluid, &self.boundary, &mut self.neighborhoods, Some(search));
+                self.solver.density(&mut self.fluid, &self.boundary, &mut self.neighborhoods, Some(search), &self.images);
             }
             std::mem::swap(&mut self.fluid.position, &mut reference);
             if identity {
@@ -361,10 +403,10 @@ impl<V: Vector> World<V> {
             boundary: &self.boundary_grid,
             radius: self.params.support_radius * (1.0 + self.skin),
         });
-        self.solver.density(&mut self.fluid, &self.boundary, &mut self.neighborhoods, search);
+        self.solver.density(&mut self.fluid, &self.boundary, &mut self.neighborhoods, search, &self.images);
         let densities = Instant::now();
         let gravity = self.current_gravity();
-        self.solver.forces(&mut self.fluid, &self.boundary, &self.neighborhoods, gravity, &mut self.xsph);
+        self.solver.forces(&mut self.fluid, &self.boundary, &self.neighborhoods, gravity, &mut self.xsph, &self.images);
         let forces = Instant::now();
         let report = self.integrate().map(|r| StepReport { rebuilt: rebuild, ..r });
         let done = Instant::now();
@@ -423,6 +465,8 @@ impl<V: Vector> World<V> {
         let eps = self.solver.options.xsph;
         let walls = self.walls;
         let (lo, hi) = (self.grid_lo, self.grid_hi);
+        let images = self.images;
+        let periodic = images.any();
         let fluid = &mut self.fluid;
         let result = fluid
             .position
@@ -435,6 +479,9 @@ impl<V: Vector> World<V> {
             .map(|((((x, v), &a), &smooth), &id)| {
                 *v += a * dt;
                 *x += (*v + smooth * eps) * dt;
+                if periodic {
+                    *x = images.wrap(*x);
+                }
                 let mut out = Integrated::EMPTY;
                 if let Some(w) = &walls {
                     out.contacts = usize::from(w.collide(x, v));

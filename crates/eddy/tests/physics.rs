@@ -460,3 +460,63 @@ fn restoring_a_state_continues_bit_identically() {
     check::<Vec2>(2000);
     check::<Vec3A>(4000);
 }
+
+/// A box of fluid periodic along every axis, without gravity.
+fn periodic_box<V: Vector>(cells: usize) -> World<V> {
+    let dx = 1.0 / cells as f32;
+    let mut scene = Scene::<V>::new(V::ZERO, V::splat(1.0), dx, (V::ZERO, V::splat(1.0)));
+    scene.gravity = V::ZERO;
+    scene.periodic = [true; 3];
+    scene.build().unwrap()
+}
+
+#[test]
+fn a_periodic_box_is_uniform_and_carries_a_uniform_flow_across_its_faces() {
+    fn check<V: Vector>(cells: usize) {
+        let mut world = periodic_box::<V>(cells);
+        assert_eq!(world.boundary.len(), 0, "no walls on periodic faces");
+        let n = world.fluid.len();
+        assert_eq!(n, cells.pow(V::DIM as u32));
+        // A uniform flow at 45°: every particle crosses faces, and nothing else may change.
+        let u = V::from_fn(|a| if a < 2 { 0.3 } else { 0.1 });
+        world.fluid.velocity.iter_mut().for_each(|v| *v = u);
+        let report = world.step().unwrap();
+        assert!(report.max_density_error.abs() < 1e-5, "the lattice sits at ρ0 across the faces: {report:?}");
+        world.run_until(1.0).unwrap();
+        assert!(world.rebuilds > 1, "the lists were rebuilt as particles moved");
+        for (x, v) in world.fluid.position.iter().zip(&world.fluid.velocity) {
+            assert!((*v - u).length() < 1e-4 * u.length(), "velocity {v:?}");
+            assert!((0..V::DIM).all(|a| x.get(a) >= 0.0 && x.get(a) < 1.0), "position {x:?} not wrapped");
+        }
+        let rho0 = world.params.rest_density;
+        let spread = world.fluid.density.iter().map(|&r| (r - rho0).abs() / rho0).fold(0.0, f32::max);
+        assert!(spread < 1e-4, "density spread {spread}");
+    }
+    check::<Vec2>(30);
+    check::<Vec3A>(12);
+}
+
+#[test]
+fn momentum_is_conserved_across_periodic_faces() {
+    let mut world = periodic_box::<Vec2>(30);
+    // A shear wave: pairs across the faces carry the viscous and pressure forces.
+    for (x, v) in world.fluid.position.iter().zip(world.fluid.velocity.iter_mut()) {
+        *v = Vec2::new(0.2 * (2.0 * std::f32::consts::PI * x.y).sin(), 0.05 * (2.0 * std::f32::consts::PI * x.x).cos());
+    }
+    let momentum = |w: &World<Vec2>| w.fluid.velocity.iter().fold(Vec2::ZERO, |s, &v| s + v) * w.fluid.mass;
+    let (p0, e0) = (momentum(&world), world.fluid.kinetic_energy());
+    world.run_until(0.5).unwrap();
+    let p1 = momentum(&world);
+    let scale = world.fluid.mass * world.fluid.len() as f32 * 0.2;
+    assert!((p1 - p0).length() < 1e-4 * scale, "momentum {p0:?} → {p1:?}");
+    // The wave decays by viscosity; it does not gain energy.
+    assert!(world.fluid.kinetic_energy() < e0);
+}
+
+#[test]
+fn periodic_axes_need_a_whole_number_of_spacings() {
+    let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.0), 0.03, (Vec2::ZERO, Vec2::new(1.0, 0.5)));
+    scene.periodic = [true, false, false];
+    let err = scene.build().unwrap_err();
+    assert!(err.to_string().contains("whole number of particle spacings"), "{err}");
+}

@@ -80,6 +80,10 @@ pub struct Scene<V: Vector> {
     /// Verlet skin of the neighbour lists (fraction of the support radius); see
     /// [`World::with_skin`].
     pub neighbor_skin: f32,
+    /// Periodic axes (x, y, z): no walls on those faces, and what leaves through one face comes
+    /// back through the other ([`World::with_periodic`]). The domain's length along a periodic
+    /// axis must be a whole number of spacings.
+    pub periodic: [bool; 3],
 }
 
 impl<V: Vector> Scene<V> {
@@ -105,6 +109,7 @@ impl<V: Vector> Scene<V> {
             restitution: 0.0,
             gravity_ramp: 0.0,
             neighbor_skin: crate::world::DEFAULT_SKIN,
+            periodic: [false; 3],
         }
     }
 
@@ -171,6 +176,16 @@ impl<V: Vector> Scene<V> {
                 allowed: "between 0 and 1",
             });
         }
+        for a in (0..V::DIM).filter(|&a| self.periodic[a]) {
+            let cells = (self.domain_hi.get(a) - self.domain_lo.get(a)) / self.spacing;
+            if (cells - cells.round()).abs() > 1e-3 * cells.max(1.0) {
+                return Err(SetupError::InvalidParameter {
+                    field: "periodic",
+                    value: cells,
+                    allowed: "a periodic axis whose length is a whole number of particle spacings (so the lattice tiles it)",
+                });
+            }
+        }
         let mut volume = 0.0f64;
         for (index, shape) in self.fluid.iter().enumerate() {
             let (lo, hi) = shape.bounds();
@@ -232,7 +247,12 @@ impl<V: Vector> Scene<V> {
         }
         let mut boundary = BoundaryParticles::default();
         if self.boundary == BoundaryModel::Particles {
-            boundary.extend(sample_container_walls(self.domain_lo, self.domain_hi, dx, layers), params.mass);
+            // No walls on periodic faces: the shell is cut to the period along those axes.
+            let (lo, hi, periodic) = (self.domain_lo, self.domain_hi, self.periodic);
+            let walls = sample_container_walls(lo, hi, dx, layers)
+                .into_iter()
+                .filter(|p| (0..V::DIM).all(|a| !periodic[a] || (p.get(a) >= lo.get(a) && p.get(a) < hi.get(a))));
+            boundary.extend(walls, params.mass);
         }
         for shape in &self.obstacles {
             boundary.extend(sample_solid(shape, self.domain_lo, dx, thickness), params.mass);
@@ -262,6 +282,9 @@ impl<V: Vector> Scene<V> {
             self.domain_hi + margin,
         )?;
         world.gravity_ramp = self.gravity_ramp;
+        if self.periodic.iter().take(V::DIM).any(|&p| p) {
+            world = world.with_periodic(self.periodic, self.domain_lo, self.domain_hi)?;
+        }
         if self.neighbor_skin != world.skin() {
             world = world.with_skin(self.neighbor_skin)?;
         }

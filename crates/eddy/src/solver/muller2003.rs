@@ -29,7 +29,7 @@ use rayon::prelude::*;
 use crate::boundary::BoundaryParticles;
 use crate::fluid::Fluid;
 use crate::kernel::{KernelChoice, KernelPair, Viscosity};
-use crate::neighbors::{distance_squared, Grid, NeighborList};
+use crate::neighbors::{distance_squared, Grid, NeighborList, Periodicity};
 use crate::params::Parameters;
 use crate::vector::Vector;
 
@@ -219,9 +219,10 @@ impl Muller2003 {
         boundary: &BoundaryParticles<V>,
         scratch: &mut Neighborhoods,
         search: Option<NeighborSearch<'_, V>>,
+        images: &Periodicity<V>,
     ) {
         crate::with_kernel_pair!(self.kernel, self.support_radius, self.dimension, |k| {
-            self.density_with(&k, fluid, boundary, scratch, search)
+            self.density_with(&k, fluid, boundary, scratch, search, images)
         })
     }
 
@@ -232,6 +233,7 @@ impl Muller2003 {
         boundary: &BoundaryParticles<V>,
         scratch: &mut Neighborhoods,
         search: Option<NeighborSearch<'_, V>>,
+        images: &Periodicity<V>,
     ) {
         let n = fluid.len();
         scratch.boundary_density.resize(n, 0.0);
@@ -247,6 +249,10 @@ impl Muller2003 {
         } else {
             let (x, bx) = (&fluid.position, &boundary.position);
             let (fluid_lists, boundary_lists) = (&scratch.fluid, &scratch.boundary);
+            // Nearest images across periodic faces (a loop-invariant branch).
+            let periodic = images.any();
+            let distance_squared =
+                |a: V, b: V| if periodic { images.distance_squared(a, b) } else { distance_squared(a, b) };
             fluid
                 .density
                 .par_iter_mut()
@@ -292,16 +298,22 @@ impl Muller2003 {
         scratch: &Neighborhoods,
         gravity: V,
         xsph: &mut Vec<V>,
+        images: &Periodicity<V>,
     ) {
-        // Monomorphic in the kernels, the pressure form and the lane count (2D particles have
-        // ~10 neighbours, 3D ~30).
+        // Monomorphic in the kernels, the pressure form, periodicity and the lane count (2D
+        // particles have ~10 neighbours, 3D ~30).
         let symmetric = self.options.pressure_force == PressureForce::Symmetric;
+        let f = (fluid, boundary, scratch, gravity, xsph, images);
         crate::with_kernel_pair!(self.kernel, self.support_radius, self.dimension, |k| {
-            match (symmetric, V::DIM) {
-                (true, 2) => self.forces_generic::<V, _, true, 4>(&k, fluid, boundary, scratch, gravity, xsph),
-                (true, _) => self.forces_generic::<V, _, true, 8>(&k, fluid, boundary, scratch, gravity, xsph),
-                (false, 2) => self.forces_generic::<V, _, false, 4>(&k, fluid, boundary, scratch, gravity, xsph),
-                (false, _) => self.forces_generic::<V, _, false, 8>(&k, fluid, boundary, scratch, gravity, xsph),
+            match (symmetric, images.any(), V::DIM) {
+                (true, false, 2) => self.forces_generic::<V, _, true, false, 4>(&k, f),
+                (true, false, _) => self.forces_generic::<V, _, true, false, 8>(&k, f),
+                (false, false, 2) => self.forces_generic::<V, _, false, false, 4>(&k, f),
+                (false, false, _) => self.forces_generic::<V, _, false, false, 8>(&k, f),
+                (true, true, 2) => self.forces_generic::<V, _, true, true, 4>(&k, f),
+                (true, true, _) => self.forces_generic::<V, _, true, true, 8>(&k, f),
+                (false, true, 2) => self.forces_generic::<V, _, false, true, 4>(&k, f),
+                (false, true, _) => self.forces_generic::<V, _, false, true, 8>(&k, f),
             }
         })
     }
@@ -312,15 +324,18 @@ impl Muller2003 {
     /// the lanes that the compiler turns into SIMD (padding lanes have zero separation and zero
     /// volume, so they add nothing). The lane order is the list order, so sums do not depend on
     /// the thread count.
-    #[allow(clippy::too_many_arguments)]
-    fn forces_generic<V: Vector, K: KernelPair, const SYMMETRIC: bool, const LANES: usize>(
+    #[allow(clippy::type_complexity)]
+    fn forces_generic<V: Vector, K: KernelPair, const SYMMETRIC: bool, const PERIODIC: bool, const LANES: usize>(
         &self,
         kernel: &K,
-        fluid: &mut Fluid<V>,
-        boundary: &BoundaryParticles<V>,
-        scratch: &Neighborhoods,
-        gravity: V,
-        xsph: &mut Vec<V>,
+        (fluid, boundary, scratch, gravity, xsph, images): (
+            &mut Fluid<V>,
+            &BoundaryParticles<V>,
+            &Neighborhoods,
+            V,
+            &mut Vec<V>,
+            &Periodicity<V>,
+        ),
     ) {
         let n = fluid.len();
         xsph.resize(n, V::ZERO);
@@ -352,7 +367,8 @@ impl Muller2003 {
                     let mut vol_j = [0.0f32; LANES];
                     for (l, &j) in chunk.iter().enumerate() {
                         let j = j as usize;
-                        let (dj, dvj) = (xi - x[j], v[j] - vi);
+                        let dj = if PERIODIC { images.min_image(xi - x[j]) } else { xi - x[j] };
+                        let dvj = v[j] - vi;
                         for a in 0..V::DIM {
                             d[a][l] = dj.get(a);
                             dv[a][l] = dvj.get(a);
@@ -393,7 +409,7 @@ impl Muller2003 {
                 let mut wall = V::ZERO;
                 for &b in scratch.boundary.of(i) {
                     let b = b as usize;
-                    let d = xi - bx[b];
+                    let d = if PERIODIC { images.min_image(xi - bx[b]) } else { xi - bx[b] };
                     let r2 = d.length_squared();
                     let r = r2.sqrt();
                     let factor = kernel.gradient_factor(r, 1.0 / r.max(tiny));
