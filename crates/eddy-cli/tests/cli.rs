@@ -261,6 +261,16 @@ fn bad_scenes_are_rejected_with_file_line_field_and_what_is_allowed() {
         ),
         ("dimension 4", &TANK.replace("dimension = 2", "dimension = 4"), &["line 1", "dimension", "2 or 3"]),
         ("negative duration", &TANK.replace("duration = 0.01", "duration = -1"), &["line 2", "duration", "positive"]),
+        (
+            "periodic axis of another dimension",
+            &TANK.replace("max = [1.0, 1.0]", "max = [1.0, 1.0]\nperiodic = [\"z\"]"),
+            &["domain.periodic", "not an axis of a 2D scene"],
+        ),
+        (
+            "periodic length off the lattice",
+            &TANK.replace("max = [1.0, 1.0]", "max = [1.01, 1.0]\nperiodic = [\"x\"]"),
+            &["domain.periodic", "whole number of particle spacings"],
+        ),
     ];
     for (what, scene, expected) in cases {
         let message = rejected(scene);

@@ -10,6 +10,7 @@
 pub mod dam_break;
 pub mod hydrostatic;
 pub mod plot;
+pub mod poiseuille;
 
 use std::path::PathBuf;
 
@@ -119,6 +120,16 @@ pub const CASES: &[Case] = &[
         name: "dam-break",
         description: "2D dam break, n² = 2: surge front against Martin & Moyce 1952 and Koshizuka & Oka 1996",
         run: dam_break::run,
+    },
+    Case {
+        name: "poiseuille",
+        description: "2D channel flow from rest (Morris et al. 1997): velocity profiles against the series solution",
+        run: poiseuille::run,
+    },
+    Case {
+        name: "poiseuille-convergence",
+        description: "the channel at three resolutions: profile error and observed order",
+        run: poiseuille::convergence,
     },
 ];
 

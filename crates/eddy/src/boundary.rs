@@ -110,6 +110,10 @@ pub struct BoundaryParticles<V: Vector> {
     pub position: Vec<V>,
     /// ψ_b = ρ0 V_b (kg), the mass each boundary particle stands for.
     pub psi: Vec<f32>,
+    /// Unit normal of the wall surface nearest each particle, pointing into the fluid.
+    pub normal: Vec<V>,
+    /// Distance of each particle behind that surface (m, ≥ 0).
+    pub depth: Vec<f32>,
 }
 
 impl<V: Vector> BoundaryParticles<V> {
@@ -123,11 +127,24 @@ impl<V: Vector> BoundaryParticles<V> {
         self.position.is_empty()
     }
 
-    /// Adds samples with ψ = `psi` each.
-    pub fn extend(&mut self, positions: impl IntoIterator<Item = V>, psi: f32) {
+    /// Adds samples with ψ = `psi` each, behind the surface of the solid whose signed distance
+    /// (negative inside the solid) is `solid`: their normals are ∇`solid` (by central
+    /// differences) and their depths −`solid`.
+    pub fn extend(&mut self, positions: impl IntoIterator<Item = V>, psi: f32, solid: impl Fn(V) -> f32) {
         for p in positions {
+            let depth = (-solid(p)).max(0.0);
+            let eps = 1e-4 * (1.0 + p.length());
+            let gradient = V::from_fn(|a| {
+                let (mut ahead, mut behind) = (p, p);
+                ahead.set(a, p.get(a) + eps);
+                behind.set(a, p.get(a) - eps);
+                (solid(ahead) - solid(behind)) / (2.0 * eps)
+            });
+            let length = gradient.length();
             self.position.push(p);
             self.psi.push(psi);
+            self.normal.push(if length > 0.0 { gradient / length } else { V::ZERO });
+            self.depth.push(depth);
         }
     }
 }

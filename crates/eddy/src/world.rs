@@ -225,6 +225,8 @@ impl<V: Vector> World<V> {
         reorder(&mut boundary.position, &mut scratch, &order);
         let mut psi_scratch = Vec::new();
         reorder(&mut boundary.psi, &mut psi_scratch, &order);
+        reorder(&mut boundary.depth, &mut psi_scratch, &order);
+        reorder(&mut boundary.normal, &mut scratch, &order);
         boundary_grid.bind(&boundary.position);
         Ok((grid, boundary_grid))
     }
@@ -375,7 +377,13 @@ impl<V: Vector> World<V> {
                     boundary: &self.boundary_grid,
                     radius: self.params.support_radius * (1.0 + self.skin),
                 };
-                self.solver.density(&mut self.fluid, &self.boundary, &mut self.neighborhoods, Some(search), &self.images);
+                self.solver.density(
+                    &mut self.fluid,
+                    &self.boundary,
+                    &mut self.neighborhoods,
+                    Some(search),
+                    &self.images,
+                );
             }
             std::mem::swap(&mut self.fluid.position, &mut reference);
             if identity {
@@ -446,7 +454,8 @@ impl<V: Vector> World<V> {
                     bound = bound.min(0.25 * (h / max_acceleration).sqrt());
                 }
                 if nu > 0.0 {
-                    bound = bound.min(0.125 * h * h / nu);
+                    // Morris et al. 1997: 0.125·h̃²/ν with the smoothing length h̃ = h/2.
+                    bound = bound.min(0.125 * 0.25 * h * h / nu);
                 }
                 if bound.is_nan() || bound < min {
                     return Err(SimError::TimeStepTooSmall {

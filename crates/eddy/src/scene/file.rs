@@ -13,7 +13,7 @@ use crate::boundary::Shape;
 use crate::error::SetupError;
 use crate::kernel::KernelChoice;
 use crate::scene::{BoundaryModel, Scene, SolverChoice, MAX_PARTICLES};
-use crate::solver::{EquationOfState, Muller2003Options, PressureForce, TimeStep};
+use crate::solver::{EquationOfState, Muller2003Options, PressureForce, TimeStep, ViscosityModel};
 use crate::vector::Vector;
 
 /// A scene file. Sections: `[domain]`, `[particles]`, `[physics]`, `[[fluid]]`,
@@ -65,6 +65,33 @@ pub struct Domain {
     /// Restitution of the box walls, 0 to 1.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub restitution: Option<f32>,
+    /// Periodic axes, e.g. `["x"]`: no walls on those faces, and what leaves through one face
+    /// comes back through the other. The domain's length along them must be a whole number of
+    /// spacings.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub periodic: Vec<AxisName>,
+}
+
+/// An axis in scene files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AxisName {
+    /// x.
+    X,
+    /// y.
+    Y,
+    /// z.
+    Z,
+}
+
+/// Viscosity forms in scene files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ViscosityName {
+    /// Müller 2003's Laplacian.
+    Muller2003,
+    /// Morris, Fox & Zhu 1997, with no-slip walls.
+    Morris1997,
 }
 
 /// The wall model of a scene file.
@@ -214,9 +241,12 @@ pub struct Solver {
     /// Clamp negative pressures to zero (default true).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub clamp_negative_pressure: Option<bool>,
-    /// Dynamic viscosity μ (Pa·s) of Müller's viscosity term (default 10⁻³, water).
+    /// Dynamic viscosity μ (Pa·s) (default 10⁻³, water).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub viscosity: Option<f32>,
+    /// `"muller2003"` (default) or `"morris1997"` (consistent, no-slip walls).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub viscosity_model: Option<ViscosityName>,
     /// Monaghan's artificial viscosity α (default 0.05).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub artificial_viscosity: Option<f32>,
@@ -791,6 +821,13 @@ impl SceneFile {
             BoundaryKind::Particles => BoundaryModel::Particles,
             BoundaryKind::BoxWalls => BoundaryModel::BoxWalls,
         };
+        for axis in &self.domain.periodic {
+            let a = *axis as usize;
+            if a >= V::DIM {
+                return Err(field_error("domain.periodic", format!("{axis:?} is not an axis of a {}D scene", V::DIM)));
+            }
+            scene.periodic[a] = true;
+        }
         if let Some(r) = self.domain.restitution {
             if !(0.0..=1.0).contains(&r) {
                 return Err(field_error("domain.restitution", format!("{r} is not allowed: between 0 and 1")));
@@ -896,6 +933,10 @@ impl SceneFile {
                 solver.viscosity.unwrap_or(1e-3),
                 "a dynamic viscosity ≥ 0 in Pa·s",
             )?,
+            viscosity_model: match solver.viscosity_model {
+                None | Some(ViscosityName::Muller2003) => ViscosityModel::Muller2003,
+                Some(ViscosityName::Morris1997) => ViscosityModel::Morris1997,
+            },
             artificial_viscosity: at_least_zero(
                 "solver.artificial_viscosity",
                 solver.artificial_viscosity.unwrap_or(0.05),
@@ -987,6 +1028,7 @@ pub fn setup_field(error: SetupError) -> FieldError {
             "fluid_height" => "physics.fluid_height".to_string(),
             "gravity_ramp" => "physics.gravity_ramp".to_string(),
             "restitution" => "domain.restitution".to_string(),
+            "periodic" => "domain.periodic".to_string(),
             other => format!("solver.{other}"),
         },
         SetupError::NoFluid { .. } => "fluid".to_string(),

@@ -182,7 +182,8 @@ impl<V: Vector> Scene<V> {
                 return Err(SetupError::InvalidParameter {
                     field: "periodic",
                     value: cells,
-                    allowed: "a periodic axis whose length is a whole number of particle spacings (so the lattice tiles it)",
+                    allowed:
+                        "a periodic axis whose length is a whole number of particle spacings (so the lattice tiles it)",
                 });
             }
         }
@@ -252,10 +253,13 @@ impl<V: Vector> Scene<V> {
             let walls = sample_container_walls(lo, hi, dx, layers)
                 .into_iter()
                 .filter(|p| (0..V::DIM).all(|a| !periodic[a] || (p.get(a) >= lo.get(a) && p.get(a) < hi.get(a))));
-            boundary.extend(walls, params.mass);
+            // The container's solid is everything outside the box.
+            let inside = Shape::Box { lo, hi };
+            boundary.extend(walls, params.mass, |p| -inside.signed_distance(p));
         }
         for shape in &self.obstacles {
-            boundary.extend(sample_solid(shape, self.domain_lo, dx, thickness), params.mass);
+            boundary
+                .extend(sample_solid(shape, self.domain_lo, dx, thickness), params.mass, |p| shape.signed_distance(p));
         }
         let options = match self.solver {
             SolverChoice::Stable => Muller2003Options::stable(&params),

@@ -2,7 +2,7 @@
 
 pub mod muller2003;
 
-pub use muller2003::{EquationOfState, Muller2003, Muller2003Options, PressureForce};
+pub use muller2003::{EquationOfState, Muller2003, Muller2003Options, PressureForce, ViscosityModel};
 
 /// How the time step is chosen.
 #[derive(Debug, Clone, Copy, PartialEq)]

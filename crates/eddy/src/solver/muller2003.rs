@@ -18,7 +18,14 @@
 //!   Boundary particles mirror the fluid pressure (p_b = p_i, ρ_b = ρ_i, Akinci 2012), which
 //!   gives −Σ_b ψ_b (2p_i/ρ_i²) ∇W for the symmetric form and −Σ_b ψ_b (p_i/ρ_i²) ∇W for the
 //!   paper's.
-//! * viscosity f_i^v = μ Σ_j m (v_j − v_i)/ρ_j ∇²W_visc(r_ij)
+//! * viscosity, one of two forms ([`ViscosityModel`]):
+//!   - Müller 2003 (the default): f_i^v = μ Σ_j m (v_j − v_i)/ρ_j ∇²W_visc(r_ij);
+//!   - Morris, Fox & Zhu 1997: a_i^v = Σ_j m (μ_i + μ_j)/(ρ_i ρ_j) · (x_ij·∇W_ij)/(r² + 0.01h̃²) · v_ij,
+//!     built on the kernel gradient (consistent enough for velocity profiles), with no-slip
+//!     walls after Morris: a wall at rest, a boundary particle at depth d_b behind it and a
+//!     fluid particle at distance d_i in front see v_ib = β v_i, β = min(1.5, 1 + d_b/d_i), as
+//!     if the boundary particle moved at −(d_b/d_i) v_i (zero velocity on the wall surface);
+//!     ρ_b = ρ_i.
 //! * a_i = (f_i^p + f_i^v)/ρ_i + g, plus optional Monaghan (1992) artificial viscosity
 //!   a_i −= Σ_j m Π_ij ∇W_ij with Π_ij = −α c0 h̃ (v_ij·x_ij)/((|x_ij|² + 0.01h̃²) ρ̄_ij) for
 //!   approaching pairs (h̃ = h/2, the smoothing length of a kernel of support h)
@@ -98,6 +105,16 @@ pub enum PressureForce {
     Symmetric,
 }
 
+/// The discretisation of the physical viscosity (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ViscosityModel {
+    /// Müller 2003's Laplacian of the viscosity kernel (fluid–fluid only).
+    Muller2003,
+    /// Morris, Fox & Zhu 1997 ("Modeling low Reynolds number incompressible flows using SPH",
+    /// J. Comput. Phys. 136), with no-slip boundary particles.
+    Morris1997,
+}
+
 /// The choices of the scheme.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Muller2003Options {
@@ -107,8 +124,10 @@ pub struct Muller2003Options {
     pub pressure_force: PressureForce,
     /// Set negative pressures to zero (stops the tensile instability at the free surface).
     pub clamp_negative_pressure: bool,
-    /// Dynamic viscosity μ (Pa·s) of Müller's viscosity term.
+    /// Dynamic viscosity μ (Pa·s).
     pub viscosity: f32,
+    /// How the viscosity is discretised.
+    pub viscosity_model: ViscosityModel,
     /// Monaghan's artificial viscosity α (0 = off).
     pub artificial_viscosity: f32,
     /// XSPH coefficient ε (0 = off).
@@ -125,6 +144,7 @@ impl Muller2003Options {
             pressure_force: PressureForce::Symmetric,
             clamp_negative_pressure: true,
             viscosity: 1e-3,
+            viscosity_model: ViscosityModel::Muller2003,
             artificial_viscosity: 0.05,
             xsph: 0.5,
         }
@@ -139,6 +159,7 @@ impl Muller2003Options {
             pressure_force: PressureForce::Muller2003,
             clamp_negative_pressure: false,
             viscosity,
+            viscosity_model: ViscosityModel::Muller2003,
             artificial_viscosity: 0.0,
             xsph: 0.0,
         }
@@ -346,9 +367,12 @@ impl Muller2003 {
         let eta2 = 0.01 * smoothing * smoothing;
         let tiny = 1e-9 * self.support_radius;
         let visc = self.viscosity_kernel;
+        let morris = self.options.viscosity_model == ViscosityModel::Morris1997;
         let (x, v, rho, p) = (&fluid.position, &fluid.velocity, &fluid.density, &fluid.pressure);
         let factors = &scratch.factors;
         let (bx, psi) = (&boundary.position, &boundary.psi);
+        let (normal, depth) = (&boundary.normal, &boundary.depth);
+        let near_wall = 0.05 * self.support_radius;
         fluid.acceleration.par_iter_mut().zip(xsph.par_iter_mut()).enumerate().with_min_len(256).for_each(
             |(i, (acc, smooth))| {
                 let (xi, vi, rhoi, pi) = (x[i], v[i], rho[i], p[i]);
@@ -393,7 +417,12 @@ impl Muller2003 {
                         // Monaghan's Π_ij, only for approaching pairs (v_ij·x_ij < 0).
                         let mu_ij = smoothing * approach.min(0.0) / ((r2 + eta2) * (rhoi + rho_j[l]));
                         c_gradient[l] = factor * (pressure + 2.0 * m * alpha_c0 * mu_ij);
-                        c_velocity[l] = mu * inv_rho * vol_j[l] * visc.laplacian(r);
+                        c_velocity[l] = if morris {
+                            // 2μ m/(ρ_i ρ_j) (x_ij·∇W)/(r² + η²), applied to v_j − v_i.
+                            -2.0 * mu * inv_rho * vol_j[l] * factor * r2 / (r2 + eta2)
+                        } else {
+                            mu * inv_rho * vol_j[l] * visc.laplacian(r)
+                        };
                         c_smooth[l] = vol_j[l] * kernel.value(r);
                     }
                     for a in 0..V::DIM {
@@ -415,6 +444,12 @@ impl Muller2003 {
                     let factor = kernel.gradient_factor(r, 1.0 / r.max(tiny));
                     let mu_ib = smoothing * vi.dot(d).min(0.0) / (r2 + eta2);
                     wall += d * (factor * psi[b] * (wall_pressure + alpha_c0 * mu_ib * inv_rho));
+                    if morris {
+                        // No slip on the wall surface: v_ib = β v_i (Morris et al. 1997).
+                        let in_front = (d.dot(normal[b]) - depth[b]).max(near_wall);
+                        let beta = (1.0 + depth[b] / in_front).min(1.5);
+                        wall += vi * (beta * 2.0 * mu * psi[b] * inv_rho * inv_rho * factor * r2 / (r2 + eta2));
+                    }
                 }
                 let total = |sum: &[[f32; LANES]; 3]| V::from_fn(|a| sum[a].iter().sum());
                 *acc = total(&gradient_sum) + total(&velocity_sum) + wall + gravity;

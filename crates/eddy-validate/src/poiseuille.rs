@@ -1,0 +1,196 @@
+//! Poiseuille flow started from rest (Morris, Fox & Zhu 1997, section 4.1): fluid between two
+//! plates at y = 0 and y = L, periodic along x, driven by a body force F along x from t = 0.
+//! The series solution (their eq. 21):
+//!
+//! u(y, t) = F/(2ν) y (L − y) − Σ_n 4FL²/(ν π³ (2n+1)³) sin((2n+1)πy/L) e^{−(2n+1)²π²νt/L²}
+//!
+//! with Morris's parameters: L = 1 mm, ν = 10⁻⁶ m²/s, ρ0 = 1000 kg/m³, F = 2·10⁻⁴ m/s², so the
+//! steady peak is u0 = FL²/(8ν) = 2.5·10⁻⁵ m/s (Re = 0.0125). The Morris viscosity with no-slip
+//! boundary particles; no artificial viscosity, no XSPH. The error is the RMS over layers of one
+//! spacing of (mean simulated u − exact u), over u0, at several times.
+
+use eddy::glam::Vec2;
+use eddy::solver::{EquationOfState, Muller2003Options, PressureForce, TimeStep, ViscosityModel};
+use eddy::{Scene, SolverChoice};
+
+use crate::plot::{Plot, Series, Style};
+use crate::{output, Figure, Outcome, Settings, ValidateError};
+
+const L: f64 = 1e-3;
+const NU: f64 = 1e-6;
+const F: f64 = 2e-4;
+const RHO: f64 = 1000.0;
+
+/// The series solution u(y, t) (100 terms).
+pub fn exact(y: f64, t: f64) -> f64 {
+    let pi = std::f64::consts::PI;
+    let steady = F / (2.0 * NU) * y * (L - y);
+    let transient: f64 = (0..100)
+        .map(|n| {
+            let k = (2 * n + 1) as f64;
+            4.0 * F * L * L / (NU * pi.powi(3) * k.powi(3))
+                * (k * pi * y / L).sin()
+                * (-k * k * pi * pi * NU * t / (L * L)).exp()
+        })
+        .sum();
+    steady - transient
+}
+
+/// The tolerance on the full run: RMS error below 2 % of the peak.
+const TOLERANCE: f64 = 0.02;
+/// The quick run has 20 particles across the channel.
+const QUICK_TOLERANCE: f64 = 0.05;
+
+/// One run with `across` particles between the plates: the RMS error over u0 at each time of
+/// `TIMES`, the profiles (time, (y/L, u/u0) per layer), and the particle count.
+struct Run {
+    errors: Vec<(f64, f64)>,
+    profiles: Vec<(f64, Vec<(f64, f64)>)>,
+    particles: usize,
+}
+
+const TIMES: [f64; 4] = [0.0225, 0.045, 0.1125, 1.0];
+
+fn simulate(across: usize) -> Result<Run, ValidateError> {
+    let dx = (L / across as f64) as f32;
+    // A channel 10 spacings long along x (periodic: the stencil needs 9 of its finer cells).
+    let length = 10.0 * dx;
+    let mut scene =
+        Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(length, L as f32), dx, (Vec2::ZERO, Vec2::new(length, L as f32)));
+    scene.periodic = [true, false, false];
+    scene.gravity = Vec2::new(F as f32, 0.0);
+    // The speed of sound from the plate spacing and the force (√(2FL) = 6.3·10⁻⁴ m/s, c0 =
+    // 6.3 mm/s: Mach 0.004).
+    let params = scene.parameters()?;
+    scene.solver = SolverChoice::Custom(Muller2003Options {
+        equation_of_state: EquationOfState::tait(params.sound_speed, RHO as f32),
+        pressure_force: PressureForce::Symmetric,
+        clamp_negative_pressure: false,
+        viscosity: (NU * RHO) as f32,
+        viscosity_model: ViscosityModel::Morris1997,
+        artificial_viscosity: 0.0,
+        xsph: 0.0,
+    });
+    let typical = 0.2 * params.support_radius / params.sound_speed;
+    scene.time_step = Some(TimeStep::Adaptive { cfl: 0.2, min: 1e-4 * typical, max: 1.0 });
+    let mut world = scene.build()?;
+    let u0 = F * L * L / (8.0 * NU);
+    let mut run = Run { errors: Vec::new(), profiles: Vec::new(), particles: world.fluid.len() };
+    for &t in &TIMES {
+        world.run_until(t)?;
+        let mut sums = vec![0.0f64; across];
+        let mut counts = vec![0usize; across];
+        for (x, v) in world.fluid.position.iter().zip(&world.fluid.velocity) {
+            let k = ((x.y as f64 / L) * across as f64).floor().clamp(0.0, (across - 1) as f64) as usize;
+            sums[k] += v.x as f64;
+            counts[k] += 1;
+        }
+        let mut squared = 0.0;
+        let mut profile = Vec::new();
+        for k in 0..across {
+            let y = (k as f64 + 0.5) * L / across as f64;
+            let u = sums[k] / counts[k].max(1) as f64;
+            squared += (u - exact(y, world.time)).powi(2);
+            profile.push((y / L, u / u0));
+        }
+        run.errors.push((t, (squared / across as f64).sqrt() / u0));
+        run.profiles.push((world.time, profile));
+    }
+    Ok(run)
+}
+
+fn worst(run: &Run) -> f64 {
+    run.errors.iter().map(|e| e.1).fold(0.0, f64::max)
+}
+
+/// Runs the case: profiles at four times against the series.
+pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
+    let across = if settings.quick { 20 } else { 80 };
+    let result = simulate(across)?;
+    let u0 = F * L * L / (8.0 * NU);
+    let path = output(settings, "poiseuille.png")?;
+    let mut series = Vec::new();
+    for (t, profile) in &result.profiles {
+        series.push(Series::new(format!("eddy, t = {t:.4} s"), profile.clone(), Style::Markers));
+        let curve = (0..=50).map(|k| k as f64 / 50.0).map(|s| (s, exact(s * L, *t) / u0)).collect();
+        series.push(Series::new(format!("series, t = {t:.4} s"), curve, Style::Line));
+    }
+    Plot {
+        title: format!("Poiseuille flow from rest (Morris et al. 1997), {across} particles across"),
+        x_label: "y / L".into(),
+        y_label: "u / u0".into(),
+        series,
+        log_log: false,
+    }
+    .write_png(&path)?;
+    let measure = worst(&result);
+    let tolerance = if settings.quick { QUICK_TOLERANCE } else { TOLERANCE };
+    Ok(Outcome {
+        case: "poiseuille",
+        solver: "muller2003",
+        measure_name: "worst RMS error / peak velocity".into(),
+        measure,
+        tolerance,
+        figures: vec![
+            Figure { name: "particles".into(), value: result.particles.to_string() },
+            Figure {
+                name: "RMS error / u0".into(),
+                value: result
+                    .errors
+                    .iter()
+                    .map(|(t, e)| format!("{:.2} % at t = {t} s", e * 100.0))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            },
+        ],
+        passed: measure <= tolerance,
+        files: vec![path],
+    })
+}
+
+/// The channel at three resolutions: the worst RMS error against the spacing, and the order.
+pub fn convergence(settings: &Settings) -> Result<Outcome, ValidateError> {
+    let resolutions: &[usize] = if settings.quick { &[10, 20, 40] } else { &[20, 40, 80] };
+    let mut errors = Vec::new();
+    for &across in resolutions {
+        errors.push((L / across as f64, worst(&simulate(across)?)));
+    }
+    let order = |a: (f64, f64), b: (f64, f64)| (a.1 / b.1).ln() / (a.0 / b.0).ln();
+    let (first, last) = (order(errors[0], errors[1]), order(errors[1], errors[2]));
+    let (dx0, e0) = errors[0];
+    let path = output(settings, "poiseuille-convergence.png")?;
+    Plot {
+        title: "Poiseuille flow: worst RMS error against spacing".into(),
+        x_label: "dx / m".into(),
+        y_label: "RMS error / u0".into(),
+        series: vec![
+            Series::new("eddy", errors.clone(), Style::LineMarkers),
+            Series::new("order 1", errors.iter().map(|&(dx, _)| (dx, e0 * dx / dx0)).collect(), Style::Line),
+            Series::new("order 2", errors.iter().map(|&(dx, _)| (dx, e0 * (dx / dx0).powi(2))).collect(), Style::Line),
+        ],
+        log_log: true,
+    }
+    .write_png(&path)?;
+    let finest = errors[2].1;
+    let tolerance = if settings.quick { QUICK_TOLERANCE } else { TOLERANCE };
+    Ok(Outcome {
+        case: "poiseuille-convergence",
+        solver: "muller2003",
+        measure_name: "finest worst RMS error".into(),
+        measure: finest,
+        tolerance,
+        figures: vec![
+            Figure {
+                name: "errors".into(),
+                value: errors
+                    .iter()
+                    .map(|(dx, e)| format!("{:.2} % at dx = {dx:.1e}", e * 100.0))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            },
+            Figure { name: "observed order".into(), value: format!("{first:.2} then {last:.2}") },
+        ],
+        passed: finest <= tolerance,
+        files: vec![path],
+    })
+}
