@@ -189,6 +189,31 @@ pub struct Neighborhoods {
     factors: Vec<[f32; 4]>,
 }
 
+/// Σ_j W_ij and Σ_b ψ_b W_ib over the stored neighbour lists (into `fluid.density` and the
+/// scratch boundary density).
+fn list_sums<V: Vector, K: KernelPair, const PERIODIC: bool>(
+    kernel: &K,
+    fluid: &mut Fluid<V>,
+    boundary: &BoundaryParticles<V>,
+    scratch: &mut Neighborhoods,
+    images: &Periodicity<V>,
+) {
+    let (x, bx, psi) = (&fluid.position, &boundary.position, &boundary.psi);
+    let (fluid_lists, boundary_lists) = (&scratch.fluid, &scratch.boundary);
+    let distance_squared = |a: V, b: V| if PERIODIC { images.distance_squared(a, b) } else { distance_squared(a, b) };
+    fluid.density.par_iter_mut().zip(scratch.boundary_density.par_iter_mut()).enumerate().with_min_len(256).for_each(
+        |(i, (rho, rho_b))| {
+            let xi = x[i];
+            *rho = fluid_lists.of(i).iter().map(|&j| kernel.density(distance_squared(xi, x[j as usize]))).sum();
+            *rho_b = boundary_lists
+                .of(i)
+                .iter()
+                .map(|&b| psi[b as usize] * kernel.density(distance_squared(xi, bx[b as usize])))
+                .sum();
+        },
+    );
+}
+
 /// The Müller 2003 solver with its kernels precomputed.
 #[derive(Debug, Clone)]
 pub struct Muller2003 {
@@ -268,27 +293,12 @@ impl Muller2003 {
                 psi[b] * kernel.density(r2)
             });
         } else {
-            let (x, bx) = (&fluid.position, &boundary.position);
-            let (fluid_lists, boundary_lists) = (&scratch.fluid, &scratch.boundary);
-            // Nearest images across periodic faces (a loop-invariant branch).
-            let periodic = images.any();
-            let distance_squared =
-                |a: V, b: V| if periodic { images.distance_squared(a, b) } else { distance_squared(a, b) };
-            fluid
-                .density
-                .par_iter_mut()
-                .zip(scratch.boundary_density.par_iter_mut())
-                .enumerate()
-                .with_min_len(256)
-                .for_each(|(i, (rho, rho_b))| {
-                    let xi = x[i];
-                    *rho = fluid_lists.of(i).iter().map(|&j| kernel.density(distance_squared(xi, x[j as usize]))).sum();
-                    *rho_b = boundary_lists
-                        .of(i)
-                        .iter()
-                        .map(|&b| psi[b as usize] * kernel.density(distance_squared(xi, bx[b as usize])))
-                        .sum();
-                });
+            // Nearest images across periodic faces, compiled in only when an axis is periodic.
+            if images.any() {
+                list_sums::<V, K, true>(kernel, fluid, boundary, scratch, images);
+            } else {
+                list_sums::<V, K, false>(kernel, fluid, boundary, scratch, images);
+            }
         }
         let mass = fluid.mass;
         let rest = self.rest_density;
@@ -324,18 +334,23 @@ impl Muller2003 {
         // Monomorphic in the kernels, the pressure form, periodicity and the lane count (2D
         // particles have ~10 neighbours, 3D ~30).
         let symmetric = self.options.pressure_force == PressureForce::Symmetric;
+        let morris = self.options.viscosity_model == ViscosityModel::Morris1997;
         let f = (fluid, boundary, scratch, gravity, xsph, images);
+        macro_rules! dispatch {
+            ($k:expr, $($s:literal, $p:literal, $m:literal;)*) => {
+                match (symmetric, images.any(), morris, V::DIM == 2) {
+                    $(
+                        ($s, $p, $m, true) => self.forces_generic::<V, _, $s, $p, $m, 4>($k, f),
+                        ($s, $p, $m, false) => self.forces_generic::<V, _, $s, $p, $m, 8>($k, f),
+                    )*
+                }
+            };
+        }
         crate::with_kernel_pair!(self.kernel, self.support_radius, self.dimension, |k| {
-            match (symmetric, images.any(), V::DIM) {
-                (true, false, 2) => self.forces_generic::<V, _, true, false, 4>(&k, f),
-                (true, false, _) => self.forces_generic::<V, _, true, false, 8>(&k, f),
-                (false, false, 2) => self.forces_generic::<V, _, false, false, 4>(&k, f),
-                (false, false, _) => self.forces_generic::<V, _, false, false, 8>(&k, f),
-                (true, true, 2) => self.forces_generic::<V, _, true, true, 4>(&k, f),
-                (true, true, _) => self.forces_generic::<V, _, true, true, 8>(&k, f),
-                (false, true, 2) => self.forces_generic::<V, _, false, true, 4>(&k, f),
-                (false, true, _) => self.forces_generic::<V, _, false, true, 8>(&k, f),
-            }
+            dispatch!(&k,
+                true, false, false; true, false, true; true, true, false; true, true, true;
+                false, false, false; false, false, true; false, true, false; false, true, true;
+            )
         })
     }
 
@@ -346,7 +361,14 @@ impl Muller2003 {
     /// volume, so they add nothing). The lane order is the list order, so sums do not depend on
     /// the thread count.
     #[allow(clippy::type_complexity)]
-    fn forces_generic<V: Vector, K: KernelPair, const SYMMETRIC: bool, const PERIODIC: bool, const LANES: usize>(
+    fn forces_generic<
+        V: Vector,
+        K: KernelPair,
+        const SYMMETRIC: bool,
+        const PERIODIC: bool,
+        const MORRIS: bool,
+        const LANES: usize,
+    >(
         &self,
         kernel: &K,
         (fluid, boundary, scratch, gravity, xsph, images): (
@@ -367,7 +389,7 @@ impl Muller2003 {
         let eta2 = 0.01 * smoothing * smoothing;
         let tiny = 1e-9 * self.support_radius;
         let visc = self.viscosity_kernel;
-        let morris = self.options.viscosity_model == ViscosityModel::Morris1997;
+
         let (x, v, rho, p) = (&fluid.position, &fluid.velocity, &fluid.density, &fluid.pressure);
         let factors = &scratch.factors;
         let (bx, psi) = (&boundary.position, &boundary.psi);
@@ -417,12 +439,10 @@ impl Muller2003 {
                         // Monaghan's Π_ij, only for approaching pairs (v_ij·x_ij < 0).
                         let mu_ij = smoothing * approach.min(0.0) / ((r2 + eta2) * (rhoi + rho_j[l]));
                         c_gradient[l] = factor * (pressure + 2.0 * m * alpha_c0 * mu_ij);
-                        c_velocity[l] = if morris {
-                            // 2μ m/(ρ_i ρ_j) (x_ij·∇W)/(r² + η²), applied to v_j − v_i.
-                            -2.0 * mu * inv_rho * vol_j[l] * factor * r2 / (r2 + eta2)
-                        } else {
-                            mu * inv_rho * vol_j[l] * visc.laplacian(r)
-                        };
+                        // Morris: −2μ m/(ρ_i ρ_j) (x_ij·∇W)/(r² + η²); Müller: μ V_j ∇²W/ρ_i; both
+                        // applied to v_j − v_i.
+                        let laplacian = if MORRIS { -2.0 * factor * r2 / (r2 + eta2) } else { visc.laplacian(r) };
+                        c_velocity[l] = mu * inv_rho * vol_j[l] * laplacian;
                         c_smooth[l] = vol_j[l] * kernel.value(r);
                     }
                     for a in 0..V::DIM {
@@ -444,7 +464,7 @@ impl Muller2003 {
                     let factor = kernel.gradient_factor(r, 1.0 / r.max(tiny));
                     let mu_ib = smoothing * vi.dot(d).min(0.0) / (r2 + eta2);
                     wall += d * (factor * psi[b] * (wall_pressure + alpha_c0 * mu_ib * inv_rho));
-                    if morris {
+                    if MORRIS {
                         // No slip on the wall surface: v_ib = β v_i (Morris et al. 1997).
                         let in_front = (d.dot(normal[b]) - depth[b]).max(near_wall);
                         let beta = (1.0 + depth[b] / in_front).min(1.5);
