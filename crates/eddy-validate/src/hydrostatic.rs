@@ -152,22 +152,14 @@ pub fn convergence(settings: &Settings) -> Result<Outcome, ValidateError> {
         let p = profile(&mut world, depth, 2.0)?;
         errors.push(((depth / per_depth) as f64, p.mid_depth_error.abs()));
     }
-    let order = |a: (f64, f64), b: (f64, f64)| (a.1 / b.1).ln() / (a.0 / b.0).ln();
-    let last = order(errors[1], errors[2]);
-    let first = order(errors[0], errors[1]);
+    let orders = crate::plot::observed_orders(&errors);
+    let (first, last) = (orders[0], orders[1]);
     let path = output(settings, "hydrostatic-convergence.png")?;
-    let (dx0, e0) = errors[0];
-    Plot {
-        title: "Hydrostatic tank 2D: mid-depth pressure error against spacing".into(),
-        x_label: "dx / m".into(),
-        y_label: "|p / (ρ0 g H/2) − 1|".into(),
-        series: vec![
-            Series::new("eddy", errors.clone(), Style::LineMarkers),
-            Series::new("order 1", errors.iter().map(|&(dx, _)| (dx, e0 * dx / dx0)).collect(), Style::Line),
-            Series::new("order 2", errors.iter().map(|&(dx, _)| (dx, e0 * (dx / dx0).powi(2))).collect(), Style::Line),
-        ],
-        log_log: true,
-    }
+    crate::plot::convergence_plot(
+        "Hydrostatic tank 2D: mid-depth pressure error against spacing",
+        "|p / (ρ0 g H/2) − 1|",
+        &errors,
+    )
     .write_png(&path)?;
     let finest = errors[2].1;
     Ok(Outcome {

@@ -170,6 +170,29 @@ where
     root.present().map_err(|e| e.to_string())
 }
 
+/// The observed orders of convergence between consecutive (spacing, error) pairs,
+/// log(e₁/e₂)/log(dx₁/dx₂).
+pub fn observed_orders(errors: &[(f64, f64)]) -> Vec<f64> {
+    errors.windows(2).map(|w| (w[0].1 / w[1].1).ln() / (w[0].0 / w[1].0).ln()).collect()
+}
+
+/// A log-log plot of (spacing, error) with reference lines of order 1 and 2 through the
+/// coarsest point.
+pub fn convergence_plot(title: &str, y_label: &str, errors: &[(f64, f64)]) -> Plot {
+    let (dx0, e0) = errors[0];
+    Plot {
+        title: title.into(),
+        x_label: "dx / m".into(),
+        y_label: y_label.into(),
+        series: vec![
+            Series::new("eddy", errors.to_vec(), Style::LineMarkers),
+            Series::new("order 1", errors.iter().map(|&(dx, _)| (dx, e0 * dx / dx0)).collect(), Style::Line),
+            Series::new("order 2", errors.iter().map(|&(dx, _)| (dx, e0 * (dx / dx0).powi(2))).collect(), Style::Line),
+        ],
+        log_log: true,
+    }
+}
+
 impl Plot {
     /// Draws the plot into an RGB image of `width` × `height` pixels.
     pub fn render(&self, width: u32, height: u32) -> Result<eddy_render::Image, ValidateError> {

@@ -155,22 +155,11 @@ pub fn convergence(settings: &Settings) -> Result<Outcome, ValidateError> {
     for &across in resolutions {
         errors.push((L / across as f64, worst(&simulate(across)?)));
     }
-    let order = |a: (f64, f64), b: (f64, f64)| (a.1 / b.1).ln() / (a.0 / b.0).ln();
-    let (first, last) = (order(errors[0], errors[1]), order(errors[1], errors[2]));
-    let (dx0, e0) = errors[0];
+    let orders = crate::plot::observed_orders(&errors);
+    let (first, last) = (orders[0], orders[1]);
     let path = output(settings, "poiseuille-convergence.png")?;
-    Plot {
-        title: "Poiseuille flow: worst RMS error against spacing".into(),
-        x_label: "dx / m".into(),
-        y_label: "RMS error / u0".into(),
-        series: vec![
-            Series::new("eddy", errors.clone(), Style::LineMarkers),
-            Series::new("order 1", errors.iter().map(|&(dx, _)| (dx, e0 * dx / dx0)).collect(), Style::Line),
-            Series::new("order 2", errors.iter().map(|&(dx, _)| (dx, e0 * (dx / dx0).powi(2))).collect(), Style::Line),
-        ],
-        log_log: true,
-    }
-    .write_png(&path)?;
+    crate::plot::convergence_plot("Poiseuille flow: worst RMS error against spacing", "RMS error / u0", &errors)
+        .write_png(&path)?;
     let finest = errors[2].1;
     let tolerance = if settings.quick { QUICK_TOLERANCE } else { TOLERANCE };
     Ok(Outcome {
