@@ -66,7 +66,7 @@ enum Command {
 #[derive(Args)]
 struct ValidateArgs {
     /// The cases to run (default: all): hydrostatic-2d, hydrostatic-3d, hydrostatic-convergence,
-    /// dam-break, poiseuille, poiseuille-convergence.
+    /// dam-break, poiseuille, couette, poiseuille-convergence.
     cases: Vec<String>,
     /// Coarse versions with the quick tolerances.
     #[arg(long)]

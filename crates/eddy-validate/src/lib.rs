@@ -7,6 +7,7 @@
 //! are what VALIDATION.md shows.
 #![deny(missing_docs)]
 
+pub mod couette;
 pub mod dam_break;
 pub mod hydrostatic;
 pub mod plot;
@@ -125,6 +126,11 @@ pub const CASES: &[Case] = &[
         name: "poiseuille",
         description: "2D channel flow from rest (Morris et al. 1997): velocity profiles against the series solution",
         run: poiseuille::run,
+    },
+    Case {
+        name: "couette",
+        description: "2D Couette flow from rest (Morris et al. 1997): velocity profiles against the series solution",
+        run: couette::run,
     },
     Case {
         name: "poiseuille-convergence",

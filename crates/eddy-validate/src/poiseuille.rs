@@ -16,8 +16,8 @@ use eddy::{Scene, SolverChoice};
 use crate::plot::{Plot, Series, Style};
 use crate::{output, Figure, Outcome, Settings, ValidateError};
 
-const L: f64 = 1e-3;
-const NU: f64 = 1e-6;
+pub(crate) const L: f64 = 1e-3;
+pub(crate) const NU: f64 = 1e-6;
 const F: f64 = 2e-4;
 const RHO: f64 = 1000.0;
 
@@ -43,27 +43,51 @@ const QUICK_TOLERANCE: f64 = 0.05;
 
 /// One run with `across` particles between the plates: the RMS error over u0 at each time of
 /// `TIMES`, the profiles (time, (y/L, u/u0) per layer), and the particle count.
-struct Run {
-    errors: Vec<(f64, f64)>,
-    profiles: Vec<(f64, Vec<(f64, f64)>)>,
-    particles: usize,
+pub(crate) struct Run {
+    pub errors: Vec<(f64, f64)>,
+    pub profiles: Vec<(f64, Vec<(f64, f64)>)>,
+    pub particles: usize,
 }
 
 const TIMES: [f64; 4] = [0.0225, 0.045, 0.1125, 1.0];
 
+/// A channel flow: body force along x and the top plate's velocity.
+#[derive(Clone, Copy)]
+pub(crate) struct Channel {
+    /// Body force (m/s²).
+    pub force: f64,
+    /// Velocity of the top plate (m/s).
+    pub top_velocity: f64,
+    /// The exact u(y, t).
+    pub exact: fn(f64, f64) -> f64,
+    /// The velocity scale the errors are divided by.
+    pub scale: f64,
+}
+
+const POISEUILLE: Channel = Channel { force: F, top_velocity: 0.0, exact, scale: F * L * L / (8.0 * NU) };
+
 fn simulate(across: usize) -> Result<Run, ValidateError> {
+    simulate_channel(across, POISEUILLE)
+}
+
+/// Runs `channel` with `across` particles between the plates.
+pub(crate) fn simulate_channel(across: usize, channel: Channel) -> Result<Run, ValidateError> {
     let dx = (L / across as f64) as f32;
     // A channel 10 spacings long along x (periodic: the stencil needs 9 of its finer cells).
     let length = 10.0 * dx;
     let mut scene =
         Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(length, L as f32), dx, (Vec2::ZERO, Vec2::new(length, L as f32)));
     scene.periodic = [true, false, false];
-    scene.gravity = Vec2::new(F as f32, 0.0);
-    // The speed of sound from the plate spacing and the force (√(2FL) = 6.3·10⁻⁴ m/s, c0 =
-    // 6.3 mm/s: Mach 0.004).
+    scene.gravity = Vec2::new(channel.force as f32, 0.0);
+    if channel.top_velocity != 0.0 {
+        scene.moving_walls.push((1, true, Vec2::new(channel.top_velocity as f32, 0.0)));
+    }
+    // The speed of sound of Morris's Poiseuille case: 10·√(2FL) with F = 2·10⁻⁴ m/s² (6.3 mm/s,
+    // Mach 0.004 for velocities of 2.5·10⁻⁵ m/s), for both channels.
     let params = scene.parameters()?;
+    let sound_speed = (10.0 * (2.0 * F * L).sqrt()) as f32;
     scene.solver = SolverChoice::Custom(Muller2003Options {
-        equation_of_state: EquationOfState::tait(params.sound_speed, RHO as f32),
+        equation_of_state: EquationOfState::tait(sound_speed, RHO as f32),
         pressure_force: PressureForce::Symmetric,
         clamp_negative_pressure: false,
         viscosity: (NU * RHO) as f32,
@@ -71,10 +95,10 @@ fn simulate(across: usize) -> Result<Run, ValidateError> {
         artificial_viscosity: 0.0,
         xsph: 0.0,
     });
-    let typical = 0.2 * params.support_radius / params.sound_speed;
+    let typical = 0.2 * params.support_radius / sound_speed;
     scene.time_step = Some(TimeStep::Adaptive { cfl: 0.2, min: 1e-4 * typical, max: 1.0 });
     let mut world = scene.build()?;
-    let u0 = F * L * L / (8.0 * NU);
+    let u0 = channel.scale;
     let mut run = Run { errors: Vec::new(), profiles: Vec::new(), particles: world.fluid.len() };
     for &t in &TIMES {
         world.run_until(t)?;
@@ -90,7 +114,7 @@ fn simulate(across: usize) -> Result<Run, ValidateError> {
         for k in 0..across {
             let y = (k as f64 + 0.5) * L / across as f64;
             let u = sums[k] / counts[k].max(1) as f64;
-            squared += (u - exact(y, world.time)).powi(2);
+            squared += (u - (channel.exact)(y, world.time)).powi(2);
             profile.push((y / L, u / u0));
         }
         run.errors.push((t, (squared / across as f64).sqrt() / u0));
@@ -99,7 +123,7 @@ fn simulate(across: usize) -> Result<Run, ValidateError> {
     Ok(run)
 }
 
-fn worst(run: &Run) -> f64 {
+pub(crate) fn worst(run: &Run) -> f64 {
     run.errors.iter().map(|e| e.1).fold(0.0, f64::max)
 }
 

@@ -114,6 +114,10 @@ pub struct BoundaryParticles<V: Vector> {
     pub normal: Vec<V>,
     /// Distance of each particle behind that surface (m, ≥ 0).
     pub depth: Vec<f32>,
+    /// Velocity of the wall each particle belongs to (m/s): zero for walls at rest. The
+    /// particles do not move; a wall moving along itself (a Couette plate, a periodic belt) is
+    /// the same wall at every instant.
+    pub velocity: Vec<V>,
 }
 
 impl<V: Vector> BoundaryParticles<V> {
@@ -145,6 +149,7 @@ impl<V: Vector> BoundaryParticles<V> {
             self.psi.push(psi);
             self.normal.push(if length > 0.0 { gradient / length } else { V::ZERO });
             self.depth.push(depth);
+            self.velocity.push(V::ZERO);
         }
     }
 }

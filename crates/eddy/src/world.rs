@@ -227,6 +227,7 @@ impl<V: Vector> World<V> {
         reorder(&mut boundary.psi, &mut psi_scratch, &order);
         reorder(&mut boundary.depth, &mut psi_scratch, &order);
         reorder(&mut boundary.normal, &mut scratch, &order);
+        reorder(&mut boundary.velocity, &mut scratch, &order);
         boundary_grid.bind(&boundary.position);
         Ok((grid, boundary_grid))
     }

@@ -84,6 +84,10 @@ pub struct Scene<V: Vector> {
     /// back through the other ([`World::with_periodic`]). The domain's length along a periodic
     /// axis must be a whole number of spacings.
     pub periodic: [bool; 3],
+    /// Walls of the container that move along themselves: (axis, upper side, velocity), e.g.
+    /// `(1, true, v)` for the wall at the top (y = domain_hi.y) moving at v. They act through the
+    /// Morris viscosity (no slip at the wall's velocity).
+    pub moving_walls: Vec<(usize, bool, V)>,
 }
 
 impl<V: Vector> Scene<V> {
@@ -110,6 +114,7 @@ impl<V: Vector> Scene<V> {
             gravity_ramp: 0.0,
             neighbor_skin: crate::world::DEFAULT_SKIN,
             periodic: [false; 3],
+            moving_walls: Vec::new(),
         }
     }
 
@@ -256,6 +261,14 @@ impl<V: Vector> Scene<V> {
             // The container's solid is everything outside the box.
             let inside = Shape::Box { lo, hi };
             boundary.extend(walls, params.mass, |p| -inside.signed_distance(p));
+            for (k, p) in boundary.position.iter().enumerate() {
+                for &(axis, upper, velocity) in &self.moving_walls {
+                    let beyond = if upper { p.get(axis) > hi.get(axis) } else { p.get(axis) < lo.get(axis) };
+                    if axis < V::DIM && beyond {
+                        boundary.velocity[k] = velocity;
+                    }
+                }
+            }
         }
         for shape in &self.obstacles {
             boundary

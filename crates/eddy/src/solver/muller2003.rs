@@ -22,10 +22,10 @@
 //!   - Müller 2003 (the default): f_i^v = μ Σ_j m (v_j − v_i)/ρ_j ∇²W_visc(r_ij);
 //!   - Morris, Fox & Zhu 1997: a_i^v = Σ_j m (μ_i + μ_j)/(ρ_i ρ_j) · (x_ij·∇W_ij)/(r² + 0.01h̃²) · v_ij,
 //!     built on the kernel gradient (consistent enough for velocity profiles), with no-slip
-//!     walls after Morris: a wall at rest, a boundary particle at depth d_b behind it and a
-//!     fluid particle at distance d_i in front see v_ib = β v_i, β = min(1.5, 1 + d_b/d_i), as
-//!     if the boundary particle moved at −(d_b/d_i) v_i (zero velocity on the wall surface);
-//!     ρ_b = ρ_i.
+//!     walls after Morris: a wall moving at v_w, a boundary particle at depth d_b behind it and
+//!     a fluid particle at distance d_i in front see v_ib = β (v_i − v_w), β = min(1.5,
+//!     1 + d_b/d_i), as if the boundary particle moved at v_w − (d_b/d_i)(v_i − v_w) (the wall's
+//!     velocity on its surface); ρ_b = ρ_i.
 //! * a_i = (f_i^p + f_i^v)/ρ_i + g, plus optional Monaghan (1992) artificial viscosity
 //!   a_i −= Σ_j m Π_ij ∇W_ij with Π_ij = −α c0 h̃ (v_ij·x_ij)/((|x_ij|² + 0.01h̃²) ρ̄_ij) for
 //!   approaching pairs (h̃ = h/2, the smoothing length of a kernel of support h)
@@ -393,7 +393,7 @@ impl Muller2003 {
         let (x, v, rho, p) = (&fluid.position, &fluid.velocity, &fluid.density, &fluid.pressure);
         let factors = &scratch.factors;
         let (bx, psi) = (&boundary.position, &boundary.psi);
-        let (normal, depth) = (&boundary.normal, &boundary.depth);
+        let (normal, depth, wall_velocity) = (&boundary.normal, &boundary.depth, &boundary.velocity);
         let near_wall = 0.05 * self.support_radius;
         fluid.acceleration.par_iter_mut().zip(xsph.par_iter_mut()).enumerate().with_min_len(256).for_each(
             |(i, (acc, smooth))| {
@@ -468,7 +468,8 @@ impl Muller2003 {
                         // No slip on the wall surface: v_ib = β v_i (Morris et al. 1997).
                         let in_front = (d.dot(normal[b]) - depth[b]).max(near_wall);
                         let beta = (1.0 + depth[b] / in_front).min(1.5);
-                        wall += vi * (beta * 2.0 * mu * psi[b] * inv_rho * inv_rho * factor * r2 / (r2 + eta2));
+                        let relative = vi - wall_velocity[b];
+                        wall += relative * (beta * 2.0 * mu * psi[b] * inv_rho * inv_rho * factor * r2 / (r2 + eta2));
                     }
                 }
                 let total = |sum: &[[f32; LANES]; 3]| V::from_fn(|a| sum[a].iter().sum());
