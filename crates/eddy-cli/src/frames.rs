@@ -63,36 +63,53 @@ pub fn write_frame(
     geometry: &Geometry,
     style: &FrameStyle,
 ) -> anyhow::Result<Vec<String>> {
-    let mut written = Vec::new();
-    let mut write = |name: String, f: &dyn Fn(&mut dyn std::io::Write) -> std::io::Result<()>| -> anyhow::Result<()> {
+    let write = |name: String, f: &dyn Fn(&mut dyn std::io::Write) -> std::io::Result<()>| -> anyhow::Result<String> {
         let path = out.join(&name);
         write_atomic(&path, f).with_context(|| format!("writing {}", path.display()))?;
-        written.push(name);
-        Ok(())
+        Ok(name)
     };
+    let mut written = Vec::new();
     for format in formats {
         match format {
-            Format::Vtk => write(format!("{stem}.vtu"), &|w| frame.write_vtu(w))?,
-            Format::Ply => write(format!("{stem}.ply"), &|w| frame.write_ply(w))?,
-            Format::Csv => write(format!("{stem}.csv"), &|w| frame.write_csv(w))?,
+            Format::Vtk => written.push(write(format!("{stem}.vtu"), &|w| frame.write_vtu(w))?),
+            Format::Ply => written.push(write(format!("{stem}.ply"), &|w| frame.write_ply(w))?),
+            Format::Csv => written.push(write(format!("{stem}.csv"), &|w| frame.write_csv(w))?),
             Format::Png => {
                 let image = eddy_render::render(frame, geometry, style);
-                write(format!("{stem}.png"), &|w| image.write_png(w))?
+                written.push(write(format!("{stem}.png"), &|w| image.write_png(w))?)
             }
-            Format::Mesh => {
-                if frame.dimension == 2 {
-                    let contour = eddy_render::frame2d::surface_of(frame, geometry, style.surface_options);
-                    let (lo, hi) = ([geometry.lo[0], geometry.lo[1]], [geometry.hi[0], geometry.hi[1]]);
-                    write(format!("{stem}_surface.svg"), &|w| contour.write_svg(w, lo, hi, style.width))?;
-                } else {
-                    let mesh = eddy_render::frame3d::surface_of(frame, geometry, style.surface_options);
-                    write(format!("{stem}_surface.obj"), &|w| mesh.write_obj(w))?;
-                    write(format!("{stem}_surface.ply"), &|w| mesh.write_ply(w))?;
-                }
-            }
+            Format::Mesh => written.extend(write_surface(frame, out, stem, geometry, style)?.0),
         }
     }
     Ok(written)
+}
+
+/// Reconstructs the surface of one frame with `style.surface_options` and writes it beside the
+/// frame: `{stem}_surface.svg` in 2D, `{stem}_surface.obj` and `.ply` in 3D. Returns the paths
+/// (relative to `out`) and the number of polygons (2D) or triangles (3D).
+pub fn write_surface(
+    frame: &ParticleFrame,
+    out: &Path,
+    stem: &str,
+    geometry: &Geometry,
+    style: &FrameStyle,
+) -> anyhow::Result<(Vec<String>, usize)> {
+    let write = |name: String, f: &dyn Fn(&mut dyn std::io::Write) -> std::io::Result<()>| -> anyhow::Result<String> {
+        let path = out.join(&name);
+        write_atomic(&path, f).with_context(|| format!("writing {}", path.display()))?;
+        Ok(name)
+    };
+    if frame.dimension == 2 {
+        let contour = eddy_render::frame2d::surface_of(frame, geometry, style.surface_options);
+        let (lo, hi) = ([geometry.lo[0], geometry.lo[1]], [geometry.hi[0], geometry.hi[1]]);
+        let svg = write(format!("{stem}_surface.svg"), &|w| contour.write_svg(w, lo, hi, style.width))?;
+        Ok((vec![svg], contour.polygons.len()))
+    } else {
+        let mesh = eddy_render::frame3d::surface_of(frame, geometry, style.surface_options);
+        let obj = write(format!("{stem}_surface.obj"), &|w| mesh.write_obj(w))?;
+        let ply = write(format!("{stem}_surface.ply"), &|w| mesh.write_ply(w))?;
+        Ok((vec![obj, ply], mesh.triangles.len()))
+    }
 }
 
 /// The files `frames/frame_NNNNN.<extension>` in `out`, in order.

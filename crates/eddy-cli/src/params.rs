@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use eddy::glam::{Vec2, Vec3A};
-use eddy::solver::{EquationOfState, TimeStep};
+use eddy::solver::{EquationOfState, StepLimits, TimeStep};
 use eddy::{Scene, SolverChoice, Vector};
 
 use crate::LoadedScene;
@@ -153,23 +153,22 @@ fn rows<V: Vector>(loaded: &LoadedScene) -> anyhow::Result<Vec<Row>> {
         TimeStep::Adaptive { cfl, .. } => cfl,
         TimeStep::Fixed(_) => 0.4,
     };
-    let cfl_limit = cfl_number * h / c;
-    let g = scene.gravity.length();
-    let force_limit = if g > 0.0 { 0.25 * (h / g).sqrt() } else { f32::INFINITY };
-    let viscous_limit = if nu > 0.0 { 0.125 * h * h / nu } else { f32::INFINITY };
+    // At rest, gravity the only acceleration.
+    let limits = StepLimits::new(cfl_number, h, c, 0.0, scene.gravity.length(), nu);
+    let (cfl_limit, force_limit, viscous_limit) = (limits.cfl, limits.force, limits.viscous);
     match world.time_step {
         TimeStep::Adaptive { cfl, min, max } => {
             rows.push(row(
                 "time_step",
                 "adaptive".to_string(),
-                format!("dt = min(CFL·h/(c0 + |v|max), 0.25·√(h/|a|max), 0.125·h²/ν), CFL = {cfl}, within [{min:.2e}, {max:.2e}] s"),
+                format!("dt = min(CFL·h/(c0 + |v|max), 0.25·√(h/|a|max), 0.125·(h/2)²/ν), CFL = {cfl}, within [{min:.2e}, {max:.2e}] s"),
             ));
             rows.push(row(
                 "  at rest",
-                format!("{:.3e} s", cfl_limit.min(force_limit).min(viscous_limit)),
+                format!("{:.3e} s", limits.min()),
                 format!("CFL {cfl_limit:.3e} s, gravity {force_limit:.3e} s, viscous {viscous_limit:.3e} s"),
             ));
-            let steps = file.duration / cfl_limit.min(force_limit).min(viscous_limit) as f64;
+            let steps = file.duration / limits.min() as f64;
             rows.push(row(
                 "  steps",
                 format!("≈ {steps:.0}"),
@@ -192,7 +191,7 @@ fn rows<V: Vector>(loaded: &LoadedScene) -> anyhow::Result<Vec<Row>> {
             rows.push(row(
                 "  viscous limit",
                 format!("{viscous_limit:.3e} s"),
-                format!("0.125·h²/ν: {}", verdict(viscous_limit)),
+                format!("0.125·(h/2)²/ν: {}", verdict(viscous_limit)),
             ));
         }
     }

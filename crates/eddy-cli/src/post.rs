@@ -14,7 +14,7 @@ use eddy::Vector;
 use eddy_render::{FrameStyle, Geometry};
 use rayon::prelude::*;
 
-use crate::frames::{frame_files, geometry_of, make_video, style_of};
+use crate::frames::{frame_files, geometry_of, make_video, style_of, write_surface};
 
 /// The saved run in `dir`: its scene (with changes applied by `edit`) and frames.
 fn load(dir: &Path, edit: impl FnOnce(&mut SceneFile)) -> anyhow::Result<(SceneFile, String, String)> {
@@ -127,22 +127,9 @@ pub fn mesh(dir: &Path, grid_ratio: Option<f32>, iso: Option<f32>, quiet: bool) 
         .par_iter()
         .map(|path| -> anyhow::Result<usize> {
             let frame = read_frame(path)?;
-            let stem = path.with_extension("");
-            let stem = stem.display();
-            if frame.dimension == 2 {
-                let contour = eddy_render::frame2d::surface_of(&frame, &geometry, options);
-                let svg = format!("{stem}_surface.svg");
-                let (lo, hi) = ([geometry.lo[0], geometry.lo[1]], [geometry.hi[0], geometry.hi[1]]);
-                write_atomic(Path::new(&svg), |w| contour.write_svg(w, lo, hi, style.width))
-                    .with_context(|| format!("writing {svg}"))?;
-                Ok(contour.polygons.len())
-            } else {
-                let mesh = eddy_render::frame3d::surface_of(&frame, &geometry, options);
-                let (obj, ply) = (format!("{stem}_surface.obj"), format!("{stem}_surface.ply"));
-                write_atomic(Path::new(&obj), |w| mesh.write_obj(w)).with_context(|| format!("writing {obj}"))?;
-                write_atomic(Path::new(&ply), |w| mesh.write_ply(w)).with_context(|| format!("writing {ply}"))?;
-                Ok(mesh.triangles.len())
-            }
+            let name = path.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let style = FrameStyle { surface_options: options, ..style };
+            Ok(write_surface(&frame, dir, &format!("frames/{name}"), &geometry, &style)?.1)
         })
         .sum::<anyhow::Result<usize>>()?;
     if !quiet {

@@ -321,7 +321,15 @@ fn drive_in_pool<V: Vector>(
         );
         eprintln!("  output in {}", out.display());
         if let eddy::solver::TimeStep::Fixed(dt) = world.time_step {
-            let limit = 0.4 * world.params.support_radius / world.solver.sound_speed();
+            let limit = eddy::solver::StepLimits::new(
+                0.4,
+                world.params.support_radius,
+                world.solver.sound_speed(),
+                0.0,
+                0.0,
+                0.0,
+            )
+            .cfl;
             if dt > limit {
                 eprintln!(
                     "  warning: the fixed time step {dt:.3e} s is above the CFL limit 0.4·h/c0 = {limit:.3e} s; \
@@ -337,8 +345,8 @@ fn drive_in_pool<V: Vector>(
         let written = write_frame(&frame, &file.output.formats, out, &stem, &geometry, &style)?;
         if file.output.formats.contains(&Format::Vtk) {
             book.vtk_frames.push((world.time, format!("{stem}.vtu")));
-            let frames = book.vtk_frames.clone();
-            write_atomic(&out.join("particles.pvd"), |w| write_pvd(w, &frames))
+            let frames = &book.vtk_frames;
+            write_atomic(&out.join("particles.pvd"), |w| write_pvd(w, frames))
                 .with_context(|| format!("writing {}", out.join("particles.pvd").display()))?;
             book.outputs.insert("particles.pvd".into());
         }
@@ -347,16 +355,19 @@ fn drive_in_pool<V: Vector>(
         *output_time += t0.elapsed();
         Ok(())
     };
-    let save = |world: &World<V>, book: &Book, extra_wall: f64, extra_step: f64| -> anyhow::Result<()> {
-        let mut saved = book.clone();
-        saved.wall_time += extra_wall;
-        saved.step_time += extra_step;
-        saved.outputs.insert(CHECKPOINT.into());
-        let extra = serde_json::to_vec(&saved).expect("the bookkeeping serialises");
-        let bytes = checkpoint::encode(&world.state(), &extra);
-        let path = out.join(CHECKPOINT);
-        write_atomic(&path, |w| w.write_all(&bytes)).with_context(|| format!("writing {}", path.display()))
-    };
+    // The checkpoint's bookkeeping: the book with this session's phases and times added.
+    let save =
+        |world: &World<V>, book: &Book, phases: Phases, extra_wall: f64, extra_step: f64| -> anyhow::Result<()> {
+            let mut saved = book.clone();
+            saved.phases = phases;
+            saved.wall_time += extra_wall;
+            saved.step_time += extra_step;
+            saved.outputs.insert(CHECKPOINT.into());
+            let extra = serde_json::to_vec(&saved).expect("the bookkeeping serialises");
+            let bytes = checkpoint::encode(&world.state(), &extra);
+            let path = out.join(CHECKPOINT);
+            write_atomic(&path, |w| w.write_all(&bytes)).with_context(|| format!("writing {}", path.display()))
+        };
     if world.step == 0 && book.frame_index == 0 {
         write(&world, &mut book, &mut output_time)?;
     }
@@ -388,8 +399,7 @@ fn drive_in_pool<V: Vector>(
                 book.checkpoint_index += 1;
                 book.outputs.insert(CHECKPOINT.into());
                 let phases = phases_of(&book, &world, start_phases, output_time);
-                let saved = Book { phases, ..book.clone() };
-                save(&world, &saved, session.elapsed().as_secs_f64(), step_time.as_secs_f64())?;
+                save(&world, &book, phases, session.elapsed().as_secs_f64(), step_time.as_secs_f64())?;
                 output_time += t0.elapsed();
             }
         }
@@ -427,8 +437,7 @@ fn drive_in_pool<V: Vector>(
     let phases = phases_of(&book, &world, start_phases, output_time);
     let stepping = book.step_time + step_time.as_secs_f64();
     if status.is_ok() {
-        let saved = Book { phases, ..book.clone() };
-        save(&world, &saved, session.elapsed().as_secs_f64(), step_time.as_secs_f64())?;
+        save(&world, &book, phases, session.elapsed().as_secs_f64(), step_time.as_secs_f64())?;
     }
     let steps = world.step;
     let n = world.fluid.len();

@@ -8,9 +8,8 @@
 //! the Poiseuille case. The moving plate is its boundary particles with a velocity: the wall
 //! moves along itself, so its particles need not move.
 
-use crate::plot::{Plot, Series, Style};
-use crate::poiseuille::{simulate_channel, worst, Channel, L, NU};
-use crate::{output, Figure, Outcome, Settings, ValidateError};
+use crate::poiseuille::{profile_case, Channel, L, NU};
+use crate::{Outcome, Settings, ValidateError};
 
 const V0: f64 = 2.5e-5;
 
@@ -27,49 +26,8 @@ pub fn exact(y: f64, t: f64) -> f64 {
     V0 * y / L + transient
 }
 
-const TOLERANCE: f64 = 0.02;
-const QUICK_TOLERANCE: f64 = 0.05;
-
 /// Runs the case.
 pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
-    let across = if settings.quick { 20 } else { 80 };
-    let result = simulate_channel(across, Channel { force: 0.0, top_velocity: V0, exact, scale: V0 })?;
-    let path = output(settings, "couette.png")?;
-    let mut series = Vec::new();
-    for (t, profile) in &result.profiles {
-        series.push(Series::new(format!("eddy, t = {t:.4} s"), profile.clone(), Style::Markers));
-        let curve = (0..=50).map(|k| k as f64 / 50.0).map(|s| (s, exact(s * L, *t) / V0)).collect();
-        series.push(Series::new(format!("series, t = {t:.4} s"), curve, Style::Line));
-    }
-    Plot {
-        title: format!("Couette flow from rest (Morris et al. 1997), {across} particles across"),
-        x_label: "y / L".into(),
-        y_label: "u / V0".into(),
-        series,
-        log_log: false,
-    }
-    .write_png(&path)?;
-    let measure = worst(&result);
-    let tolerance = if settings.quick { QUICK_TOLERANCE } else { TOLERANCE };
-    Ok(Outcome {
-        case: "couette",
-        solver: "muller2003",
-        measure_name: "worst RMS error / plate velocity".into(),
-        measure,
-        tolerance,
-        figures: vec![
-            Figure { name: "particles".into(), value: result.particles.to_string() },
-            Figure {
-                name: "RMS error / V0".into(),
-                value: result
-                    .errors
-                    .iter()
-                    .map(|(t, e)| format!("{:.2} % at t = {t} s", e * 100.0))
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            },
-        ],
-        passed: measure <= tolerance,
-        files: vec![path],
-    })
+    let couette = Channel { force: 0.0, top_velocity: V0, exact, scale: V0 };
+    profile_case(settings, "couette", "Couette flow from rest", "V0", couette)
 }

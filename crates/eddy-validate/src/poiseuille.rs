@@ -36,10 +36,11 @@ pub fn exact(y: f64, t: f64) -> f64 {
     steady - transient
 }
 
-/// The tolerance on the full run: RMS error below 2 % of the peak.
-const TOLERANCE: f64 = 0.02;
-/// The quick run has 20 particles across the channel.
-const QUICK_TOLERANCE: f64 = 0.05;
+/// The tolerance on the full runs of the channel cases: RMS error below 2 % of the
+/// velocity scale.
+pub(crate) const TOLERANCE: f64 = 0.02;
+/// The quick runs have 20 particles across the channel.
+pub(crate) const QUICK_TOLERANCE: f64 = 0.05;
 
 /// One run with `across` particles between the plates: the RMS error over u0 at each time of
 /// `TIMES`, the profiles (time, (y/L, u/u0) per layer), and the particle count.
@@ -127,22 +128,29 @@ pub(crate) fn worst(run: &Run) -> f64 {
     run.errors.iter().map(|e| e.1).fold(0.0, f64::max)
 }
 
-/// Runs the case: profiles at four times against the series.
-pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
+/// A channel case: the profiles of `channel` at the four times against its exact solution,
+/// plotted as `name.png`, the worst RMS error over `channel.scale` checked.
+pub(crate) fn profile_case(
+    settings: &Settings,
+    case: &'static str,
+    title: &str,
+    scale_name: &str,
+    channel: Channel,
+) -> Result<Outcome, ValidateError> {
     let across = if settings.quick { 20 } else { 80 };
-    let result = simulate(across)?;
-    let u0 = F * L * L / (8.0 * NU);
-    let path = output(settings, "poiseuille.png")?;
+    let result = simulate_channel(across, channel)?;
+    let path = output(settings, &format!("{case}.png"))?;
     let mut series = Vec::new();
     for (t, profile) in &result.profiles {
         series.push(Series::new(format!("eddy, t = {t:.4} s"), profile.clone(), Style::Markers));
-        let curve = (0..=50).map(|k| k as f64 / 50.0).map(|s| (s, exact(s * L, *t) / u0)).collect();
+        let curve =
+            (0..=50).map(|k| k as f64 / 50.0).map(|s| (s, (channel.exact)(s * L, *t) / channel.scale)).collect();
         series.push(Series::new(format!("series, t = {t:.4} s"), curve, Style::Line));
     }
     Plot {
-        title: format!("Poiseuille flow from rest (Morris et al. 1997), {across} particles across"),
+        title: format!("{title} (Morris et al. 1997), {across} particles across"),
         x_label: "y / L".into(),
-        y_label: "u / u0".into(),
+        y_label: format!("u / {scale_name}"),
         series,
         log_log: false,
     }
@@ -150,15 +158,15 @@ pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
     let measure = worst(&result);
     let tolerance = if settings.quick { QUICK_TOLERANCE } else { TOLERANCE };
     Ok(Outcome {
-        case: "poiseuille",
+        case,
         solver: "muller2003",
-        measure_name: "worst RMS error / peak velocity".into(),
+        measure_name: format!("worst RMS error / {scale_name}"),
         measure,
         tolerance,
         figures: vec![
             Figure { name: "particles".into(), value: result.particles.to_string() },
             Figure {
-                name: "RMS error / u0".into(),
+                name: format!("RMS error / {scale_name}"),
                 value: result
                     .errors
                     .iter()
@@ -170,6 +178,11 @@ pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
         passed: measure <= tolerance,
         files: vec![path],
     })
+}
+
+/// Runs the case: profiles at four times against the series.
+pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
+    profile_case(settings, "poiseuille", "Poiseuille flow from rest", "u0", POISEUILLE)
 }
 
 /// The channel at three resolutions: the worst RMS error against the spacing, and the order.

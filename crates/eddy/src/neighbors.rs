@@ -270,6 +270,9 @@ impl<V: Vector> Grid<V> {
     /// must hold 3 of them, along x 2·[`X_SPLIT`] + 1 of the finer ones), and the stencil wraps.
     pub fn periodic(lo: V, hi: V, cell_size: f32, periodic: [bool; 3]) -> Result<Self, GridError> {
         let mut grid = Self::new(lo, hi, cell_size)?;
+        if !periodic.iter().take(V::DIM).any(|&p| p) {
+            return Ok(grid);
+        }
         for a in (0..V::DIM).filter(|&a| periodic[a]) {
             let length = hi.get(a) - lo.get(a);
             let split = if a == 0 { X_SPLIT } else { 1 };
@@ -278,14 +281,12 @@ impl<V: Vector> Grid<V> {
             if cells < needed {
                 return Err(GridError::PeriodTooShort { length, cells, needed, cell_size });
             }
-            let before = grid.dims[a];
             grid.dims[a] = cells;
             grid.inv_cell[a] = cells as f32 / length;
-            let total = grid.dims[0] * grid.dims[1] * grid.dims[2];
-            debug_assert!(cells <= before);
-            grid.cell_start = vec![0; total + 1];
-            grid.cursor = vec![0; total + 1];
         }
+        let total = grid.dims[0] * grid.dims[1] * grid.dims[2];
+        grid.cell_start = vec![0; total + 1];
+        grid.cursor = vec![0; total + 1];
         grid.periodicity = Periodicity::new(lo, hi, periodic);
         Ok(grid)
     }

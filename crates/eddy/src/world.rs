@@ -10,7 +10,7 @@ use crate::fluid::Fluid;
 use crate::neighbors::{reorder, Grid, Periodicity};
 use crate::params::Parameters;
 use crate::solver::muller2003::{NeighborSearch, Neighborhoods};
-use crate::solver::{Muller2003, TimeStep};
+use crate::solver::{Muller2003, StepLimits, TimeStep};
 use crate::vector::Vector;
 
 /// The default Verlet skin of the neighbour lists (fraction of the support radius), chosen by
@@ -450,14 +450,7 @@ impl<V: Vector> World<V> {
             TimeStep::Adaptive { cfl, min, max } => {
                 let c = self.solver.sound_speed();
                 let nu = self.solver.kinematic_viscosity(self.params.dimension);
-                let mut bound = cfl * h / (c + max_speed);
-                if max_acceleration > 0.0 {
-                    bound = bound.min(0.25 * (h / max_acceleration).sqrt());
-                }
-                if nu > 0.0 {
-                    // Morris et al. 1997: 0.125·h̃²/ν with the smoothing length h̃ = h/2.
-                    bound = bound.min(0.125 * 0.25 * h * h / nu);
-                }
+                let bound = StepLimits::new(cfl, h, c, max_speed, max_acceleration, nu).min();
                 if bound.is_nan() || bound < min {
                     return Err(SimError::TimeStepTooSmall {
                         step: self.step + 1,
