@@ -15,8 +15,8 @@ CASES=${CASES:-"dam3d 100000 15"}
 mkdir -p "$WORK"
 cp -r "$SRC/." "$WORK/"
 (cd "$WORK" && cargo build --release --quiet)
-cargo build --release --quiet -p eddy --example dam_break_bench
-EDDY=./target/release/examples/dam_break_bench
+cargo build --release --quiet -p eddy-cli
+EDDY=./target/release/eddy
 SALVA="$WORK/target/release/salva-bench"
 LOG=$(mktemp)
 echo "# $(date -u +%Y-%m-%dT%H:%M:%SZ) $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)"
@@ -26,7 +26,7 @@ for c in "${case_list[@]}"; do
   for t in $THREADS; do
     for _ in $(seq "$REPS"); do
       RAYON_NUM_THREADS=$t "$SALVA" --scene "$scene" --n "$n" --steps "$steps" --warmup 10 | sed 's/^RESULT/RESULT peer=salva/' | tee -a "$LOG"
-      RAYON_NUM_THREADS=$t "$EDDY" "$scene" "$n" "$steps" | sed 's/^RESULT/RESULT peer=eddy/' | tee -a "$LOG"
+      "$EDDY" bench --scene "$scene" --particles "$n" --steps "$steps" --threads "$t" | grep '^RESULT' | sed 's/^RESULT/RESULT peer=eddy/' | tee -a "$LOG"
     done
   done
 done

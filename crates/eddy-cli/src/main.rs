@@ -1,6 +1,7 @@
 //! `eddy`: run SPH scenes from scene files or presets, explain their parameters, resume runs.
 //! The binary parses, dispatches and reports; the run loop is in `run.rs`.
 
+mod bench;
 mod frames;
 mod params;
 mod post;
@@ -19,7 +20,7 @@ use eddy::scene::presets::{preset, DEFAULT_PRESET, PRESETS};
 ///
 /// Without a subcommand, runs the default preset (a 2D dam break) into out/dam-break-2d/.
 #[derive(Parser)]
-#[command(version, about, long_about = None, after_help = "Examples:\n  eddy                                   the default 2D dam break\n  eddy run --preset dam-break-3d\n  eddy run my-scene.toml --set solver.viscosity=0.01 --out runs/visc\n  eddy presets\n  eddy params --preset hydrostatic-tank-2d\n  eddy resume out/dam-break-2d\n  eddy render out/dam-break-2d --color-by pressure\n  eddy mesh out/dam-break-3d")]
+#[command(version, about, long_about = None, after_help = "Examples:\n  eddy                                   the default 2D dam break\n  eddy run --preset dam-break-3d\n  eddy run my-scene.toml --set solver.viscosity=0.01 --out runs/visc\n  eddy presets\n  eddy params --preset hydrostatic-tank-2d\n  eddy resume out/dam-break-2d\n  eddy render out/dam-break-2d --color-by pressure\n  eddy mesh out/dam-break-3d\n  eddy validate --quick\n  eddy bench")]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -61,12 +62,40 @@ enum Command {
         after_help = "Examples:\n  eddy validate --quick                  the coarse versions (a minute or two)\n  eddy validate                          the full versions (VALIDATION.md)\n  eddy validate dam-break --out runs/validation"
     )]
     Validate(ValidateArgs),
+    /// Time the standard scenes (2D dam break 10k/40k, 3D 20k/100k) or one case; prints one
+    /// `RESULT …` line per case in the peer harnesses' format, then a table.
+    #[command(
+        after_help = "Examples:\n  eddy bench                             the standard cases\n  eddy bench --scene dam3d --particles 100000 --steps 20 --threads 1\n  eddy bench --scene dam2d --particles 40000 --steps 100 --from 0.3   (later in the flow)"
+    )]
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// One scene: dam2d or dam3d (the peers' dam breaks); default: the standard cases.
+    #[arg(long)]
+    scene: Option<String>,
+    /// Target fluid particles of the one case.
+    #[arg(long, requires = "scene")]
+    particles: Option<usize>,
+    /// Timed steps of the one case (default 20).
+    #[arg(long, requires = "scene")]
+    steps: Option<usize>,
+    /// Untimed steps before the timed ones.
+    #[arg(long, default_value_t = 10)]
+    warmup: usize,
+    /// Simulated seconds to run before the warm-up (default 0: the first steps, as the peers).
+    #[arg(long, default_value_t = 0.0)]
+    from: f64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 #[derive(Args)]
 struct ValidateArgs {
     /// The cases to run (default: all): hydrostatic-2d, hydrostatic-3d, hydrostatic-convergence,
-    /// dam-break, poiseuille, couette, poiseuille-convergence.
+    /// dam-break, poiseuille, couette, poiseuille-convergence, taylor-green.
     cases: Vec<String>,
     /// Coarse versions with the quick tolerances.
     #[arg(long)]
@@ -290,6 +319,28 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Params(args)) => params::print(&load(&args)?),
         Some(Command::Resume(args)) => run::resume(&args.dir, &args.report),
         Some(Command::Validate(args)) => validate(args),
+        Some(Command::Bench(args)) => {
+            let cases: Vec<bench::Case> = match &args.scene {
+                Some(scene) => vec![bench::Case {
+                    scene: scene.clone(),
+                    particles: args.particles.unwrap_or(if scene == "dam2d" { 10_000 } else { 20_000 }),
+                    steps: args.steps.unwrap_or(20),
+                    warmup: args.warmup,
+                    from: args.from,
+                }],
+                None => bench::STANDARD
+                    .iter()
+                    .map(|&(scene, particles, steps)| bench::Case {
+                        scene: scene.into(),
+                        particles,
+                        steps,
+                        warmup: args.warmup,
+                        from: args.from,
+                    })
+                    .collect(),
+            };
+            bench::run(&cases, args.threads).map(|_| ())
+        }
         Some(Command::Render(args)) => {
             let options = post::RenderOptions {
                 color_by: args.color_by.map(|c| match c {

@@ -147,6 +147,18 @@ fn rows<V: Vector>(loaded: &LoadedScene) -> anyhow::Result<Vec<Row>> {
         ),
     ));
     rows.push(row("xsph", format!("{}", options.xsph), "XSPH velocity smoothing ε"));
+    rows.push(row(
+        "particle_shifting",
+        format!("{}", options.particle_shifting),
+        if options.particle_shifting > 0.0 {
+            format!(
+                "shift per step −A·(h/2)·|v|max·Δt·Σ V_j (1 + 0.2 (W/W(dx))⁴) ∇W, at most {:.3e} m (dx/10); not near a free surface",
+                0.1 * params.spacing
+            )
+        } else {
+            "off (A = 2 keeps vortices' particles evenly spread)".to_string()
+        },
+    ));
     rows.push(row("neighbor_skin", format!("{}", world.skin()), "Verlet skin of the neighbour lists, fraction of h"));
     // Stability limits.
     let cfl_number = match world.time_step {

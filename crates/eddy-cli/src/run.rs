@@ -40,6 +40,9 @@ struct Book {
     max_density_error: f64,
     density_error_sum: f64,
     pair_sum: f64,
+    /// Fluid–boundary pairs among them.
+    #[serde(default)]
+    boundary_pair_sum: f64,
     /// Wall time of earlier sessions (s).
     wall_time: f64,
     /// Time spent stepping in earlier sessions (s).
@@ -390,6 +393,7 @@ fn drive_in_pool<V: Vector>(
         book.max_density_error = book.max_density_error.max(r.max_density_error as f64);
         book.density_error_sum += r.mean_density_error as f64;
         book.pair_sum += (r.fluid_pairs + r.boundary_pairs) as f64;
+        book.boundary_pair_sum += r.boundary_pairs as f64;
         if world.time + 1e-9 * every >= book.frame_index as f64 * every {
             write(&world, &mut book, &mut output_time)?;
         }
@@ -453,8 +457,10 @@ fn drive_in_pool<V: Vector>(
         steps,
         simulated_time: world.time,
         wall_time: wall,
+        step_time: stepping,
         particle_steps_per_second: n as f64 * steps as f64 / wall.max(1e-9),
         pair_interactions_per_second: book.pair_sum / stepping.max(1e-9),
+        boundary_pair_fraction: book.boundary_pair_sum / book.pair_sum.max(1.0),
         max_density_error: book.max_density_error,
         mean_density_error: book.density_error_sum / steps.max(1) as f64,
         neighbor_rebuilds: world.rebuilds,

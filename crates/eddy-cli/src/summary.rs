@@ -58,10 +58,16 @@ pub struct Summary {
     pub simulated_time: f64,
     /// Wall-clock time (s), over all sessions of a resumed run.
     pub wall_time: f64,
+    /// Of it, the time in the step loop (s): the sum of the phases but output, up to the
+    /// timers' own overhead.
+    pub step_time: f64,
     /// Fluid particles × steps / wall time.
     pub particle_steps_per_second: f64,
     /// Neighbour pairs evaluated per second of stepping (fluid and boundary pairs of the lists).
     pub pair_interactions_per_second: f64,
+    /// The fluid–boundary pairs' share of them (computed in the same loops as the fluid pairs,
+    /// inside the density and forces phases).
+    pub boundary_pair_fraction: f64,
     /// Largest (ρ − ρ0)/ρ0 over the run (0.001 = 0.1 %).
     pub max_density_error: f64,
     /// Mean over steps of the mean compression max(ρ − ρ0, 0)/ρ0.
@@ -104,6 +110,21 @@ impl Summary {
             for (name, seconds) in self.phases.named() {
                 rows.push((format!("  {name}"), format!("{seconds:.3} s ({:.1} %)", 100.0 * seconds / total)));
             }
+            rows.push((
+                "  boundary".into(),
+                format!(
+                    "inside density and forces: {:.1} % of the pairs are fluid–boundary",
+                    100.0 * self.boundary_pair_fraction
+                ),
+            ));
+            rows.push((
+                "  other".into(),
+                format!(
+                    "{:.3} s (set-up, progress; step loop {:.3} s)",
+                    (self.wall_time - total).max(0.0),
+                    self.step_time
+                ),
+            ));
             rows.push(("pair interactions/s".into(), format!("{:.3e}", self.pair_interactions_per_second)));
         }
         rows.push(("status".into(), self.status.clone()));

@@ -486,3 +486,85 @@ fn validate_runs_a_case_and_names_the_cases() {
     assert!(!output.status.success());
     assert!(text(&output.stderr).contains("hydrostatic-2d"), "{}", text(&output.stderr));
 }
+
+/// The `key=value` fields of a RESULT line.
+fn fields(line: &str) -> std::collections::HashMap<String, String> {
+    line.split_whitespace()
+        .skip(1)
+        .filter_map(|kv| kv.split_once('=').map(|(k, v)| (k.to_string(), v.to_string())))
+        .collect()
+}
+
+#[test]
+fn bench_prints_one_result_line_per_case_whose_phases_add_up() {
+    let dir = tempfile::tempdir().unwrap();
+    for (scene, particles) in [("dam2d", 500), ("dam3d", 1000)] {
+        let args =
+            ["bench", "--scene", scene, "--particles", &particles.to_string(), "--steps", "30", "--threads", "1"];
+        let output = run(&args, dir.path());
+        assert!(output.status.success(), "{}", text(&output.stderr));
+        let out = text(&output.stdout);
+        let lines: Vec<&str> = out.lines().filter(|l| l.starts_with("RESULT ")).collect();
+        assert_eq!(lines.len(), 1, "{out}");
+        let f = fields(lines[0]);
+        let number = |k: &str| f.get(k).unwrap_or_else(|| panic!("no {k} in {}", lines[0])).parse::<f64>().unwrap();
+        for key in ["scene", "n", "threads", "steps", "secs", "pps", "pips", "rss_mb"] {
+            assert!(f.contains_key(key), "{key} missing: {}", lines[0]);
+        }
+        assert_eq!(f["scene"], scene);
+        assert_eq!((number("threads"), number("steps")), (1.0, 30.0));
+        let n = number("n");
+        assert!((n - particles as f64).abs() < 0.2 * particles as f64, "n = {n}");
+        let secs = number("secs");
+        assert!(secs > 0.0 && number("rss_mb") > 1.0);
+        assert!((number("pps") / (n * 30.0 / secs) - 1.0).abs() < 0.01, "pps = n·steps/secs");
+        assert!(number("pips") > 5.0 * number("pps"), "each particle has several neighbours");
+        let phases: f64 = ["neighbor_s", "density_s", "forces_s", "integration_s"].iter().map(|k| number(k)).sum();
+        assert!((phases / secs - 1.0).abs() < 0.05, "phases {phases} s against the step loop's {secs} s");
+    }
+    for (args, message) in [
+        (vec!["bench", "--scene", "dam4d"], "dam2d or dam3d"),
+        (vec!["bench", "--scene", "dam2d", "--particles", "10"], "between 100"),
+        (vec!["bench", "--scene", "dam2d", "--steps", "0"], "at least 1"),
+    ] {
+        let output = run(&args, dir.path());
+        assert!(!output.status.success(), "{args:?}");
+        assert!(text(&output.stderr).contains(message), "{args:?}: {}", text(&output.stderr));
+    }
+}
+
+#[test]
+fn profile_reports_phases_that_add_up_to_the_step_loop() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "run",
+        "--preset",
+        "dam-break-2d",
+        "--set",
+        "particles.count=800",
+        "--set",
+        "duration=0.1",
+        "--set",
+        "output.formats=['vtk']",
+        "--out",
+        "p",
+        "--profile",
+        "--threads",
+        "1",
+    ];
+    let output = run(&args, dir.path());
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    let out = text(&output.stdout);
+    for row in ["neighbour search", "density", "forces", "integration", "output", "boundary", "pair interactions/s"] {
+        assert!(out.contains(row), "no {row} row in\n{out}");
+    }
+    let s = summary(&dir.path().join("p"));
+    let phase = |k: &str| s["phases"][k].as_f64().unwrap();
+    let stepping = phase("neighbor_search") + phase("density") + phase("forces") + phase("integration");
+    let step_time = s["step_time"].as_f64().unwrap();
+    assert!((stepping / step_time - 1.0).abs() < 0.05, "phases {stepping} s against the step loop's {step_time} s");
+    assert!(stepping + phase("output") <= s["wall_time"].as_f64().unwrap());
+    assert!(s["pair_interactions_per_second"].as_f64().unwrap() > 0.0);
+    let fraction = s["boundary_pair_fraction"].as_f64().unwrap();
+    assert!(fraction > 0.0 && fraction < 1.0, "{fraction}");
+}

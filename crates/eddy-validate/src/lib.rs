@@ -12,6 +12,7 @@ pub mod dam_break;
 pub mod hydrostatic;
 pub mod plot;
 pub mod poiseuille;
+pub mod taylor_green;
 
 use std::path::PathBuf;
 
@@ -136,6 +137,11 @@ pub const CASES: &[Case] = &[
         name: "poiseuille-convergence",
         description: "the channel at three resolutions: profile error and observed order",
         run: poiseuille::convergence,
+    },
+    Case {
+        name: "taylor-green",
+        description: "2D Taylor–Green vortex, Re = 100, periodic: kinetic-energy decay rate against exp(−16π²t/Re)",
+        run: taylor_green::run,
     },
 ];
 

@@ -95,6 +95,7 @@ pub(crate) fn simulate_channel(across: usize, channel: Channel) -> Result<Run, V
         viscosity_model: ViscosityModel::Morris1997,
         artificial_viscosity: 0.0,
         xsph: 0.0,
+        particle_shifting: 0.0,
     });
     let typical = 0.2 * params.support_radius / sound_speed;
     scene.time_step = Some(TimeStep::Adaptive { cfl: 0.2, min: 1e-4 * typical, max: 1.0 });

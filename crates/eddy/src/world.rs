@@ -135,6 +135,7 @@ pub struct World<V: Vector> {
     /// Positions at the last list build (in the current particle order); `None` = no lists yet.
     reference: Option<Vec<V>>,
     xsph: Vec<V>,
+    shift: Vec<V>,
     scratch_vectors: Vec<V>,
     scratch_ids: Vec<u32>,
 }
@@ -204,6 +205,7 @@ impl<V: Vector> World<V> {
             neighborhoods: Neighborhoods::default(),
             reference: None,
             xsph: Vec::new(),
+            shift: Vec::new(),
             scratch_vectors: Vec::new(),
             scratch_ids: Vec::new(),
         })
@@ -416,6 +418,16 @@ impl<V: Vector> World<V> {
         let densities = Instant::now();
         let gravity = self.current_gravity();
         self.solver.forces(&mut self.fluid, &self.boundary, &self.neighborhoods, gravity, &mut self.xsph, &self.images);
+        if self.solver.options.particle_shifting > 0.0 {
+            self.solver.shifting_gradient(
+                &self.fluid,
+                &self.boundary,
+                &self.neighborhoods,
+                &self.images,
+                self.params.spacing,
+                &mut self.shift,
+            );
+        }
         let forces = Instant::now();
         let report = self.integrate().map(|r| StepReport { rebuilt: rebuild, ..r });
         let done = Instant::now();
@@ -466,6 +478,13 @@ impl<V: Vector> World<V> {
             }
         };
         let eps = self.solver.options.xsph;
+        // Particle shifting: −D g with D = A (h/2) |v|max Δt, at most a tenth of a spacing.
+        let diffusion = self.solver.options.particle_shifting * 0.5 * h * max_speed * dt;
+        let cap = 0.1 * self.params.spacing;
+        if self.shift.len() != self.fluid.len() {
+            self.shift.clear();
+            self.shift.resize(self.fluid.len(), V::ZERO);
+        }
         let walls = self.walls;
         let (lo, hi) = (self.grid_lo, self.grid_hi);
         let images = self.images;
@@ -478,10 +497,16 @@ impl<V: Vector> World<V> {
             .zip(fluid.acceleration.par_iter())
             .zip(self.xsph.par_iter())
             .zip(fluid.id.par_iter())
+            .zip(self.shift.par_iter())
             .with_min_len(1024)
-            .map(|((((x, v), &a), &smooth), &id)| {
+            .map(|(((((x, v), &a), &smooth), &id), &g)| {
                 *v += a * dt;
-                *x += (*v + smooth * eps) * dt;
+                let mut shift = g * -diffusion;
+                let length = shift.length();
+                if length > cap {
+                    shift = shift * (cap / length);
+                }
+                *x += (*v + smooth * eps) * dt + shift;
                 if periodic {
                     *x = images.wrap(*x);
                 }

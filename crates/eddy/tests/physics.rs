@@ -520,3 +520,90 @@ fn periodic_axes_need_a_whole_number_of_spacings() {
     let err = scene.build().unwrap_err();
     assert!(err.to_string().contains("whole number of particle spacings"), "{err}");
 }
+
+/// A 2D periodic box whose lattice is jittered by up to ±`jitter`·dx (a fixed pseudo-random
+/// sequence), moving uniformly, with particle-shifting coefficient `shifting`.
+fn jittered_box(jitter: f32, shifting: f32) -> World<Vec2> {
+    let cells = 30;
+    let dx = 1.0 / cells as f32;
+    let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::ONE, dx, (Vec2::ZERO, Vec2::ONE));
+    scene.gravity = Vec2::ZERO;
+    scene.periodic = [true, true, false];
+    let mut options = Muller2003Options::stable(&scene.parameters().unwrap());
+    options.particle_shifting = shifting;
+    scene.solver = SolverChoice::Custom(options);
+    let mut world = scene.build().unwrap();
+    let mut state = 12345u32;
+    let mut next = move || {
+        state = state.wrapping_mul(1664525).wrapping_add(1013904223);
+        (state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0
+    };
+    let images = world.periodicity();
+    for (x, v) in world.fluid.position.iter_mut().zip(world.fluid.velocity.iter_mut()) {
+        *x = images.wrap(*x + Vec2::new(next(), next()) * jitter * dx);
+        *v = Vec2::new(0.3, 0.1);
+    }
+    world
+}
+
+fn rms_density_error(world: &World<Vec2>) -> f32 {
+    let rho0 = world.params.rest_density;
+    let sum: f32 = world.fluid.density.iter().map(|&r| ((r - rho0) / rho0).powi(2)).sum();
+    (sum / world.fluid.len() as f32).sqrt()
+}
+
+#[test]
+fn particle_shifting_evens_out_a_disordered_arrangement() {
+    // The pressure alone evens the arrangement out too (to 0.4 % RMS in 0.5 s, where the
+    // shifting's own noise floor is about 0.6 %); the shifting does it faster.
+    let (mut plain, mut shifted) = (jittered_box(0.25, 0.0), jittered_box(0.25, 2.0));
+    plain.step().unwrap();
+    shifted.step().unwrap();
+    let before = rms_density_error(&shifted);
+    assert_eq!(before, rms_density_error(&plain), "the same start");
+    plain.run_until(0.05).unwrap();
+    shifted.run_until(0.05).unwrap();
+    let (after_plain, after_shifted) = (rms_density_error(&plain), rms_density_error(&shifted));
+    assert!(
+        after_shifted < 0.6 * after_plain,
+        "shifting spreads the particles evenly: RMS density error {before} at the start, after 0.05 s {after_plain} without, {after_shifted} with"
+    );
+    // The shift moves particles, not momentum: the uniform flow is untouched by it.
+    let mean = shifted.fluid.velocity.iter().fold(Vec2::ZERO, |s, &v| s + v) / shifted.fluid.len() as f32;
+    assert!((mean - Vec2::new(0.3, 0.1)).length() < 1e-4, "mean velocity {mean:?}");
+}
+
+#[test]
+fn particle_shifting_leaves_the_free_surface_alone() {
+    // A block at rest in a tank: after one step the densities are known.
+    let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.0), 0.02, (Vec2::ZERO, Vec2::new(1.0, 0.5)));
+    let mut options = Muller2003Options::stable(&scene.parameters().unwrap());
+    options.particle_shifting = 2.0;
+    scene.solver = SolverChoice::Custom(options);
+    let mut world = scene.build().unwrap();
+    world.step().unwrap();
+    let mut gradient = Vec::new();
+    world.solver.shifting_gradient(
+        &world.fluid,
+        &world.boundary,
+        world.neighborhoods(),
+        &world.periodicity(),
+        world.params.spacing,
+        &mut gradient,
+    );
+    let h = world.params.support_radius;
+    let (mut top, mut deep) = (0, 0);
+    for (x, g) in world.fluid.position.iter().zip(&gradient) {
+        if x.y > 0.5 - 0.02 {
+            // The top layer: its kernel is cut off, and it is not pushed out of the fluid.
+            assert_eq!(*g, Vec2::ZERO, "surface particle at {x:?} shifted by {g:?}");
+            top += 1;
+        } else if x.y > 2.0 * h && x.y < 0.5 - 2.0 * h && x.x > 2.0 * h && x.x < 1.0 - 2.0 * h {
+            // Inside, the lattice is even: nothing to shift.
+            assert!(g.length() < 1e-3 / h, "interior particle at {x:?}: {g:?}");
+            deep += 1;
+        }
+    }
+    assert_eq!(top, 50);
+    assert!(deep > 100);
+}

@@ -70,6 +70,59 @@ pub struct Domain {
     /// spacings.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub periodic: Vec<AxisName>,
+    /// Walls that slide along themselves (`[[domain.moving_wall]]`): a Couette plate, a lid.
+    #[serde(default, rename = "moving_wall", skip_serializing_if = "Vec::is_empty")]
+    pub moving_walls: Vec<MovingWall>,
+}
+
+/// `[[domain.moving_wall]]`: one wall of the container sliding along itself, e.g.
+/// `side = "+y"`, `velocity = [0.01, 0.0]` for the top wall moving along x. The wall stays where
+/// it is; its boundary particles carry the velocity into the Morris viscosity (no slip at the
+/// wall's velocity), so the solver needs `viscosity_model = "morris1997"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MovingWall {
+    /// Which wall: `"-x"`, `"+x"`, `"-y"`, `"+y"`, `"-z"`, `"+z"` (`"+y"`: the top, y = max).
+    pub side: WallSide,
+    /// Its velocity (m/s), one number per axis; zero along the wall's normal axis.
+    pub velocity: Vec<f32>,
+}
+
+/// A wall of the container.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum WallSide {
+    /// x = min.
+    #[serde(rename = "-x")]
+    MinusX,
+    /// x = max.
+    #[serde(rename = "+x")]
+    PlusX,
+    /// y = min (the floor).
+    #[serde(rename = "-y")]
+    MinusY,
+    /// y = max (the top).
+    #[serde(rename = "+y")]
+    PlusY,
+    /// z = min.
+    #[serde(rename = "-z")]
+    MinusZ,
+    /// z = max.
+    #[serde(rename = "+z")]
+    PlusZ,
+}
+
+impl WallSide {
+    /// (axis, upper side).
+    pub fn axis_and_side(self) -> (usize, bool) {
+        match self {
+            Self::MinusX => (0, false),
+            Self::PlusX => (0, true),
+            Self::MinusY => (1, false),
+            Self::PlusY => (1, true),
+            Self::MinusZ => (2, false),
+            Self::PlusZ => (2, true),
+        }
+    }
 }
 
 /// An axis in scene files.
@@ -253,6 +306,10 @@ pub struct Solver {
     /// XSPH ε (default 0.5).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub xsph: Option<f32>,
+    /// Particle shifting coefficient A (default 0 = off; 2 is the literature's value) for
+    /// confined flows that tear the particle lattice (vortices).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub particle_shifting: Option<f32>,
     /// A fixed time step (s); default adaptive.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_step: Option<f32>,
@@ -828,6 +885,43 @@ impl SceneFile {
             }
             scene.periodic[a] = true;
         }
+        for (i, wall) in self.domain.moving_walls.iter().enumerate() {
+            let field = format!("domain.moving_wall[{i}]");
+            let (axis, upper) = wall.side.axis_and_side();
+            if axis >= V::DIM {
+                return Err(field_error(
+                    format!("{field}.side"),
+                    format!("{:?} is not a wall of a {}D domain", wall.side, V::DIM),
+                ));
+            }
+            if scene.periodic[axis] {
+                return Err(field_error(
+                    format!("{field}.side"),
+                    "this axis is periodic: it has no walls to move (remove it from domain.periodic)",
+                ));
+            }
+            if self.domain.boundary != BoundaryKind::Particles {
+                return Err(field_error(
+                    field,
+                    "moving walls are boundary particles with a velocity: domain.boundary must be \"particles\"",
+                ));
+            }
+            let velocity = vector(&format!("{field}.velocity"), &wall.velocity)?;
+            if velocity.get(axis) != 0.0 {
+                return Err(field_error(
+                    format!("{field}.velocity"),
+                    format!(
+                        "{} m/s along the wall's normal is not allowed: a wall moves along itself only (0 on axis {})",
+                        velocity.get(axis),
+                        ["x", "y", "z"][axis]
+                    ),
+                ));
+            }
+            if self.domain.moving_walls[..i].iter().any(|w| w.side == wall.side) {
+                return Err(field_error(format!("{field}.side"), "this wall is already given a velocity"));
+            }
+            scene.moving_walls.push((axis, upper, velocity));
+        }
         if let Some(r) = self.domain.restitution {
             if !(0.0..=1.0).contains(&r) {
                 return Err(field_error("domain.restitution", format!("{r} is not allowed: between 0 and 1")));
@@ -943,7 +1037,23 @@ impl SceneFile {
                 "α ≥ 0 (0.01–0.1 is usual)",
             )?,
             xsph: solver.xsph.unwrap_or(0.5),
+            particle_shifting: solver.particle_shifting.unwrap_or(0.0),
         };
+        if !scene.moving_walls.is_empty() && options.viscosity_model != ViscosityModel::Morris1997 {
+            return Err(field_error(
+                "solver.viscosity_model",
+                "moving walls act through the Morris viscosity's no-slip walls: set viscosity_model = \"morris1997\"",
+            ));
+        }
+        if !(0.0..=10.0).contains(&options.particle_shifting) {
+            return Err(field_error(
+                "solver.particle_shifting",
+                format!(
+                    "{} is not allowed: between 0 (off) and 10 (2 is the literature's value)",
+                    options.particle_shifting
+                ),
+            ));
+        }
         if !(0.0..=1.0).contains(&options.xsph) {
             return Err(field_error("solver.xsph", format!("{} is not allowed: between 0 and 1", options.xsph)));
         }
@@ -1098,6 +1208,77 @@ max = [1.0, 0.5]
             SceneFile::parse("t", TANK, &["solver.kernel=muller2003".into(), "output.formats=['ply']".into()]).unwrap();
         let again = SceneFile::parse("t", &file.to_toml(), &[]).unwrap();
         assert_eq!(file, again);
+    }
+
+    const COUETTE: &str = r#"
+dimension = 2
+duration = 0.1
+
+[domain]
+min = [0.0, 0.0]
+max = [0.01, 0.01]
+periodic = ["x"]
+
+[[domain.moving_wall]]
+side = "+y"
+velocity = [0.001, 0.0]
+
+[particles]
+spacing = 0.0005
+
+[physics]
+gravity = [0.0, 0.0]
+
+[[fluid]]
+min = [0.0, 0.0]
+max = [0.01, 0.01]
+
+[solver]
+viscosity_model = "morris1997"
+"#;
+
+    #[test]
+    fn a_moving_wall_gives_its_boundary_particles_a_velocity() {
+        let file = SceneFile::parse("couette.toml", COUETTE, &[]).unwrap();
+        let scene = file.scene::<glam::Vec2>().unwrap();
+        assert_eq!(scene.moving_walls, vec![(1, true, glam::Vec2::new(0.001, 0.0))]);
+        let world = scene.build().unwrap();
+        let moving = world.boundary.velocity.iter().filter(|v| **v == glam::Vec2::new(0.001, 0.0)).count();
+        let above = world.boundary.position.iter().filter(|x| x.y > 0.01).count();
+        assert!(moving > 0 && moving == above, "{moving} moving, {above} above the top");
+        assert_eq!(file, SceneFile::parse("t", &file.to_toml(), &[]).unwrap(), "round trip");
+    }
+
+    #[test]
+    fn moving_walls_are_checked() {
+        let error = |from: &str, to: &str| {
+            let text = COUETTE.replace(from, to);
+            match SceneFile::parse("couette.toml", &text, &[]) {
+                Err(e) => e,
+                Ok(file) => {
+                    let e = file.scene::<glam::Vec2>().unwrap_err();
+                    locate_field("couette.toml", &text, e)
+                }
+            }
+        };
+        let cases = [
+            (
+                "velocity = [0.001, 0.0]",
+                "velocity = [0.001, 0.002]",
+                "domain.moving_wall[0].velocity",
+                "moves along itself",
+            ),
+            ("side = \"+y\"", "side = \"+x\"", "domain.moving_wall[0].side", "periodic"),
+            ("side = \"+y\"", "side = \"+z\"", "domain.moving_wall[0].side", "2D domain"),
+            ("side = \"+y\"", "side = \"top\"", "domain.moving_wall", "unknown variant"),
+            ("viscosity_model = \"morris1997\"", "", "solver.viscosity_model", "morris1997"),
+            ("velocity = [0.001, 0.0]", "velocity = [0.001]", "domain.moving_wall[0].velocity", "needs 2"),
+        ];
+        for (from, to, field, message) in cases {
+            let e = error(from, to);
+            assert!(e.field.starts_with(field) && e.to_string().contains(message), "{to}: {e}");
+            assert!(e.location.is_some(), "{to}: no line in {e}");
+        }
     }
 
     #[test]

@@ -96,6 +96,10 @@ impl EquationOfState {
     }
 }
 
+/// Particles whose density is below this fraction of ρ0 are near a free surface and are not
+/// shifted (see [`Muller2003Options::particle_shifting`]).
+pub const SHIFT_SURFACE: f32 = 0.95;
+
 /// The discretisation of the pressure force (see the module documentation).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PressureForce {
@@ -132,6 +136,14 @@ pub struct Muller2003Options {
     pub artificial_viscosity: f32,
     /// XSPH coefficient ε (0 = off).
     pub xsph: f32,
+    /// Particle shifting coefficient A (0 = off): each step a particle moves by
+    /// −A (h/2) |v|max Δt g (Skillen et al. 2013's diffusion coefficient, h the support radius),
+    /// g the gradient of [`Muller2003::shifting_gradient`]; 2 is the literature's value. It keeps
+    /// the particles evenly spread in flows that tear the lattice apart (vortices, stagnation
+    /// points), where the tensile instability would otherwise clump them. Particles near a free
+    /// surface (density below 0.95 ρ0) are not shifted, but those just below them are: meant
+    /// for confined flows. The advected quantities are not corrected for the shift.
+    pub particle_shifting: f32,
 }
 
 impl Muller2003Options {
@@ -147,6 +159,7 @@ impl Muller2003Options {
             viscosity_model: ViscosityModel::Muller2003,
             artificial_viscosity: 0.05,
             xsph: 0.5,
+            particle_shifting: 0.0,
         }
     }
 
@@ -162,6 +175,7 @@ impl Muller2003Options {
             viscosity_model: ViscosityModel::Muller2003,
             artificial_viscosity: 0.0,
             xsph: 0.0,
+            particle_shifting: 0.0,
         }
     }
 }
@@ -318,6 +332,74 @@ impl Muller2003 {
                 *p = if clamp { pressure.max(0.0) } else { pressure };
                 *factors = [*rho, *p, *p / (*rho * *rho), mass / *rho];
             });
+    }
+
+    /// The particle-shifting gradient of every fluid particle (Lind et al. 2012 with the
+    /// anti-clumping term of Monaghan 2000 as in Sun et al. 2017):
+    /// g_i = Σ_j V_j (1 + R (W_ij/W(dx))⁴) ∇W_ij over fluid and boundary neighbours, V = m/ρ
+    /// (ψ/ρ0 for boundary particles), R = 0.2. A shift −D g moves particles from crowded to
+    /// sparse places. Zero for particles whose density is below [`SHIFT_SURFACE`]·ρ0: the summation
+    /// density is short of ρ0 where the kernel is cut off by a free surface, and there g points
+    /// into the fluid (shifting would push the surface out).
+    pub fn shifting_gradient<V: Vector>(
+        &self,
+        fluid: &Fluid<V>,
+        boundary: &BoundaryParticles<V>,
+        scratch: &Neighborhoods,
+        images: &Periodicity<V>,
+        spacing: f32,
+        out: &mut Vec<V>,
+    ) {
+        crate::with_kernel_pair!(self.kernel, self.support_radius, self.dimension, |k| {
+            if images.any() {
+                self.shifting_with::<V, _, true>(&k, fluid, boundary, scratch, images, spacing, out)
+            } else {
+                self.shifting_with::<V, _, false>(&k, fluid, boundary, scratch, images, spacing, out)
+            }
+        })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn shifting_with<V: Vector, K: KernelPair, const PERIODIC: bool>(
+        &self,
+        kernel: &K,
+        fluid: &Fluid<V>,
+        boundary: &BoundaryParticles<V>,
+        scratch: &Neighborhoods,
+        images: &Periodicity<V>,
+        spacing: f32,
+        out: &mut Vec<V>,
+    ) {
+        out.resize(fluid.len(), V::ZERO);
+        let (x, rho, m) = (&fluid.position, &fluid.density, fluid.mass);
+        let (bx, psi) = (&boundary.position, &boundary.psi);
+        let rest = self.rest_density;
+        let inv_w_dx = 1.0 / kernel.value(spacing);
+        let tiny = 1e-9 * self.support_radius;
+        let difference = |a: V, b: V| if PERIODIC { images.min_image(a - b) } else { a - b };
+        let term = |d: V, volume: f32| {
+            let r = d.length();
+            let q = kernel.value(r) * inv_w_dx;
+            let q2 = q * q;
+            d * (volume * (1.0 + 0.2 * q2 * q2) * kernel.gradient_factor(r, 1.0 / r.max(tiny)))
+        };
+        out.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, g)| {
+            let xi = x[i];
+            if rho[i] < SHIFT_SURFACE * rest {
+                *g = V::ZERO;
+                return;
+            }
+            let mut sum = V::ZERO;
+            for &j in scratch.fluid.of(i) {
+                let j = j as usize;
+                sum += term(difference(xi, x[j]), m / rho[j]);
+            }
+            for &b in scratch.boundary.of(i) {
+                let b = b as usize;
+                sum += term(difference(xi, bx[b]), psi[b] / rest);
+            }
+            *g = sum;
+        });
     }
 
     /// Accelerations of every fluid particle (and the XSPH correction of its velocity),

@@ -1,0 +1,161 @@
+//! The 2D Taylor–Green vortex in the periodic unit square (PySPH's `taylor_green.py`, jax-sph's
+//! validation): L = 1, U = 1, ρ0 = 1, Re = UL/ν = 100, c0 = 10U, started from
+//!
+//! u = −U cos(2πx) sin(2πy),  v = U sin(2πx) cos(2πy),
+//!
+//! whose exact solution decays as e^{bt}, b = −8π²/Re, so the kinetic energy decays as
+//! e^{2bt}. The measure is the decay rate of the kinetic energy (a least-squares fit of
+//! ln E(t) over the run) against the exact 16π²/Re; the velocity field's projection on the
+//! vortex mode, its decay rate, and PySPH's L1 velocity error are reported beside it.
+//!
+//! The scheme: summation density, linear equation of state with c0 = 10, the symmetric
+//! pressure force without clamping, the Morris viscosity, Wendland C2 with a support of four
+//! spacings, and particle shifting (A = 2). Without the shifting, the flow tears the lattice
+//! apart at the stagnation points within 0.1 s (the tensile instability of the negative
+//! pressures clumps the particles) and the vortex is gone by t = 0.3 s.
+
+use std::f64::consts::PI;
+
+use eddy::glam::Vec2;
+use eddy::kernel::KernelChoice;
+use eddy::solver::{EquationOfState, Muller2003Options, PressureForce, TimeStep, ViscosityModel};
+use eddy::{Scene, SolverChoice};
+
+use crate::plot::{Plot, Series, Style};
+use crate::{output, Figure, Outcome, Settings, ValidateError};
+
+/// Reynolds number UL/ν.
+const RE: f64 = 100.0;
+/// Speed of sound c0 = 10U.
+const SOUND_SPEED: f32 = 10.0;
+/// The tolerance on the full run: the decay rate within 5 %.
+const TOLERANCE: f64 = 0.05;
+/// The quick run (50 × 50, PySPH's default resolution).
+const QUICK_TOLERANCE: f64 = 0.05;
+/// Particle shifting coefficient (Skillen et al. 2013's A).
+const SHIFTING: f32 = 2.0;
+
+/// The exact velocity decay rate −b = 8π²/Re.
+pub fn exact_rate() -> f64 {
+    8.0 * PI * PI / RE
+}
+
+/// The initial velocity field (the vortex mode, amplitude U = 1).
+pub fn mode(x: Vec2) -> Vec2 {
+    let (x, y) = (2.0 * std::f32::consts::PI * x.x, 2.0 * std::f32::consts::PI * x.y);
+    Vec2::new(-x.cos() * y.sin(), x.sin() * y.cos())
+}
+
+/// One run: per sample time, (t, E/E0, mode amplitude, L1 velocity error).
+pub struct Run {
+    /// (t, E(t)/E(0)).
+    pub energy: Vec<(f64, f64)>,
+    /// (t, A(t)): the velocity field's projection on the mode, Σ v·u0 / Σ u0·u0.
+    pub amplitude: Vec<(f64, f64)>,
+    /// PySPH's l1 error at the end, mean|v − v_exact| / mean|v_exact|.
+    pub l1: f64,
+    /// Fluid particles.
+    pub particles: usize,
+}
+
+/// Runs the vortex with `n` × `n` particles to `end` seconds, with particle-shifting
+/// coefficient `shifting`.
+pub fn simulate(n: usize, end: f64, shifting: f32) -> Result<Run, ValidateError> {
+    let dx = 1.0 / n as f32;
+    let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::ONE, dx, (Vec2::ZERO, Vec2::ONE));
+    scene.periodic = [true, true, false];
+    scene.gravity = Vec2::ZERO;
+    scene.rest_density = 1.0;
+    scene.kernel = KernelChoice::WendlandC2;
+    scene.support_ratio = 4.0;
+    scene.solver = SolverChoice::Custom(Muller2003Options {
+        equation_of_state: EquationOfState::linear(SOUND_SPEED),
+        pressure_force: PressureForce::Symmetric,
+        clamp_negative_pressure: false,
+        viscosity: (1.0 / RE) as f32,
+        viscosity_model: ViscosityModel::Morris1997,
+        artificial_viscosity: 0.0,
+        xsph: 0.0,
+        particle_shifting: shifting,
+    });
+    let support = scene.parameters()?.support_radius;
+    let typical = 0.25 * support / SOUND_SPEED;
+    scene.time_step = Some(TimeStep::Adaptive { cfl: 0.25, min: 1e-4 * typical, max: 1.0 });
+    let mut world = scene.build()?;
+    for (x, v) in world.fluid.position.iter().zip(world.fluid.velocity.iter_mut()) {
+        *v = mode(*x);
+    }
+    let e0 = world.fluid.kinetic_energy();
+    let mut run = Run { energy: vec![(0.0, 1.0)], amplitude: vec![(0.0, 1.0)], l1: 0.0, particles: world.fluid.len() };
+    let samples = (end / 0.05).round() as usize;
+    for k in 1..=samples {
+        world.run_until(k as f64 * 0.05)?;
+        let (mut along, mut norm, mut error, mut exact) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let decay = (-exact_rate() * world.time).exp();
+        for (x, v) in world.fluid.position.iter().zip(&world.fluid.velocity) {
+            let u = mode(*x);
+            along += v.dot(u) as f64;
+            norm += u.dot(u) as f64;
+            error += (*v - u * decay as f32).length() as f64;
+            exact += u.length() as f64 * decay;
+        }
+        run.energy.push((world.time, world.fluid.kinetic_energy() / e0));
+        run.amplitude.push((world.time, along / norm));
+        run.l1 = error / exact;
+    }
+    Ok(run)
+}
+
+/// The least-squares slope of ln y against t.
+pub fn log_slope(series: &[(f64, f64)]) -> f64 {
+    let n = series.len() as f64;
+    let mean_t = series.iter().map(|s| s.0).sum::<f64>() / n;
+    let mean_y = series.iter().map(|s| s.1.ln()).sum::<f64>() / n;
+    let covariance: f64 = series.iter().map(|s| (s.0 - mean_t) * (s.1.ln() - mean_y)).sum();
+    let variance: f64 = series.iter().map(|s| (s.0 - mean_t).powi(2)).sum();
+    covariance / variance
+}
+
+/// Runs the case: the kinetic-energy decay against e^{2bt}.
+pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
+    let n = if settings.quick { 50 } else { 100 };
+    let end = 2.0;
+    let result = simulate(n, end, SHIFTING)?;
+    let exact = exact_rate();
+    // ln E = 2bt: the velocity decay rate is half the energy's.
+    let rate = -0.5 * log_slope(&result.energy);
+    let mode_rate = -log_slope(&result.amplitude);
+    let error = (rate - exact).abs() / exact;
+    let path = output(settings, "taylor-green.png")?;
+    let curve = (0..=100).map(|k| k as f64 * end / 100.0).map(|t| (t, (-2.0 * exact * t).exp())).collect();
+    Plot {
+        title: format!("Taylor–Green vortex, Re = 100, {n} × {n} particles"),
+        x_label: "t (s)".into(),
+        y_label: "E / E0".into(),
+        series: vec![
+            Series::new("eddy (kinetic energy)", result.energy.clone(), Style::Markers),
+            Series::new("exact, exp(−16π²t/Re)", curve, Style::Line),
+        ],
+        log_log: false,
+    }
+    .write_png(&path)?;
+    let tolerance = if settings.quick { QUICK_TOLERANCE } else { TOLERANCE };
+    Ok(Outcome {
+        case: "taylor-green",
+        solver: "muller2003",
+        measure_name: "decay rate error".into(),
+        measure: error,
+        tolerance,
+        figures: vec![
+            Figure { name: "particles".into(), value: result.particles.to_string() },
+            Figure { name: "velocity decay rate".into(), value: format!("{rate:.4} 1/s (exact {exact:.4})") },
+            Figure {
+                name: "mode amplitude's rate".into(),
+                value: format!("{mode_rate:.4} 1/s ({:+.2} %)", (mode_rate / exact - 1.0) * 100.0),
+            },
+            Figure { name: "L1 velocity error at t = 2 s".into(), value: format!("{:.2} %", result.l1 * 100.0) },
+        ],
+        passed: error <= tolerance,
+        files: vec![path],
+    })
+}
