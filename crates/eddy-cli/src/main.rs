@@ -320,17 +320,17 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Resume(args)) => run::resume(&args.dir, &args.report),
         Some(Command::Validate(args)) => validate(args),
         Some(Command::Bench(args)) => {
-            let cases: Vec<bench::Case> = match &args.scene {
-                Some(scene) => vec![bench::Case {
+            let cases: Vec<eddy::bench::Case> = match &args.scene {
+                Some(scene) => vec![eddy::bench::Case {
                     scene: scene.clone(),
                     particles: args.particles.unwrap_or(if scene == "dam2d" { 10_000 } else { 20_000 }),
                     steps: args.steps.unwrap_or(20),
                     warmup: args.warmup,
                     from: args.from,
                 }],
-                None => bench::STANDARD
+                None => eddy::bench::STANDARD
                     .iter()
-                    .map(|&(scene, particles, steps)| bench::Case {
+                    .map(|&(scene, particles, steps)| eddy::bench::Case {
                         scene: scene.into(),
                         particles,
                         steps,

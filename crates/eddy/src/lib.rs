@@ -15,6 +15,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod bench;
 pub mod boundary;
 pub mod error;
 pub mod fluid;

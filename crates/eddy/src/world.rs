@@ -481,10 +481,9 @@ impl<V: Vector> World<V> {
         // Particle shifting: −D g with D = A (h/2) |v|max Δt, at most a tenth of a spacing.
         let diffusion = self.solver.options.particle_shifting * 0.5 * h * max_speed * dt;
         let cap = 0.1 * self.params.spacing;
-        if self.shift.len() != self.fluid.len() {
-            self.shift.clear();
-            self.shift.resize(self.fluid.len(), V::ZERO);
-        }
+        // The gradients exist only while shifting is on (no memory for it otherwise).
+        let shifting = self.solver.options.particle_shifting > 0.0 && self.shift.len() == self.fluid.len();
+        let gradients = &self.shift;
         let walls = self.walls;
         let (lo, hi) = (self.grid_lo, self.grid_hi);
         let images = self.images;
@@ -497,14 +496,17 @@ impl<V: Vector> World<V> {
             .zip(fluid.acceleration.par_iter())
             .zip(self.xsph.par_iter())
             .zip(fluid.id.par_iter())
-            .zip(self.shift.par_iter())
+            .enumerate()
             .with_min_len(1024)
-            .map(|(((((x, v), &a), &smooth), &id), &g)| {
+            .map(|(k, ((((x, v), &a), &smooth), &id))| {
                 *v += a * dt;
-                let mut shift = g * -diffusion;
-                let length = shift.length();
-                if length > cap {
-                    shift = shift * (cap / length);
+                let mut shift = V::ZERO;
+                if shifting {
+                    shift = gradients[k] * -diffusion;
+                    let length = shift.length();
+                    if length > cap {
+                        shift = shift * (cap / length);
+                    }
                 }
                 *x += (*v + smooth * eps) * dt + shift;
                 if periodic {
