@@ -9,7 +9,9 @@ cd "$(dirname "$0")/../.."
 VENV=bench/python/.venv
 if [[ ! -x "$VENV/bin/python" ]]; then
   python3 -m venv "$VENV"
-  "$VENV/bin/pip" install --quiet numpy==2.4.6 scipy==1.17.1 "jax[cpu]==0.10.2" matplotlib==3.11.2
+  # JAX for the GPU where an NVIDIA driver is present (the "JAX GPU" row), for the CPU otherwise.
+  if command -v nvidia-smi > /dev/null && nvidia-smi > /dev/null 2>&1; then JAX="jax[cuda12]==0.10.2"; else JAX="jax[cpu]==0.10.2"; fi
+  "$VENV/bin/pip" install --quiet numpy==2.4.6 scipy==1.17.1 "$JAX" matplotlib==3.11.2
 fi
 cargo build --release --quiet -p eddy-cli
 exec "$VENV/bin/python" bench/python/compare.py "$@"
