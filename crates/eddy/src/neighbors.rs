@@ -494,17 +494,22 @@ pub fn reorder<T: Copy + Send + Sync>(data: &mut Vec<T>, scratch: &mut Vec<T>, o
     std::mem::swap(data, scratch);
 }
 
-/// Fixed-stride neighbour lists: the indices of particle `i`'s neighbours are
-/// `indices[i·stride .. i·stride + counts[i]]`. The stride grows when a particle has more
-/// neighbours than fit, which happens only in the first steps or when the fluid compresses.
+/// Compact neighbour lists, in blocks of [`BLOCK`] queries: query `i`'s neighbours are
+/// `blocks[i / BLOCK][ranges[i].0 .. ranges[i].1]`, so the lists take 4 bytes per pair plus 8
+/// per query (a fixed stride sized for the most neighbours took up to 30 times that for the
+/// boundary lists, where most particles have none). Each block is filled by one task, so the
+/// build needs no second pass and no copy.
 #[derive(Debug, Clone, Default)]
 pub struct NeighborList {
-    stride: usize,
-    counts: Vec<u32>,
-    indices: Vec<u32>,
-    /// Σ counts, kept from the last build.
+    ranges: Vec<[u32; 2]>,
+    /// Per block of queries, the hits found (kept between builds, so they do not reallocate).
+    blocks: Vec<Vec<u32>>,
+    /// Σ of the counts, kept from the last build.
     pairs: usize,
 }
+
+/// Queries per block of the neighbour lists (a power of two).
+pub const BLOCK: usize = 512;
 
 impl NeighborList {
     /// An empty list.
@@ -515,18 +520,18 @@ impl NeighborList {
     /// The neighbours of query `i` (in sorted order of the searched points).
     #[inline(always)]
     pub fn of(&self, i: usize) -> &[u32] {
-        let start = i * self.stride;
-        &self.indices[start..start + self.counts[i] as usize]
+        let [start, end] = self.ranges[i];
+        &self.blocks[i / BLOCK][start as usize..end as usize]
     }
 
     /// Number of queries.
     pub fn len(&self) -> usize {
-        self.counts.len()
+        self.ranges.len()
     }
 
     /// True when there are no queries.
     pub fn is_empty(&self) -> bool {
-        self.counts.is_empty()
+        self.len() == 0
     }
 
     /// Total number of pairs.
@@ -536,7 +541,12 @@ impl NeighborList {
 
     /// The most neighbours a query has.
     pub fn max_count(&self) -> usize {
-        self.counts.iter().copied().max().unwrap_or(0) as usize
+        self.ranges.iter().map(|r| (r[1] - r[0]) as usize).max().unwrap_or(0)
+    }
+
+    /// Bytes held by the lists (ranges and indices, with their spare capacity).
+    pub fn bytes(&self) -> usize {
+        8 * self.ranges.capacity() + self.blocks.iter().map(|b| 4 * b.capacity()).sum::<usize>()
     }
 
     /// Finds, for every query position, the points bound to `grid` closer than `radius`
@@ -571,25 +581,20 @@ impl NeighborList {
         let n = queries.len();
         let r2max = radius * radius;
         let [xs, ys, zs] = &grid.coordinates;
-        self.counts.resize(n, 0);
-        if self.stride == 0 {
-            self.stride = 8;
-        }
-        loop {
-            // One spare slot per query takes the writes past the capacity, so that the append
-            // below needs no branch.
-            let capacity = self.stride - 1;
-            self.indices.resize(n * self.stride, 0);
-            let stride = self.stride;
-            self.indices
-                .par_chunks_mut(stride)
-                .zip(self.counts.par_iter_mut())
-                .zip(sums.par_iter_mut())
-                .zip(queries.par_iter())
-                .with_min_len(64)
-                .for_each(|(((slots, count), sum), &q)| {
+        self.ranges.resize(n, [0, 0]);
+        self.blocks.resize_with(n.div_ceil(BLOCK), Vec::new);
+        // Each block of queries appends its hits to its own buffer and records each query's
+        // range within it.
+        self.blocks
+            .par_iter_mut()
+            .zip(self.ranges.par_chunks_mut(BLOCK))
+            .zip(sums.par_chunks_mut(BLOCK))
+            .zip(queries.par_chunks(BLOCK))
+            .for_each(|(((slots, ends), block_sums), block)| {
+                slots.clear();
+                for ((range, sum), &q) in ends.iter_mut().zip(block_sums.iter_mut()).zip(block) {
+                    let first = slots.len() as u32;
                     let (qx, qy, qz) = (q.get(0), q.get(1), if V::DIM == 3 { q.get(2) } else { 0.0 });
-                    let mut c = 0usize;
                     let mut total = 0.0f32;
                     grid.for_each_run(q, |run, offset| {
                         // Distances to the images x + offset: move the query instead.
@@ -622,24 +627,25 @@ impl NeighborList {
                             mask &= u32::MAX >> (u32::BITS as usize - len);
                             while mask != 0 {
                                 let t = mask.trailing_zeros() as usize;
-                                slots[c.min(capacity)] = (start + t) as u32;
+                                slots.push((start + t) as u32);
                                 total += weight(start + t, r2[t]);
-                                c += 1;
                                 mask &= mask - 1;
                             }
                             start += len;
                         }
                     });
-                    *count = c as u32;
+                    *range = [first, slots.len() as u32];
                     *sum = total;
-                });
-            let max = self.max_count();
-            if max <= capacity {
-                self.pairs = self.counts.iter().map(|&c| c as usize).sum();
-                return;
-            }
-            self.stride = max + max / 4 + 2;
-        }
+                }
+                // Room for an eighth more hits before the next build would reallocate, grown by
+                // a half when short: particles moving between blocks rarely make a block
+                // reallocate during a run.
+                let need = slots.len();
+                if slots.capacity() < need + need / 8 + 64 {
+                    slots.reserve_exact(need + need / 2 + 64 - slots.len());
+                }
+            });
+        self.pairs = self.blocks.iter().map(Vec::len).sum();
     }
 }
 

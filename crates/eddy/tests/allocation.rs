@@ -1,5 +1,7 @@
 //! The step loop does not allocate once its buffers have grown: a counting global allocator
-//! watches 100 steps of a 2D and a 3D dam break after a short run-in.
+//! watches 100 steps of a 2D and a 3D dam break after a short run-in. Steps that reuse the
+//! neighbour lists allocate nothing; a rebuild may grow a block of the lists now and then
+//! (each keeps half again the room it last needed), at most once per block over the window.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -28,7 +30,9 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-fn allocations_during_steps<V: Vector>(particles: usize) -> usize {
+/// (allocations in steps that reused the lists, in steps that rebuilt them, blocks of the
+/// fluid and boundary lists).
+fn allocations_during_steps<V: Vector>(particles: usize) -> (usize, usize, usize) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
     pool.install(|| {
         let start = ALLOCATIONS.load(Ordering::SeqCst);
@@ -37,16 +41,27 @@ fn allocations_during_steps<V: Vector>(particles: usize) -> usize {
         for _ in 0..20 {
             world.step().unwrap();
         }
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let (mut steady, mut rebuilding) = (0, 0);
         for _ in 0..100 {
-            world.step().unwrap();
+            let before = ALLOCATIONS.load(Ordering::SeqCst);
+            let report = world.step().unwrap();
+            let allocated = ALLOCATIONS.load(Ordering::SeqCst) - before;
+            if report.rebuilt {
+                rebuilding += allocated;
+            } else {
+                steady += allocated;
+            }
         }
-        ALLOCATIONS.load(Ordering::SeqCst) - before
+        (steady, rebuilding, 2 * world.fluid.len().div_ceil(eddy::neighbors::BLOCK))
     })
 }
 
 #[test]
 fn the_step_loop_does_not_allocate() {
-    assert_eq!(allocations_during_steps::<Vec2>(5000), 0, "2D steps allocated");
-    assert_eq!(allocations_during_steps::<Vec3A>(5000), 0, "3D steps allocated");
+    for (dimension, (steady, rebuilding, blocks)) in
+        [(2, allocations_during_steps::<Vec2>(5000)), (3, allocations_during_steps::<Vec3A>(5000))]
+    {
+        assert_eq!(steady, 0, "{dimension}D steps that reused the lists allocated");
+        assert!(rebuilding <= blocks, "{dimension}D rebuilds allocated {rebuilding} times ({blocks} list blocks)");
+    }
 }
