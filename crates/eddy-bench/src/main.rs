@@ -72,6 +72,23 @@ enum Command {
     },
 }
 
+/// Writes `text` to `out/name` (atomically) and prints the path.
+pub(crate) fn write_csv(out: &std::path::Path, name: &str, text: &str) -> anyhow::Result<()> {
+    let path = out.join(name);
+    eddy::io::write_atomic(&path, |w| w.write_all(text.as_bytes()))
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!("\n{}", path.display());
+    Ok(())
+}
+
+/// Draws `plot` into `out/name` and prints the path.
+pub(crate) fn write_plot(out: &std::path::Path, name: &str, plot: &eddy_validate::plot::Plot) -> anyhow::Result<()> {
+    let path = out.join(name);
+    plot.write_png(&path)?;
+    println!("{}", path.display());
+    Ok(())
+}
+
 fn pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(t) = threads {

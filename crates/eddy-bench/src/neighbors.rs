@@ -14,8 +14,6 @@
 
 use std::time::Instant;
 
-use anyhow::Context;
-
 use eddy::glam::{Vec2, Vec3A};
 use eddy::neighbors::{Grid, NeighborList};
 use eddy::Vector;
@@ -209,10 +207,7 @@ pub fn report(max: usize, brute_max: usize, reps: usize, out: &std::path::Path) 
             timings.push(t);
         }
     }
-    let path = out.join("neighbors.csv");
-    eddy::io::write_atomic(&path, |w| w.write_all(csv.as_bytes()))
-        .with_context(|| format!("writing {}", path.display()))?;
-    println!("\n{}", path.display());
+    crate::write_csv(out, "neighbors.csv", &csv)?;
     for dimension in [2, 3] {
         let of = |f: &dyn Fn(&Timing) -> Option<f64>| -> Vec<(f64, f64)> {
             timings
@@ -239,9 +234,7 @@ pub fn report(max: usize, brute_max: usize, reps: usize, out: &std::path::Path) 
             ],
             log_log: true,
         };
-        let path = out.join(format!("neighbors-{dimension}d.png"));
-        plot.write_png(&path)?;
-        println!("{}", path.display());
+        crate::write_plot(out, &format!("neighbors-{dimension}d.png"), &plot)?;
     }
     Ok(())
 }

@@ -127,10 +127,7 @@ pub fn report(max: usize, threads: Option<usize>, out: &Path) -> anyhow::Result<
         row.insert("bytes".into(), bytes);
         rows.push(row);
     }
-    let path = out.join("scaling.csv");
-    eddy::io::write_atomic(&path, |w| w.write_all(csv.as_bytes()))
-        .with_context(|| format!("writing {}", path.display()))?;
-    println!("\n{}", path.display());
+    crate::write_csv(out, "scaling.csv", &csv)?;
     let series = |k: &str| rows.iter().map(|r| (r["n"], r[k])).collect::<Vec<_>>();
     let plots = [
         (
@@ -157,9 +154,7 @@ pub fn report(max: usize, threads: Option<usize>, out: &Path) -> anyhow::Result<
             series,
             log_log: true,
         };
-        let path = out.join(name);
-        plot.write_png(&path)?;
-        println!("{}", path.display());
+        crate::write_plot(out, name, &plot)?;
     }
     Ok(())
 }

@@ -7,13 +7,8 @@ use eddy::bench::{machine, measure, Case, Measured};
 /// Runs `cases` in a pool of `threads` (all cores by default), printing each RESULT line as it
 /// is measured and a table at the end.
 pub fn run(cases: &[Case], threads: Option<usize>) -> anyhow::Result<Vec<Measured>> {
-    let mut builder = rayon::ThreadPoolBuilder::new();
-    if let Some(threads) = threads {
-        anyhow::ensure!(threads > 0, "--threads 0 is not allowed: at least 1");
-        builder = builder.num_threads(threads);
-    }
     // The whole step loop in one pool: waking threads for every parallel loop is costly.
-    let pool = builder.build().context("starting the thread pool")?;
+    let pool = crate::thread_pool(threads)?;
     println!("# eddy {} bench, {}", env!("CARGO_PKG_VERSION"), machine());
     let mut results = Vec::new();
     for case in cases {
@@ -34,7 +29,7 @@ pub fn run(cases: &[Case], threads: Option<usize>) -> anyhow::Result<Vec<Measure
             m.threads,
             m.case.steps,
             m.particle_steps_per_second(),
-            m.pairs as f64 / m.seconds,
+            m.pair_interactions_per_second(),
             m.peak_mb
         );
     }

@@ -245,6 +245,16 @@ fn load(args: &SceneArgs) -> anyhow::Result<LoadedScene> {
     }
 }
 
+/// A rayon pool of `threads` workers (all cores by default); 0 is refused.
+pub fn thread_pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(threads) = threads {
+        anyhow::ensure!(threads > 0, "--threads 0 is not allowed: at least 1");
+        builder = builder.num_threads(threads);
+    }
+    builder.build().context("starting the thread pool")
+}
+
 fn presets() {
     let width = PRESETS.iter().map(|p| p.name.len()).max().unwrap_or(0);
     for p in PRESETS {
@@ -270,12 +280,7 @@ fn validate(args: ValidateArgs) -> anyhow::Result<()> {
     };
     let settings =
         eddy_validate::Settings { quick: args.quick, out: args.out.unwrap_or_else(|| PathBuf::from("out/validation")) };
-    let mut builder = rayon::ThreadPoolBuilder::new();
-    if let Some(threads) = args.threads {
-        anyhow::ensure!(threads > 0, "--threads 0 is not allowed: at least 1");
-        builder = builder.num_threads(threads);
-    }
-    let pool = builder.build().context("starting the thread pool")?;
+    let pool = thread_pool(args.threads)?;
     let mut missed = Vec::new();
     let mut lines = Vec::new();
     for case in cases {

@@ -280,16 +280,9 @@ fn drive<V: Vector>(
     out: &Path,
     report: &ReportArgs,
 ) -> anyhow::Result<()> {
-    let mut builder = rayon::ThreadPoolBuilder::new();
-    if let Some(threads) = report.threads {
-        if threads == 0 {
-            bail!("--threads 0 is not allowed: at least 1");
-        }
-        builder = builder.num_threads(threads);
-    }
     // The whole loop in one pool: waking the threads for every parallel loop of a short step
     // would cost a good part of it.
-    let pool = builder.build().context("starting the thread pool")?;
+    let pool = crate::thread_pool(report.threads)?;
     let threads = pool.current_num_threads();
     pool.install(|| drive_in_pool(file, world, book, out, report, threads))
 }

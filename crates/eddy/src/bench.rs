@@ -87,6 +87,11 @@ impl Measured {
         (self.particles * self.case.steps) as f64 / self.seconds
     }
 
+    /// Pair interactions evaluated per second.
+    pub fn pair_interactions_per_second(&self) -> f64 {
+        self.pairs as f64 / self.seconds
+    }
+
     /// The `RESULT …` line.
     pub fn line(&self) -> String {
         format!(
@@ -102,7 +107,7 @@ impl Measured {
             self.case.from,
             self.seconds,
             self.particle_steps_per_second(),
-            self.pairs as f64 / self.seconds,
+            self.pair_interactions_per_second(),
             self.simulated / self.seconds,
             self.peak_mb,
             self.live_mb,

@@ -544,11 +544,6 @@ impl NeighborList {
         self.ranges.iter().map(|r| (r[1] - r[0]) as usize).max().unwrap_or(0)
     }
 
-    /// Bytes held by the lists (ranges and indices, with their spare capacity).
-    pub fn bytes(&self) -> usize {
-        8 * self.ranges.capacity() + self.blocks.iter().map(|b| 4 * b.capacity()).sum::<usize>()
-    }
-
     /// Finds, for every query position, the points bound to `grid` closer than `radius`
     /// (r² < radius², with r² summed over the axes in order as [`distance_squared`] does), in
     /// parallel, and sets `sums[i]` = Σ_j weight(j, r²) over query i's neighbours (a kernel sum,
@@ -642,7 +637,7 @@ impl NeighborList {
                 // reallocate during a run.
                 let need = slots.len();
                 if slots.capacity() < need + need / 8 + 64 {
-                    slots.reserve_exact(need + need / 2 + 64 - slots.len());
+                    slots.reserve_exact(need / 2 + 64);
                 }
             });
         self.pairs = self.blocks.iter().map(Vec::len).sum();
@@ -681,17 +676,23 @@ mod tests {
         }
     }
 
-    fn check_order<V: Vector>(points: Vec<V>, lo: V, hi: V, radius: f32, order_kind: CellOrder) {
-        let mut grid = Grid::with_order(lo, hi, radius, order_kind).unwrap();
-        grid.sort(&points);
+    /// Sorts `points` with `grid`, reorders and binds them, and builds the lists within
+    /// `radius`, counting the hits: (the grid's order, the lists, the counts per sorted slot).
+    fn lists<V: Vector>(grid: &mut Grid<V>, points: &[V], radius: f32) -> (Vec<u32>, NeighborList, Vec<f32>) {
+        grid.sort(points);
         let order = grid.order().to_vec();
-        let mut sorted = points.clone();
-        let mut scratch = Vec::new();
-        reorder(&mut sorted, &mut scratch, &order);
+        let mut sorted = points.to_vec();
+        reorder(&mut sorted, &mut Vec::new(), &order);
         grid.bind(&sorted);
         let mut list = NeighborList::new();
         let mut counted = vec![0.0; sorted.len()];
-        list.build(&grid, &sorted, radius, &mut counted, |_, _| 1.0);
+        list.build(grid, &sorted, radius, &mut counted, |_, _| 1.0);
+        (order, list, counted)
+    }
+
+    fn check_order<V: Vector>(points: Vec<V>, lo: V, hi: V, radius: f32, order_kind: CellOrder) {
+        let mut grid = Grid::with_order(lo, hi, radius, order_kind).unwrap();
+        let (order, list, counted) = lists(&mut grid, &points, radius);
         let mut total = 0;
         for (k, &original) in order.iter().enumerate() {
             let mut found: Vec<usize> = list.of(k).iter().map(|&j| order[j as usize] as usize).collect();
@@ -734,14 +735,7 @@ mod tests {
         let Ok(mut grid) = Grid::periodic(lo, hi, radius, periodic) else { return };
         let images = grid.periodicity();
         let points: Vec<V> = points.into_iter().map(|p| images.wrap(p).max(lo).min(hi)).collect();
-        grid.sort(&points);
-        let order = grid.order().to_vec();
-        let mut sorted = points.clone();
-        reorder(&mut sorted, &mut Vec::new(), &order);
-        grid.bind(&sorted);
-        let mut list = NeighborList::new();
-        let mut sums = vec![0.0; sorted.len()];
-        list.build(&grid, &sorted, radius, &mut sums, |_, _| 1.0);
+        let (order, list, _) = lists(&mut grid, &points, radius);
         for (k, &original) in order.iter().enumerate() {
             let mut found: Vec<usize> = list.of(k).iter().map(|&j| order[j as usize] as usize).collect();
             found.sort_unstable();
@@ -806,14 +800,7 @@ mod tests {
         // Two points on opposite faces, 0.1 apart through the face.
         let mut grid = Grid::<Vec2>::periodic(Vec2::ZERO, Vec2::ONE, 0.2, [true, true, false]).unwrap();
         let points = vec![Vec2::new(0.02, 0.5), Vec2::new(0.92, 0.5)];
-        grid.sort(&points);
-        let order = grid.order().to_vec();
-        let mut sorted = points.clone();
-        reorder(&mut sorted, &mut Vec::new(), &order);
-        grid.bind(&sorted);
-        let mut list = NeighborList::new();
-        let mut sums = vec![0.0; 2];
-        list.build(&grid, &sorted, 0.2, &mut sums, |_, _| 1.0);
+        let (_, list, _) = lists(&mut grid, &points, 0.2);
         assert_eq!(list.pair_count(), 4, "each point finds itself and the other across the face");
         let d = grid.periodicity().min_image(points[0] - points[1]);
         assert!((d.x - 0.1).abs() < 1e-6, "{d:?}");
