@@ -95,9 +95,9 @@ impl Measured {
     /// The `RESULT …` line.
     pub fn line(&self) -> String {
         format!(
-            "RESULT scene={} n={} nb={} threads={} warmup={} steps={} from={} secs={:.4} pps={:.3e} pips={:.3e} \
-             sim_per_wall={:.5} rss_mb={:.1} live_mb={:.1} rebuilds={} neighbor_s={:.4} density_s={:.4} \
-             forces_s={:.4} integration_s={:.4}",
+            "RESULT scene={} n={} nb={} threads={} warmup={} steps={} from={} secs={:.6} pps={:.3e} pips={:.3e} \
+             sim_per_wall={:.5} rss_mb={:.1} live_mb={:.1} rebuilds={} neighbor_s={:.6} density_s={:.6} \
+             forces_s={:.6} integration_s={:.6}",
             self.case.scene,
             self.particles,
             self.boundary,
