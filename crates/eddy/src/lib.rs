@@ -33,6 +33,6 @@ pub mod world;
 pub use error::{SetupError, SimError};
 pub use fluid::Fluid;
 pub use glam;
-pub use scene::{BoundaryModel, Scene, SolverChoice};
+pub use scene::{BoundaryModel, Method, Scene, SolverChoice};
 pub use vector::Vector;
 pub use world::{StepReport, World, WorldState};

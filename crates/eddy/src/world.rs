@@ -10,7 +10,7 @@ use crate::fluid::Fluid;
 use crate::neighbors::{reorder, Grid, Periodicity};
 use crate::params::Parameters;
 use crate::solver::muller2003::{NeighborSearch, Neighborhoods};
-use crate::solver::{Muller2003, StepLimits, TimeStep};
+use crate::solver::{Dfsph, Muller2003, SolverReport, StepLimits, TimeStep};
 use crate::vector::Vector;
 
 /// The default Verlet skin of the neighbour lists (fraction of the support radius), chosen by
@@ -67,6 +67,8 @@ pub struct StepReport {
     pub boundary_pairs: usize,
     /// Whether this step rebuilt the neighbour lists.
     pub rebuilt: bool,
+    /// The DFSPH solvers' iterations and errors (`None` for the Müller solver).
+    pub pressure_solver: Option<SolverReport>,
     /// Particles outside the neighbour grid's box (clamped into its border cells).
     pub outside_grid: usize,
 }
@@ -89,6 +91,9 @@ pub struct WorldState<V: Vector> {
     pub id: Vec<u32>,
     /// Positions at the last neighbour-list build (`None` before the first step).
     pub reference: Option<Vec<V>>,
+    /// The solver's own state: empty for the Müller solver; for DFSPH the last step's Δt, then
+    /// the warm-start stiffnesses (two per particle, in the current order).
+    pub solver_state: Vec<f32>,
 }
 
 /// A fluid, its boundary, and everything needed to advance it.
@@ -100,8 +105,15 @@ pub struct World<V: Vector> {
     pub boundary: BoundaryParticles<V>,
     /// The derived parameters.
     pub params: Parameters,
-    /// The solver.
+    /// The solver: the Müller 2003 scheme, or its density and non-pressure forces when
+    /// [`World::dfsph`] is set.
     pub solver: Muller2003,
+    /// DFSPH's pressure solvers (`None`: the Müller 2003 weakly compressible scheme). With
+    /// them, `solver` has a zero equation of state and supplies the densities, gravity and
+    /// viscosity.
+    pub dfsph: Option<Dfsph>,
+    /// The last step's size (s), for DFSPH's divergence solver; 0 before the first step.
+    last_dt: f32,
     /// Gravity (m/s²).
     pub gravity: V,
     /// Gravity is ramped up smoothly over this many seconds, g(t) = g·½(sin(π(t/T − ½)) + 1)
@@ -187,6 +199,8 @@ impl<V: Vector> World<V> {
             boundary,
             params,
             solver,
+            dfsph: None,
+            last_dt: 0.0,
             gravity,
             gravity_ramp: 0.0,
             time_step,
@@ -307,6 +321,9 @@ impl<V: Vector> World<V> {
         reorder(&mut self.fluid.position, &mut self.scratch_vectors, order);
         reorder(&mut self.fluid.velocity, &mut self.scratch_vectors, order);
         reorder(&mut self.fluid.id, &mut self.scratch_ids, order);
+        if let Some(dfsph) = &mut self.dfsph {
+            dfsph.reorder(order);
+        }
         self.grid.bind(&self.fluid.position);
     }
 
@@ -339,6 +356,14 @@ impl<V: Vector> World<V> {
             velocity: self.fluid.velocity.clone(),
             id: self.fluid.id.clone(),
             reference: self.reference.clone(),
+            solver_state: match &self.dfsph {
+                Some(dfsph) => {
+                    let mut state = vec![self.last_dt];
+                    state.extend(dfsph.warm.iter().flatten());
+                    state
+                }
+                None => Vec::new(),
+            },
         }
     }
 
@@ -359,6 +384,20 @@ impl<V: Vector> World<V> {
                 value: state.position.len() as f32,
                 allowed: "a state of the same particles as the scene's",
             });
+        }
+        if let Some(dfsph) = &mut self.dfsph {
+            // [last Δt, then the warm-start pairs per particle]; an empty state starts cold.
+            let values = &state.solver_state;
+            if values.len() == 1 + 2 * n {
+                self.last_dt = values[0];
+                dfsph.warm = values[1..].chunks_exact(2).map(|c| [c[0], c[1]]).collect();
+            } else if !values.is_empty() {
+                return Err(crate::error::SetupError::InvalidParameter {
+                    field: "checkpoint",
+                    value: values.len() as f32,
+                    allowed: "the DFSPH state of the same particles (1 + 2 per particle values)",
+                });
+            }
         }
         self.step = state.step;
         self.time = state.time;
@@ -415,6 +454,18 @@ impl<V: Vector> World<V> {
             radius: self.params.support_radius * (1.0 + self.skin),
         });
         self.solver.density(&mut self.fluid, &self.boundary, &mut self.neighborhoods, search, &self.images);
+        let mut solver_report = None;
+        if let Some(dfsph) = &mut self.dfsph {
+            // The end of the last step: its velocities made divergence-free at these positions.
+            let (iterations, error, converged) =
+                dfsph.divergence(&mut self.fluid, &self.boundary, &self.neighborhoods, &self.images, self.last_dt);
+            solver_report = Some(SolverReport {
+                divergence_iterations: iterations,
+                divergence_error: error,
+                converged,
+                ..SolverReport::default()
+            });
+        }
         let densities = Instant::now();
         let gravity = self.current_gravity();
         self.solver.forces(&mut self.fluid, &self.boundary, &self.neighborhoods, gravity, &mut self.xsph, &self.images);
@@ -429,7 +480,11 @@ impl<V: Vector> World<V> {
             );
         }
         let forces = Instant::now();
-        let report = self.integrate().map(|r| StepReport { rebuilt: rebuild, ..r });
+        let report = self.integrate(&mut solver_report).map(|r| StepReport {
+            rebuilt: rebuild,
+            pressure_solver: solver_report,
+            ..r
+        });
         let done = Instant::now();
         self.timings.neighbor_search += sorted - start;
         self.timings.density += densities - sorted;
@@ -440,7 +495,7 @@ impl<V: Vector> World<V> {
 
     /// Chooses dt, integrates with symplectic Euler (v += a dt, x += (v + ε v_xsph) dt), applies
     /// the walls and checks the new state.
-    fn integrate(&mut self) -> Result<StepReport, SimError> {
+    fn integrate(&mut self, solver_report: &mut Option<SolverReport>) -> Result<StepReport, SimError> {
         let h = self.params.support_radius;
         let rest = self.params.rest_density;
         let (max_speed2, max_accel2, max_rho, sum_excess) = self
@@ -478,6 +533,21 @@ impl<V: Vector> World<V> {
             }
         };
         let eps = self.solver.options.xsph;
+        // DFSPH: v* = v + Δt a, then the constant-density solver corrects v* before the move.
+        let pressure_solved = if let Some(dfsph) = &mut self.dfsph {
+            self.fluid.velocity.par_iter_mut().zip(self.fluid.acceleration.par_iter()).for_each(|(v, &a)| *v += a * dt);
+            let (iterations, error, converged) =
+                dfsph.density(&mut self.fluid, &self.boundary, &self.neighborhoods, &self.images, dt);
+            if let Some(report) = solver_report.as_mut() {
+                report.density_iterations = iterations;
+                report.density_error = error;
+                report.converged &= converged;
+            }
+            true
+        } else {
+            false
+        };
+        self.last_dt = dt;
         // Particle shifting: −D g with D = A (h/2) |v|max Δt, at most a tenth of a spacing.
         let diffusion = self.solver.options.particle_shifting * 0.5 * h * max_speed * dt;
         let cap = 0.1 * self.params.spacing;
@@ -499,7 +569,9 @@ impl<V: Vector> World<V> {
             .enumerate()
             .with_min_len(1024)
             .map(|(k, ((((x, v), &a), &smooth), &id))| {
-                *v += a * dt;
+                if !pressure_solved {
+                    *v += a * dt;
+                }
                 let mut shift = V::ZERO;
                 if shifting {
                     shift = gradients[k] * -diffusion;
@@ -576,6 +648,7 @@ impl<V: Vector> World<V> {
             boundary_pairs: self.neighborhoods.boundary.pair_count(),
             outside_grid: self.grid.outside(),
             rebuilt: false,
+            pressure_solver: None,
         })
     }
 

@@ -607,3 +607,111 @@ fn particle_shifting_leaves_the_free_surface_alone() {
     assert_eq!(top, 50);
     assert!(deep > 100);
 }
+
+/// The 2D tank of `hydrostatic_tank_2d` with DFSPH.
+fn dfsph_tank() -> Scene<Vec2> {
+    let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.4), 1.0 / 40.0, (Vec2::ZERO, Vec2::new(1.0, 1.0)));
+    scene.gravity_ramp = 0.5;
+    scene.method = eddy::Method::Dfsph(eddy::solver::DfsphOptions::default());
+    scene
+}
+
+#[test]
+fn hydrostatic_tank_with_dfsph() {
+    let mut world = dfsph_tank().build().unwrap();
+    let (mut steps, mut worst_error, mut unconverged, mut iterations) = (0u64, 0.0f32, 0, 0u64);
+    let mut smallest_dt = f32::INFINITY;
+    while world.time < 2.5 {
+        let report = world.step().unwrap();
+        let solver = report.pressure_solver.expect("DFSPH reports its solvers");
+        steps += 1;
+        iterations += solver.density_iterations as u64;
+        worst_error = worst_error.max(solver.density_error);
+        unconverged += usize::from(!solver.converged);
+        if world.time > 0.5 {
+            smallest_dt = smallest_dt.min(report.dt);
+        }
+        if steps % 50 == 0 || world.time >= 2.5 || steps < 46 {
+            println!("t {:.3} dt {:.2e} v {:.3} {:?}", world.time, report.dt, report.max_speed, solver);
+        }
+    }
+    println!("{steps} steps, {iterations} density iterations, worst {worst_error}, {unconverged} unconverged, smallest dt {smallest_dt}");
+    let (measured, expected, spread, _) = hydrostatic(&mut world, 1.0, 2.5, 0.5);
+    println!("mid-depth {measured} against {expected}, spread {spread}");
+    let error = (measured - expected).abs() / expected;
+    assert!(error < 0.03, "mid-depth pressure off by {:.2} %", error * 100.0);
+}
+
+#[test]
+fn dfsph_variants_debug() {
+    for (warm, div) in [(false, false), (true, false), (false, true)] {
+        let mut scene = dfsph_tank();
+        let mut o = eddy::solver::DfsphOptions::default();
+        o.warm_start = warm;
+        o.divergence_solver = div;
+        scene.method = eddy::Method::Dfsph(o);
+        let mut world = scene.build().unwrap();
+        let mut msg = String::new();
+        while world.time < 1.0 {
+            match world.step() {
+                Ok(r) => {
+                    if world.step % 40 == 0 {
+                        let (k, _) = world.fluid.velocity.iter().enumerate().max_by(|a, b| a.1.length().total_cmp(&b.1.length())).unwrap();
+                        let mean = world.fluid.velocity.iter().map(|v| v.length()).sum::<f32>() / world.fluid.len() as f32;
+                        msg += &format!(" [{:.2} v{:.2} at {:?} mean {:.3} it{}]", world.time, r.max_speed, world.fluid.position[k], mean, r.pressure_solver.unwrap().density_iterations);
+                    }
+                }
+                Err(e) => {
+                    msg += &format!(" FAIL at {:.3}: {e}", world.time);
+                    break;
+                }
+            }
+        }
+        println!("warm {warm} div {div}:{msg}");
+    }
+}
+
+#[test]
+fn dfsph_density_debug() {
+    let mut world = dfsph_tank().build().unwrap();
+    let r = world.step().unwrap();
+    println!("max density error {} mean {}", r.max_density_error, r.mean_density_error);
+    let rho0 = world.params.rest_density;
+    let mut rows: Vec<(f32, f32, f32)> = world.fluid.position.iter().zip(&world.fluid.density).map(|(x, &d)| (x.x, x.y, d / rho0)).collect();
+    rows.sort_by(|a, b| b.2.total_cmp(&a.2));
+    println!("densest {:?}", &rows[..5]);
+    let low = rows.iter().filter(|r| r.1 < 0.1).map(|r| r.2).fold(0.0f32, f32::max);
+    println!("max near floor {low}");
+}
+
+#[test]
+fn dfsph_one_step_debug() {
+    let mut scene = dfsph_tank();
+    scene.gravity_ramp = 0.0;
+    let mut world = scene.build().unwrap();
+    for _ in 0..3 {
+        let r = world.step().unwrap();
+        eprintln!("step: v {} {:?}", r.max_speed, r.pressure_solver);
+    }
+}
+
+#[test]
+fn dfsph_periodic_debug() {
+    let mut world = {
+        let cells = 30;
+        let dx = 1.0 / cells as f32;
+        let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::ONE, dx, (Vec2::ZERO, Vec2::ONE));
+        scene.gravity = Vec2::ZERO;
+        scene.periodic = [true, true, false];
+        scene.method = eddy::Method::Dfsph(eddy::solver::DfsphOptions { max_density_error: 1e-8, max_iterations: 300, ..Default::default() });
+        scene.time_step = Some(TimeStep::Fixed(0.005));
+        scene.build().unwrap()
+    };
+    for (x, v) in world.fluid.position.iter().zip(world.fluid.velocity.iter_mut()) {
+        *v = Vec2::new((6.0 * x.y).sin(), (5.0 * x.x).cos()) * 0.5;
+    }
+    for _ in 0..2 {
+        let r = world.step().unwrap();
+        eprintln!("step: v {} {:?}", r.max_speed, r.pressure_solver);
+    }
+}

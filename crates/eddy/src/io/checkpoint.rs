@@ -2,9 +2,10 @@
 //! in a little-endian binary file with a magic number, a format version and a CRC-32 of
 //! everything before it.
 //!
-//! Layout (version 1): `EDDY-CHECKPOINT\0`, u32 version, u32 dimension, u64 particle count n,
+//! Layout (version 2): `EDDY-CHECKPOINT\0`, u32 version, u32 dimension, u64 particle count n,
 //! u64 step, f64 time, u64 rebuilds, u8 has-reference, n·D f32 positions, n·D f32 velocities,
-//! n u32 ids, [n·D f32 reference positions], u64 extra length, extra bytes, u32 CRC-32.
+//! n u32 ids, [n·D f32 reference positions], u64 solver-state length s, s f32 solver state,
+//! u64 extra length, extra bytes, u32 CRC-32. Version 1 (no solver state) is still read.
 
 use crate::vector::Vector;
 use crate::world::WorldState;
@@ -12,7 +13,7 @@ use crate::world::WorldState;
 const MAGIC: &[u8; 16] = b"EDDY-CHECKPOINT\0";
 
 /// The format version written and read.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 
 /// A checkpoint that cannot be read.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -21,7 +22,7 @@ pub enum CheckpointError {
     #[error("not an eddy checkpoint (the file does not start with the checkpoint's magic number)")]
     NotACheckpoint,
     /// Written by another format version.
-    #[error("checkpoint format version {found}, this eddy reads version {VERSION}")]
+    #[error("checkpoint format version {found}, this eddy reads versions 1 to {VERSION}")]
     Version {
         /// The file's version.
         found: u32,
@@ -65,6 +66,10 @@ pub fn encode<V: Vector>(state: &WorldState<V>, extra: &[u8]) -> Vec<u8> {
     }
     if let Some(reference) = &state.reference {
         vectors(&mut out, reference);
+    }
+    out.extend_from_slice(&(state.solver_state.len() as u64).to_le_bytes());
+    for x in &state.solver_state {
+        out.extend_from_slice(&x.to_le_bytes());
     }
     out.extend_from_slice(&(extra.len() as u64).to_le_bytes());
     out.extend_from_slice(extra);
@@ -115,7 +120,7 @@ pub fn decode<V: Vector>(bytes: &[u8]) -> Result<(WorldState<V>, Vec<u8>), Check
     }
     let mut r = Reader { bytes, at: MAGIC.len() };
     let version = r.u32()?;
-    if version != VERSION {
+    if !(1..=VERSION).contains(&version) {
         return Err(CheckpointError::Version { found: version });
     }
     if bytes.len() < 4 {
@@ -145,12 +150,22 @@ pub fn decode<V: Vector>(bytes: &[u8]) -> Result<(WorldState<V>, Vec<u8>), Check
         id.push(r.u32()?);
     }
     let reference = if has_reference { Some(r.vectors(n)?) } else { None };
+    let mut solver_state = Vec::new();
+    if version >= 2 {
+        let s = r.u64()? as usize;
+        if s > body.len() {
+            return Err(CheckpointError::Damaged(format!("{s} solver values cannot fit in {} bytes", body.len())));
+        }
+        for _ in 0..s {
+            solver_state.push(r.f32()?);
+        }
+    }
     let extra_len = r.u64()? as usize;
     let extra = r.take(extra_len)?.to_vec();
     if r.at != body.len() {
         return Err(CheckpointError::Damaged(format!("{} bytes left over", body.len() - r.at)));
     }
-    Ok((WorldState { step, time, rebuilds, position, velocity, id, reference }, extra))
+    Ok((WorldState { step, time, rebuilds, position, velocity, id, reference, solver_state }, extra))
 }
 
 #[cfg(test)]
@@ -167,7 +182,24 @@ mod tests {
             velocity: vec![Vec2::new(-1.0, 0.5), Vec2::ZERO],
             id: vec![1, 0],
             reference: Some(vec![Vec2::new(1.0, 2.5), Vec2::new(3.0, 4.5)]),
+            solver_state: vec![0.01, 1.0, 2.0, -3.0, 4.0],
         }
+    }
+
+    #[test]
+    fn version_1_files_are_still_read() {
+        let mut old_state = state();
+        old_state.solver_state.clear();
+        let bytes = encode(&old_state, b"extra");
+        // Version 1 had no solver state: drop its (zero) length and the CRC, set version 1.
+        let at = 16 + 4 + 4 + 8 + 8 + 8 + 8 + 1 + 2 * (2 * 2 * 4) + 2 * 4 + 2 * 2 * 4;
+        assert_eq!(&bytes[at..at + 8], &0u64.to_le_bytes());
+        let mut v1: Vec<u8> = [&bytes[..at], &bytes[at + 8..bytes.len() - 4]].concat();
+        v1[16..20].copy_from_slice(&1u32.to_le_bytes());
+        let crc = crc32fast::hash(&v1);
+        v1.extend_from_slice(&crc.to_le_bytes());
+        let (back, extra) = decode::<Vec2>(&v1).unwrap();
+        assert_eq!((back, extra), (old_state, b"extra".to_vec()));
     }
 
     #[test]

@@ -6,7 +6,7 @@ use crate::error::SetupError;
 use crate::fluid::Fluid;
 use crate::kernel::KernelChoice;
 use crate::params::{ParameterInputs, Parameters};
-use crate::solver::{Muller2003, Muller2003Options, TimeStep};
+use crate::solver::{Dfsph, DfsphOptions, EquationOfState, Muller2003, Muller2003Options, TimeStep};
 use crate::vector::Vector;
 use crate::world::World;
 
@@ -43,6 +43,21 @@ pub enum SolverChoice {
     Custom(Muller2003Options),
 }
 
+/// The pressure solver.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Method {
+    /// Müller 2003 weakly compressible SPH: pressure from an equation of state.
+    #[default]
+    Muller2003,
+    /// Divergence-free SPH (Bender & Koschier 2015/2017): pressure from two iterative solvers;
+    /// the [`SolverChoice`]'s viscosity, XSPH and shifting still apply, its equation of state,
+    /// pressure force and artificial viscosity do not.
+    Dfsph(DfsphOptions),
+}
+
+/// The longest DFSPH step (s) when the step is adaptive (Bender & Koschier's 5 ms).
+pub const DFSPH_MAX_STEP: f32 = 0.005;
+
 /// A scene.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scene<V: Vector> {
@@ -69,8 +84,10 @@ pub struct Scene<V: Vector> {
     pub sound_speed_factor: f32,
     /// The kernels.
     pub kernel: KernelChoice,
-    /// Solver configuration.
+    /// Solver configuration (for DFSPH: its viscosity, XSPH and shifting).
     pub solver: SolverChoice,
+    /// The pressure solver.
+    pub method: Method,
     /// Time-step rule; `None` = adaptive with CFL number 0.2.
     pub time_step: Option<TimeStep>,
     /// Restitution of the box walls.
@@ -109,6 +126,7 @@ impl<V: Vector> Scene<V> {
             sound_speed_factor: 10.0,
             kernel: KernelChoice::CubicSpline,
             solver: SolverChoice::Stable,
+            method: Method::Muller2003,
             time_step: None,
             restitution: 0.0,
             gravity_ramp: 0.0,
@@ -274,16 +292,29 @@ impl<V: Vector> Scene<V> {
             boundary
                 .extend(sample_solid(shape, self.domain_lo, dx, thickness), params.mass, |p| shape.signed_distance(p));
         }
-        let options = match self.solver {
+        let mut options = match self.solver {
             SolverChoice::Stable => Muller2003Options::stable(&params),
             SolverChoice::SeedExact { stiffness, viscosity } => Muller2003Options::seed_exact(stiffness, viscosity),
             SolverChoice::Custom(options) => options,
         };
-        let solver = Muller2003::new(&params, options);
-        let time_step = self.time_step.unwrap_or_else(|| {
-            let typical = 0.2 * h / solver.sound_speed().max(1e-6);
+        let mut time_step = self.time_step.unwrap_or_else(|| {
+            let typical = 0.2 * h / options.equation_of_state.sound_speed(params.rest_density).max(1e-6);
             TimeStep::Adaptive { cfl: 0.2, min: 1e-4 * typical, max: 0.01 }
         });
+        let dfsph = match self.method {
+            Method::Muller2003 => None,
+            Method::Dfsph(dfsph_options) => {
+                // The Müller solver supplies the densities and the non-pressure forces only.
+                options.equation_of_state = EquationOfState::Linear { stiffness: 0.0 };
+                options.clamp_negative_pressure = false;
+                options.artificial_viscosity = 0.0;
+                if let TimeStep::Adaptive { max, .. } = &mut time_step {
+                    *max = max.min(DFSPH_MAX_STEP);
+                }
+                Some(Dfsph::new(&params, dfsph_options))
+            }
+        };
+        let solver = Muller2003::new(&params, options);
         let walls = BoxWalls { lo: self.domain_lo, hi: self.domain_hi, restitution: self.restitution };
         let margin = V::splat(thickness + h);
         let fluid = Fluid::new(positions, params.mass, params.rest_density);
@@ -299,6 +330,7 @@ impl<V: Vector> Scene<V> {
             self.domain_hi + margin,
         )?;
         world.gravity_ramp = self.gravity_ramp;
+        world.dfsph = dfsph;
         if self.periodic.iter().take(V::DIM).any(|&p| p) {
             world = world.with_periodic(self.periodic, self.domain_lo, self.domain_hi)?;
         }

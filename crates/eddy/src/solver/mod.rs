@@ -1,7 +1,9 @@
 //! Solvers. Each one cites its paper and writes its formulas next to the code.
 
+pub mod dfsph;
 pub mod muller2003;
 
+pub use dfsph::{Dfsph, DfsphOptions, SolverReport};
 pub use muller2003::{EquationOfState, Muller2003, Muller2003Options, PressureForce, ViscosityModel};
 
 /// How the time step is chosen.
