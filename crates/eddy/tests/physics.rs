@@ -613,6 +613,11 @@ fn dfsph_tank() -> Scene<Vec2> {
     let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.4), 1.0 / 40.0, (Vec2::ZERO, Vec2::new(1.0, 1.0)));
     scene.gravity_ramp = 0.5;
     scene.method = eddy::Method::Dfsph(eddy::solver::DfsphOptions::default());
+    if let Ok(mu) = std::env::var("MU") {
+        let mut o = Muller2003Options::stable(&scene.parameters().unwrap());
+        o.viscosity = mu.parse().unwrap();
+        scene.solver = SolverChoice::Custom(o);
+    }
     scene
 }
 
@@ -650,12 +655,13 @@ fn dfsph_variants_debug() {
         o.warm_start = warm;
         o.divergence_solver = div;
         scene.method = eddy::Method::Dfsph(o);
+        if let Ok(dt) = std::env::var("DT") { scene.time_step = Some(TimeStep::Fixed(dt.parse().unwrap())); }
         let mut world = scene.build().unwrap();
         let mut msg = String::new();
         while world.time < 1.0 {
             match world.step() {
                 Ok(r) => {
-                    if world.step % 40 == 0 {
+                    if world.step % (std::env::var("EVERY").map_or(40, |s| s.parse().unwrap())) == 0 {
                         let (k, _) = world.fluid.velocity.iter().enumerate().max_by(|a, b| a.1.length().total_cmp(&b.1.length())).unwrap();
                         let mean = world.fluid.velocity.iter().map(|v| v.length()).sum::<f32>() / world.fluid.len() as f32;
                         msg += &format!(" [{:.2} v{:.2} at {:?} mean {:.3} it{}]", world.time, r.max_speed, world.fluid.position[k], mean, r.pressure_solver.unwrap().density_iterations);

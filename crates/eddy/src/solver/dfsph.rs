@@ -305,7 +305,7 @@ impl Dfsph {
             let alpha = &self.alpha;
             self.kappa.par_iter_mut().zip(&self.source).zip(alpha).zip(&mut self.total).for_each(|(((k, &rate), &a), t)| {
                 // The accumulated stiffness stays ≥ 0 (no suction), an increment may be negative.
-                let next = (*t + relax() * a * rate / dt).max(0.0);
+                let next = *t + relax() * a * rate.max(0.0) / dt;
                 *k = next - *t;
                 *t = next;
             });
@@ -337,9 +337,11 @@ impl Dfsph {
         self.total.clear();
         self.total.resize(n, 0.0);
         if self.options.warm_start {
-            // Σκ of the last step (the pressure over ρ).
-            for ((k, w), t) in self.kappa.iter_mut().zip(&self.warm).zip(&mut self.total) {
-                *k = warm_factor() * w[0];
+            // Half the last step's Σκ, where the fluid is compressed now (as SPlisHSPlasH does).
+            self.rate::<V, K, PERIODIC>(kernel, fluid, boundary, lists, images);
+            let rho = &fluid.density;
+            for ((((k, w), t), &r), &d) in self.kappa.iter_mut().zip(&self.warm).zip(&mut self.total).zip(&self.source).zip(rho) {
+                *k = if d + dt * r > rest { warm_factor() * w[0] } else { 0.0 };
                 *t = *k;
             }
             Self::apply::<V, K, PERIODIC>(kernel, &self.kappa, dt, fluid, boundary, lists, images, tiny);
@@ -367,7 +369,7 @@ impl Dfsph {
             let alpha = &self.alpha;
             self.kappa.par_iter_mut().zip(&self.source).zip(alpha).zip(&mut self.total).for_each(|(((k, &predicted), &a), t)| {
                 // The accumulated stiffness (the pressure) stays ≥ 0, an increment may be negative.
-                let next = (*t + relax() * a * (predicted - rest) / dt2).max(0.0);
+                let next = *t + relax() * a * (predicted - rest).max(0.0) / dt2;
                 *k = next - *t;
                 *t = next;
             });
