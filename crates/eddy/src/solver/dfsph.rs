@@ -183,6 +183,7 @@ impl Dfsph {
         self.alpha.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, alpha)| {
             let xi = x[i];
             let mut sum = V::ZERO;
+            let mut wall = V::ZERO;
             let mut squares = 0.0f32;
             for &j in lists.fluid.of(i) {
                 let d = difference::<V, PERIODIC>(images, xi, x[j as usize]);
@@ -192,9 +193,12 @@ impl Dfsph {
             }
             for &b in lists.boundary.of(i) {
                 let d = difference::<V, PERIODIC>(images, xi, bx[b as usize]);
-                sum += gradient(kernel, d, tiny) * psi[b as usize];
+                let g = gradient(kernel, d, tiny) * psi[b as usize];
+                sum += g;
+                wall += g;
             }
-            let denominator = sum.length_squared() + squares;
+            // The own velocity change is −Δt κ_i/ρ_i (A + c B) with c the boundary factor.
+            let denominator = sum.dot(sum + wall * (boundary_factor() - 1.0)) + squares;
             *alpha = if denominator > 1e-12 { rho[i] / denominator } else { 0.0 };
         });
     }
