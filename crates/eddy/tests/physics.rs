@@ -613,6 +613,9 @@ fn dfsph_tank() -> Scene<Vec2> {
     let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.4), 1.0 / 40.0, (Vec2::ZERO, Vec2::new(1.0, 1.0)));
     scene.gravity_ramp = 0.5;
     scene.method = eddy::Method::Dfsph(eddy::solver::DfsphOptions::default());
+    if std::env::var("PX").is_ok() {
+        scene.periodic = [true, false, false];
+    }
     if let Ok(mu) = std::env::var("MU") {
         let mut o = Muller2003Options::stable(&scene.parameters().unwrap());
         o.viscosity = mu.parse().unwrap();
