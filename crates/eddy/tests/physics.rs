@@ -619,6 +619,7 @@ fn dfsph_tank() -> Scene<Vec2> {
     if let Ok(mu) = std::env::var("MU") {
         let mut o = Muller2003Options::stable(&scene.parameters().unwrap());
         o.viscosity = mu.parse().unwrap();
+        o.xsph = std::env::var("XS").map_or(o.xsph, |s| s.parse().unwrap());
         scene.solver = SolverChoice::Custom(o);
     }
     scene
@@ -652,7 +653,7 @@ fn hydrostatic_tank_with_dfsph() {
 
 #[test]
 fn dfsph_variants_debug() {
-    for (warm, div) in [(false, false), (true, false), (false, true)] {
+    for (warm, div) in [(true, true), (true, false)] {
         let mut scene = dfsph_tank();
         let mut o = eddy::solver::DfsphOptions::default();
         o.warm_start = warm;

@@ -196,6 +196,9 @@ impl Dfsph {
                 let g = gradient(kernel, d, tiny) * psi[b as usize];
                 sum += g;
                 wall += g;
+                if std::env::var("BSQ").is_ok() {
+                    squares += g.length_squared();
+                }
             }
             // The own velocity change is −Δt κ_i/ρ_i (A + c B) with c the boundary factor.
             let denominator = sum.dot(sum + wall * (boundary_factor() - 1.0)) + squares;
