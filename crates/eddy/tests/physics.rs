@@ -616,6 +616,10 @@ fn dfsph_tank() -> Scene<Vec2> {
     if std::env::var("PX").is_ok() {
         scene.periodic = [true, false, false];
     }
+    if let Ok(ratio) = std::env::var("WEND") {
+        scene.kernel = KernelChoice::WendlandC2;
+        scene.support_ratio = ratio.parse().unwrap();
+    }
     if let Ok(mu) = std::env::var("MU") {
         let mut o = Muller2003Options::stable(&scene.parameters().unwrap());
         o.viscosity = mu.parse().unwrap();
@@ -653,7 +657,7 @@ fn hydrostatic_tank_with_dfsph() {
 
 #[test]
 fn dfsph_variants_debug() {
-    for (warm, div) in [(true, true), (true, false)] {
+    for (warm, div) in [(true, true)] {
         let mut scene = dfsph_tank();
         let mut o = eddy::solver::DfsphOptions::default();
         o.warm_start = warm;

@@ -201,7 +201,8 @@ impl Dfsph {
                 }
             }
             // The own velocity change is −Δt κ_i/ρ_i (A + c B) with c the boundary factor.
-            let denominator = sum.dot(sum + wall * (boundary_factor() - 1.0)) + squares;
+            let c = if std::env::var("AOLD").is_ok() { 1.0 } else { boundary_factor() };
+            let denominator = sum.dot(sum + wall * (c - 1.0)) + squares;
             *alpha = if denominator > 1e-12 { rho[i] / denominator } else { 0.0 };
         });
     }
