@@ -529,6 +529,24 @@ impl NeighborList {
         self.ranges.len()
     }
 
+    /// The hits of block `b` (queries `b·BLOCK ..`), in the order [`NeighborList::span`] indexes.
+    pub fn block(&self, b: usize) -> &[u32] {
+        &self.blocks[b]
+    }
+
+    /// Number of blocks.
+    pub fn block_count(&self) -> usize {
+        self.ranges.len().div_ceil(BLOCK)
+    }
+
+    /// Where query `i`'s neighbours lie in its block (`i / BLOCK`): `start..end`, so that data
+    /// kept per pair can be laid out like the lists.
+    #[inline(always)]
+    pub fn span(&self, i: usize) -> std::ops::Range<usize> {
+        let [start, end] = self.ranges[i];
+        start as usize..end as usize
+    }
+
     /// True when there are no queries.
     pub fn is_empty(&self) -> bool {
         self.len() == 0

@@ -111,7 +111,7 @@ pub struct World<V: Vector> {
     /// DFSPH's pressure solvers (`None`: the Müller 2003 weakly compressible scheme). With
     /// them, `solver` has a zero equation of state and supplies the densities, gravity and
     /// viscosity.
-    pub dfsph: Option<Dfsph>,
+    pub dfsph: Option<Dfsph<V>>,
     /// The last step's size (s), for DFSPH's divergence solver; 0 before the first step.
     last_dt: f32,
     /// Gravity (m/s²).
@@ -535,9 +535,15 @@ impl<V: Vector> World<V> {
         let eps = self.solver.options.xsph;
         // DFSPH: v* = v + Δt a, then the constant-density solver corrects v* before the move.
         let pressure_solved = if let Some(dfsph) = &mut self.dfsph {
-            self.fluid.velocity.par_iter_mut().zip(self.fluid.acceleration.par_iter()).for_each(|(v, &a)| *v += a * dt);
-            let (iterations, error, converged) =
-                dfsph.density(&mut self.fluid, &self.boundary, &self.neighborhoods, &self.images, dt);
+            // XSPH acts on the velocity here, before the solve, so that the move stays
+            // divergence-free.
+            self.fluid
+                .velocity
+                .par_iter_mut()
+                .zip(self.fluid.acceleration.par_iter())
+                .zip(self.xsph.par_iter())
+                .for_each(|((v, &a), &smooth)| *v += a * dt + smooth * eps);
+            let (iterations, error, converged) = dfsph.density(&mut self.fluid, &self.neighborhoods, dt);
             if let Some(report) = solver_report.as_mut() {
                 report.density_iterations = iterations;
                 report.density_error = error;
@@ -580,7 +586,9 @@ impl<V: Vector> World<V> {
                         shift = shift * (cap / length);
                     }
                 }
-                *x += (*v + smooth * eps) * dt + shift;
+                // Under DFSPH the XSPH term is already in v.
+                let smooth = if pressure_solved { V::ZERO } else { smooth * eps };
+                *x += (*v + smooth) * dt + shift;
                 if periodic {
                     *x = images.wrap(*x);
                 }

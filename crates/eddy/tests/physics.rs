@@ -729,3 +729,44 @@ fn dfsph_periodic_debug() {
         eprintln!("step: v {} {:?}", r.max_speed, r.pressure_solver);
     }
 }
+
+#[test]
+fn dfsph_profile_debug() {
+    let mut scene = dfsph_tank();
+    scene.gravity_ramp = 0.0;
+    scene.periodic = [true, false, false];
+    let tol: f32 = std::env::var("TOL").map_or(1e-6, |s| s.parse().unwrap());
+    let iters: u32 = std::env::var("ITERS").map_or(2000, |s| s.parse().unwrap());
+    scene.method = eddy::Method::Dfsph(eddy::solver::DfsphOptions { max_density_error: tol, max_iterations: iters, ..Default::default() });
+    scene.time_step = Some(TimeStep::Fixed(std::env::var("DT").map_or(0.001, |s| s.parse().unwrap())));
+    let mut world = scene.build().unwrap();
+    let steps: usize = std::env::var("STEPS").map_or(1, |s| s.parse().unwrap());
+    for s in 0..steps {
+        let r = world.step().unwrap();
+        let mean = world.fluid.velocity.iter().map(|v| v.length()).sum::<f32>() / world.fluid.len() as f32;
+        let miny = world.fluid.position.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
+        let maxy = world.fluid.position.iter().map(|p| p.y).fold(f32::NEG_INFINITY, f32::max);
+        let vy = world.fluid.velocity.iter().map(|v| v.y).sum::<f32>() / world.fluid.len() as f32;
+        let ps = r.pressure_solver.unwrap();
+        eprintln!("step {s}: vmax {:.4} mean {:.5} vy {vy:+.4} y {miny:.4}..{maxy:.4} rho max {:.4} it {} {:.2e} div {} {:.2e}", r.max_speed, mean, r.max_density_error, ps.density_iterations, ps.density_error, ps.divergence_iterations, ps.divergence_error);
+    }
+    let g = 9.81f32;
+    let rho0 = world.params.rest_density;
+    let mut rows = std::collections::BTreeMap::<i32, (f32, f32, f32, usize)>::new();
+    for i in 0..world.fluid.len() {
+        let y = world.fluid.position[i].y;
+        let e = rows.entry((y / scene_dx()).floor() as i32).or_insert((0.0, 0.0, 0.0, 0));
+        e.0 += world.fluid.pressure[i];
+        e.1 += world.fluid.density[i];
+        e.2 += world.fluid.velocity[i].y;
+        e.3 += 1;
+    }
+    for (row, (p, d, vy, n)) in rows {
+        let y = (row as f32 + 0.5) * scene_dx();
+        let n = n as f32;
+        eprintln!("row {row:3} n {n:3} p/expected {:.4} rho {:.5} vy {:+.2e}", p / n / (rho0 * g * (1.0 - y)), d / n / rho0, vy / n);
+    }
+}
+fn scene_dx() -> f32 {
+    1.0 / 40.0
+}

@@ -1,36 +1,52 @@
 //! Divergence-Free SPH (Bender & Koschier 2015, "Divergence-Free Smoothed Particle
-//! Hydrodynamics", SCA; and the 2017 TVCG version): incompressibility by two pressure solvers
-//! instead of a stiff equation of state, so the time step is limited by the flow speed, not the
-//! speed of sound.
+//! Hydrodynamics", SCA; and the 2017 TVCG version, "Divergence-Free SPH for Incompressible and
+//! Viscous Fluids"): incompressibility from two pressure solvers instead of a stiff equation of
+//! state, so the time step is limited by the flow speed, not by the speed of sound.
 //!
-//! Per step (the loop of Bender & Koschier 2017, Algorithm 1, started at the density pass so
-//! that it shares the neighbour lists of the step):
+//! Notation: g_ij = m ∇W(x_i − x_j) for a fluid neighbour j, g_ib = ψ_b ∇W(x_i − x_b) for a
+//! boundary particle b (Akinci 2012), π_i = p_i/ρ_i² the unknown of both solvers. A pressure
+//! field gives the accelerations
 //!
-//! 1. densities ρ_i (the same summation as the Müller solver, Akinci boundary particles
-//!    included) and the factors α_i = ρ_i / (|Σ_j m ∇W_ij + Σ_b ψ_b ∇W_ib|² + Σ_j |m ∇W_ij|²);
-//! 2. the **divergence-free solver** on the velocities of the last step: with the density's
-//!    rate of change Dρ_i/Dt = Σ_j m (v_i − v_j)·∇W_ij + Σ_b ψ_b (v_i − v_b)·∇W_ib (compression
-//!    only: clamped at 0), κ^v_i = α_i (Dρ_i/Dt)/Δt and
-//!    v_i −= Δt [Σ_j m (κ^v_i/ρ_i + κ^v_j/ρ_j) ∇W_ij + Σ_b ψ_b (κ^v_i/ρ_i) ∇W_ib],
-//!    repeated until the mean of Δt·(Dρ/Dt)/ρ0 is below `max_divergence_error`;
-//! 3. the non-pressure accelerations (gravity, viscosity) and the CFL-limited Δt;
-//! 4. predicted velocities v* = v + Δt a;
-//! 5. the **constant-density solver**: ρ*_i = ρ_i + Δt Σ_j m (v*_i − v*_j)·∇W_ij + boundary
-//!    (compression only: at least ρ0), κ_i = α_i (ρ*_i − ρ0)/Δt², the same velocity update,
-//!    repeated until the mean of (ρ* − ρ0)/ρ0 is below `max_density_error`;
-//! 6. x += Δt v*.
+//! a_i = −Σ_j (π_i + π_j) g_ij − 2 π_i Σ_b g_ib
 //!
-//! Both solvers start from the last step's stiffness (warm start): the accumulated
-//! K_i = Δt² Σκ_i (and Δt Σκ^v_i) of the previous step is applied first, rescaled to the new Δt.
-//! The pressure of the step, p_i = ρ_i Σκ_i, is what the outputs show. Boundary particles mirror
-//! the fluid particle's stiffness (Akinci 2012), so a wall pushes back with its own term only.
+//! (the boundary mirrors the particle's own pressure and density, p_b = p_i, ρ_b = ρ_i, as the
+//! Müller solver's walls do; with the factor 1 of a single-layer Akinci boundary a fluid
+//! particle's own pressure cannot hold it against a thick wall, and the rows next to a floor
+//! decouple into two sub-lattices of which one falls freely — measured), and the density
+//! changes at the rate Dρ_i/Dt = Σ_j (v_i − v_j)·g_ij + Σ_b (v_i − v_b)·g_ib.
+//!
+//! Per step (Bender & Koschier 2017, Algorithm 1, with the density pass of the step first so
+//! both solvers share its neighbour lists):
+//!
+//! 1. densities ρ_i (the Müller solver's summation, boundary included), the pair gradients g
+//!    (kept for the step: the solvers iterate over them many times) and the factors
+//!    α_i = 1 / (S'_i·S_i + Σ_j |g_ij|²), S_i = Σ_j g_ij + Σ_b g_ib, S'_i = Σ_j g_ij + 2 Σ_b g_ib,
+//!    the inverse of the diagonal of the pressure system;
+//! 2. the **divergence-free solver** on the velocities the last step ended with: find π^v ≥ 0
+//!    so that v + Δt a(π^v) has Dρ/Dt ≤ 0 everywhere, by Jacobi iteration
+//!    π^v_i += α_i max(Dρ*_i/Dt, 0)/Δt, until the mean of Δt·max(Dρ*/Dt, 0)/ρ0 is below
+//!    `max_divergence_error`; particles with few neighbours (fewer than 7 in 2D, 20 in 3D:
+//!    splashes) are left out, as in SPlisHSPlasH;
+//! 3. the non-pressure accelerations (gravity, viscosity), the CFL-limited Δt, v* = v + Δt a;
+//! 4. the **constant-density solver**: ρ^adv_i = max(ρ_i + Δt Dρ_i/Dt(v*), ρ0) (a free surface
+//!    is not pulled together), then π_i += α_i max(ρ*_i − ρ0, 0)/Δt² with
+//!    ρ*_i = ρ^adv_i + Δt² Σ_j (a_i − a_j)·g_ij + Δt² a_i·Σ_b g_ib, until the mean of
+//!    max(ρ* − ρ0, 0)/ρ0 is below `max_density_error` (at least two iterations);
+//!    v = v* + Δt a(π);
+//! 5. x += Δt v.
+//!
+//! Warm start (as SPlisHSPlasH does): each solver starts from half the last step's π (stored
+//! as π Δt² and π^v Δt so that it carries across step-size changes), where the particle is
+//! compressed now, and from 0 elsewhere. The pressure the outputs show is p_i = π_i ρ_i².
+//! Sums over particles are taken in fixed chunks, so the iteration counts and the results do
+//! not depend on the number of threads.
 
 use rayon::prelude::*;
 
 use crate::boundary::BoundaryParticles;
 use crate::fluid::Fluid;
 use crate::kernel::{KernelChoice, KernelPair};
-use crate::neighbors::Periodicity;
+use crate::neighbors::{Periodicity, BLOCK};
 use crate::params::Parameters;
 use crate::solver::muller2003::Neighborhoods;
 use crate::vector::Vector;
@@ -38,18 +54,18 @@ use crate::vector::Vector;
 /// The choices of DFSPH.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DfsphOptions {
-    /// Stop the constant-density solver when the mean density error (ρ* − ρ0)/ρ0 is below this
-    /// (Bender & Koschier: 0.01–0.1 %; default 0.05 %).
+    /// Stop the constant-density solver when the mean density error max(ρ* − ρ0, 0)/ρ0 is
+    /// below this (Bender & Koschier: 0.01–0.1 %; default 0.05 %).
     pub max_density_error: f32,
-    /// Stop the divergence-free solver when the mean Δt·(Dρ/Dt)/ρ0 is below this (default
-    /// 0.1 %).
+    /// Stop the divergence-free solver when the mean Δt·max(Dρ/Dt, 0)/ρ0 is below this
+    /// (default 0.1 %).
     pub max_divergence_error: f32,
     /// The most iterations of either solver per step (default 100); a step that reaches it is
     /// reported as not converged.
     pub max_iterations: u32,
     /// Run the divergence-free solver (default true).
     pub divergence_solver: bool,
-    /// Start each solver from the last step's stiffness (default true).
+    /// Start each solver from the last step's pressure (default true).
     pub warm_start: bool,
 }
 
@@ -70,39 +86,52 @@ impl Default for DfsphOptions {
 pub struct SolverReport {
     /// Iterations of the constant-density solver.
     pub density_iterations: u32,
-    /// The mean density error it reached, (ρ* − ρ0)/ρ0.
+    /// The mean density error it reached, max(ρ* − ρ0, 0)/ρ0.
     pub density_error: f32,
     /// Iterations of the divergence-free solver.
     pub divergence_iterations: u32,
-    /// The mean divergence error it reached, Δt·(Dρ/Dt)/ρ0.
+    /// The mean divergence error it reached, Δt·max(Dρ/Dt, 0)/ρ0.
     pub divergence_error: f32,
     /// Both reached their tolerances within the iteration limit.
     pub converged: bool,
 }
 
+/// Particles per chunk of the deterministic sums.
+const CHUNK: usize = 1024;
+
+/// The boundary's weight in the pressure force: p_b = p_i, ρ_b = ρ_i.
+const WALL: f32 = 2.0;
+
 /// The DFSPH pressure solvers with their per-particle state.
 #[derive(Debug, Clone)]
-pub struct Dfsph {
+pub struct Dfsph<V: Vector> {
     /// The options.
     pub options: DfsphOptions,
     kernel: KernelChoice,
     dimension: usize,
     support_radius: f32,
     rest_density: f32,
-    /// α_i of the current step.
+    /// g_ij per fluid pair, laid out like the fluid neighbour lists (a vector per block).
+    gradients: Vec<Vec<V>>,
+    /// Σ_b g_ib per particle.
+    wall: Vec<V>,
+    /// Σ_b v_b·g_ib per particle (moving walls).
+    wall_flux: Vec<f32>,
+    /// α_i.
     alpha: Vec<f32>,
-    /// Per-iteration stiffness κ_i (scratch).
-    kappa: Vec<f32>,
-    /// Warm start: Δt²·Σκ_i of the last density solve, and Δt·Σκ^v_i of the last divergence
-    /// solve, per particle in the current order.
-    pub(crate) warm: Vec<[f32; 2]>,
-    /// Σκ_i of this step (the pressure over ρ_i).
-    total: Vec<f32>,
-    /// Dρ/Dt or ρ* per particle (scratch).
+    /// Fewer neighbours than the divergence solver needs.
+    sparse: Vec<bool>,
+    /// π of the solver at work.
+    pi: Vec<f32>,
+    /// Pressure accelerations a(π) (scratch).
+    accel: Vec<V>,
+    /// ρ^adv (density solver) or Dρ^adv/Dt (divergence solver).
     source: Vec<f32>,
+    /// Warm start: [π Δt², π^v Δt] of the last step, per particle in the current order.
+    pub(crate) warm: Vec<[f32; 2]>,
 }
 
-impl Dfsph {
+impl<V: Vector> Dfsph<V> {
     /// The solvers for the derived `params`.
     pub fn new(params: &Parameters, options: DfsphOptions) -> Self {
         Self {
@@ -111,11 +140,15 @@ impl Dfsph {
             dimension: params.dimension,
             support_radius: params.support_radius,
             rest_density: params.rest_density,
+            gradients: Vec::new(),
+            wall: Vec::new(),
+            wall_flux: Vec::new(),
             alpha: Vec::new(),
-            kappa: Vec::new(),
-            warm: Vec::new(),
-            total: Vec::new(),
+            sparse: Vec::new(),
+            pi: Vec::new(),
+            accel: Vec::new(),
             source: Vec::new(),
+            warm: Vec::new(),
         }
     }
 
@@ -127,10 +160,21 @@ impl Dfsph {
         }
     }
 
-    /// Computes α_i from the densities (after the density pass) and runs the divergence-free
-    /// solver on the current velocities with the last step's Δt (`dt`, 0 on the first step:
-    /// skipped). Returns (iterations, error).
-    pub fn divergence<V: Vector>(
+    /// Bytes held per pair and per particle (for memory reports).
+    pub fn bytes(&self) -> usize {
+        let pairs: usize = self.gradients.iter().map(|b| b.capacity()).sum();
+        pairs * std::mem::size_of::<V>()
+            + self.wall.capacity() * std::mem::size_of::<V>()
+            + self.accel.capacity() * std::mem::size_of::<V>()
+            + (self.wall_flux.capacity() + self.alpha.capacity() + self.pi.capacity() + self.source.capacity()) * 4
+            + self.sparse.capacity()
+            + self.warm.capacity() * 8
+    }
+
+    /// After the density pass: the pair gradients and factors of this step, then the
+    /// divergence-free solver on the current velocities with the last step's Δt (`dt`; 0 on
+    /// the first step, which skips it). Returns (iterations, error, converged).
+    pub fn divergence(
         &mut self,
         fluid: &mut Fluid<V>,
         boundary: &BoundaryParticles<V>,
@@ -140,256 +184,231 @@ impl Dfsph {
     ) -> (u32, f32, bool) {
         crate::with_kernel_pair!(self.kernel, self.support_radius, self.dimension, |k| {
             if images.any() {
-                self.factors::<V, _, true>(&k, fluid, boundary, lists, images);
-                self.divergence_with::<V, _, true>(&k, fluid, boundary, lists, images, dt)
+                self.prepare::<_, true>(&k, fluid, boundary, lists, images);
             } else {
-                self.factors::<V, _, false>(&k, fluid, boundary, lists, images);
-                self.divergence_with::<V, _, false>(&k, fluid, boundary, lists, images, dt)
+                self.prepare::<_, false>(&k, fluid, boundary, lists, images);
             }
-        })
-    }
-
-    /// The constant-density solver on the predicted velocities (`fluid.velocity` = v*), for a
-    /// step of `dt`; sets `fluid.pressure` to ρ_i Σκ_i. Returns (iterations, error, converged).
-    pub fn density<V: Vector>(
-        &mut self,
-        fluid: &mut Fluid<V>,
-        boundary: &BoundaryParticles<V>,
-        lists: &Neighborhoods,
-        images: &Periodicity<V>,
-        dt: f32,
-    ) -> (u32, f32, bool) {
-        crate::with_kernel_pair!(self.kernel, self.support_radius, self.dimension, |k| {
-            if images.any() {
-                self.density_with::<V, _, true>(&k, fluid, boundary, lists, images, dt)
-            } else {
-                self.density_with::<V, _, false>(&k, fluid, boundary, lists, images, dt)
-            }
-        })
-    }
-
-    fn factors<V: Vector, K: KernelPair, const PERIODIC: bool>(
-        &mut self,
-        kernel: &K,
-        fluid: &Fluid<V>,
-        boundary: &BoundaryParticles<V>,
-        lists: &Neighborhoods,
-        images: &Periodicity<V>,
-    ) {
-        let (x, rho, m) = (&fluid.position, &fluid.density, fluid.mass);
-        let (bx, psi) = (&boundary.position, &boundary.psi);
-        let tiny = 1e-9 * self.support_radius;
-        self.alpha.resize(fluid.len(), 0.0);
-        self.alpha.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, alpha)| {
-            let xi = x[i];
-            let mut sum = V::ZERO;
-            let mut wall = V::ZERO;
-            let mut squares = 0.0f32;
-            for &j in lists.fluid.of(i) {
-                let d = difference::<V, PERIODIC>(images, xi, x[j as usize]);
-                let g = gradient(kernel, d, tiny) * m;
-                sum += g;
-                squares += g.length_squared();
-            }
-            for &b in lists.boundary.of(i) {
-                let d = difference::<V, PERIODIC>(images, xi, bx[b as usize]);
-                let g = gradient(kernel, d, tiny) * psi[b as usize];
-                sum += g;
-                wall += g;
-                if std::env::var("BSQ").is_ok() {
-                    squares += g.length_squared();
-                }
-            }
-            // The own velocity change is −Δt κ_i/ρ_i (A + c B) with c the boundary factor.
-            let c = if std::env::var("AOLD").is_ok() { 1.0 } else { boundary_factor() };
-            let denominator = sum.dot(sum + wall * (c - 1.0)) + squares;
-            *alpha = if denominator > 1e-12 { rho[i] / denominator } else { 0.0 };
         });
-    }
-
-    /// Σ_j m (v_i − v_j)·∇W_ij + Σ_b ψ_b (v_i − v_b)·∇W_ib for every particle, into `source`.
-    fn rate<V: Vector, K: KernelPair, const PERIODIC: bool>(
-        &mut self,
-        kernel: &K,
-        fluid: &Fluid<V>,
-        boundary: &BoundaryParticles<V>,
-        lists: &Neighborhoods,
-        images: &Periodicity<V>,
-    ) {
-        let (x, v, m) = (&fluid.position, &fluid.velocity, fluid.mass);
-        let (bx, psi, bv) = (&boundary.position, &boundary.psi, &boundary.velocity);
-        let tiny = 1e-9 * self.support_radius;
-        self.source.resize(fluid.len(), 0.0);
-        self.source.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, rate)| {
-            let (xi, vi) = (x[i], v[i]);
-            let mut sum = 0.0f32;
-            for &j in lists.fluid.of(i) {
-                let j = j as usize;
-                let d = difference::<V, PERIODIC>(images, xi, x[j]);
-                sum += m * (vi - v[j]).dot(gradient(kernel, d, tiny));
-            }
-            for &b in lists.boundary.of(i) {
-                let b = b as usize;
-                let d = difference::<V, PERIODIC>(images, xi, bx[b]);
-                sum += psi[b] * (vi - bv[b]).dot(gradient(kernel, d, tiny));
-            }
-            *rate = sum;
-        });
-    }
-
-    /// v_i −= Σ_j m (k_i/ρ_i + k_j/ρ_j) ∇W_ij + Σ_b ψ_b (k_i/ρ_i) ∇W_ib with k = `scale`·κ.
-    #[allow(clippy::too_many_arguments)]
-    fn apply<V: Vector, K: KernelPair, const PERIODIC: bool>(
-        kernel: &K,
-        kappa: &[f32],
-        scale: f32,
-        fluid: &mut Fluid<V>,
-        boundary: &BoundaryParticles<V>,
-        lists: &Neighborhoods,
-        images: &Periodicity<V>,
-        tiny: f32,
-    ) {
-        let (x, rho, m) = (&fluid.position, &fluid.density, fluid.mass);
-        let (bx, psi) = (&boundary.position, &boundary.psi);
-        fluid.velocity.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, vi)| {
-            let xi = x[i];
-            let own = kappa[i] / rho[i];
-            let mut change = V::ZERO;
-            for &j in lists.fluid.of(i) {
-                let j = j as usize;
-                let d = difference::<V, PERIODIC>(images, xi, x[j]);
-                change += gradient(kernel, d, tiny) * (m * (own + kappa[j] / rho[j]));
-            }
-            for &b in lists.boundary.of(i) {
-                let b = b as usize;
-                let d = difference::<V, PERIODIC>(images, xi, bx[b]);
-                change += gradient(kernel, d, tiny) * (psi[b] * own * boundary_factor());
-            }
-            *vi -= change * scale;
-        });
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn divergence_with<V: Vector, K: KernelPair, const PERIODIC: bool>(
-        &mut self,
-        kernel: &K,
-        fluid: &mut Fluid<V>,
-        boundary: &BoundaryParticles<V>,
-        lists: &Neighborhoods,
-        images: &Periodicity<V>,
-        dt: f32,
-    ) -> (u32, f32, bool) {
         let n = fluid.len();
-        let tiny = 1e-9 * self.support_radius;
         if self.warm.len() != n {
             self.warm.clear();
             self.warm.resize(n, [0.0; 2]);
         }
         if !self.options.divergence_solver || dt <= 0.0 {
+            for w in &mut self.warm {
+                w[1] = 0.0;
+            }
             return (0, 0.0, true);
         }
         let rest = self.rest_density;
-        self.kappa.resize(n, 0.0);
-        self.total.clear();
-        self.total.resize(n, 0.0);
-        if self.options.warm_start {
-            // Σκ^v of the last step.
-            for ((k, w), t) in self.kappa.iter_mut().zip(&self.warm).zip(&mut self.total) {
-                *k = warm_factor() * w[1];
-                *t = *k;
-            }
-            Self::apply::<V, K, PERIODIC>(kernel, &self.kappa, dt, fluid, boundary, lists, images, tiny);
-        }
-        let mut iterations = 0;
-        let mut error;
-        loop {
-            self.rate::<V, K, PERIODIC>(kernel, fluid, boundary, lists, images);
-            // The error counts compression only.
-            let sum: f64 = self.source.par_iter().map(|&r| r.max(0.0) as f64).sum();
-            error = (sum / n as f64) as f32 * dt / rest;
-            if (error <= self.options.max_divergence_error && iterations >= 1) || iterations >= self.options.max_iterations {
-                break;
-            }
-            let alpha = &self.alpha;
-            self.kappa.par_iter_mut().zip(&self.source).zip(alpha).zip(&mut self.total).for_each(|(((k, &rate), &a), t)| {
-                // The accumulated stiffness stays ≥ 0 (no suction), an increment may be negative.
-                let next = *t + relax() * a * rate.max(0.0) / dt;
-                *k = next - *t;
-                *t = next;
-            });
-            Self::apply::<V, K, PERIODIC>(kernel, &self.kappa, dt, fluid, boundary, lists, images, tiny);
-            iterations += 1;
-        }
+        // Dρ/Dt of the current velocities, compression only, none for sparse particles.
+        self.rate(fluid, lists);
         let warm_start = self.options.warm_start;
-        for (w, &t) in self.warm.iter_mut().zip(&self.total) {
-            w[1] = if warm_start { t } else { 0.0 };
+        self.pi.resize(n, 0.0);
+        self.source.par_iter_mut().zip(&mut self.pi).zip(&self.sparse).zip(&self.warm).for_each(
+            |(((s, pi), &sparse), w)| {
+                *s = if sparse { 0.0 } else { s.max(0.0) };
+                *pi = if warm_start && *s > 0.0 { warm_factor() * w[1] / dt } else { 0.0 };
+            },
+        );
+        let tolerance = self.options.max_divergence_error;
+        let (iterations, error) =
+            self.solve(fluid, lists, dt, dt, |change, rate| (rate + change).max(0.0) * dt / rest, tolerance, 1);
+        self.apply(fluid, lists, dt);
+        for (w, &pi) in self.warm.iter_mut().zip(&self.pi) {
+            w[1] = if warm_start { pi * dt } else { 0.0 };
         }
-        (iterations, error, error <= self.options.max_divergence_error)
+        (iterations, error, error <= tolerance)
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn density_with<V: Vector, K: KernelPair, const PERIODIC: bool>(
+    /// The constant-density solver on the predicted velocities (`fluid.velocity` = v*) for a
+    /// step of `dt`; sets `fluid.pressure` to π_i ρ_i². Returns (iterations, error, converged).
+    pub fn density(&mut self, fluid: &mut Fluid<V>, lists: &Neighborhoods, dt: f32) -> (u32, f32, bool) {
+        let n = fluid.len();
+        let rest = self.rest_density;
+        self.rate(fluid, lists);
+        let warm_start = self.options.warm_start;
+        self.pi.resize(n, 0.0);
+        self.source.par_iter_mut().zip(&mut self.pi).zip(&fluid.density).zip(&self.warm).for_each(
+            |(((s, pi), &rho), w)| {
+                let advected = rho + dt * *s;
+                *pi = if warm_start && advected > rest { warm_factor() * w[0] / (dt * dt) } else { 0.0 };
+                *s = advected.max(rest);
+            },
+        );
+        let tolerance = self.options.max_density_error;
+        let dt2 = dt * dt;
+        let (iterations, error) =
+            self.solve(fluid, lists, dt, dt2, |change, adv| (adv + change - rest).max(0.0) / rest, tolerance, 2);
+        self.apply(fluid, lists, dt);
+        for (w, &pi) in self.warm.iter_mut().zip(&self.pi) {
+            w[0] = if warm_start { pi * dt2 } else { 0.0 };
+        }
+        fluid.pressure.par_iter_mut().zip(&fluid.density).zip(&self.pi).for_each(|((p, &rho), &pi)| *p = pi * rho * rho);
+        (iterations, error, error <= tolerance)
+    }
+
+    /// The pair gradients, Σ_b g_ib, Σ_b v_b·g_ib, α_i and the sparse flags of this step.
+    fn prepare<K: KernelPair, const PERIODIC: bool>(
         &mut self,
         kernel: &K,
-        fluid: &mut Fluid<V>,
+        fluid: &Fluid<V>,
         boundary: &BoundaryParticles<V>,
         lists: &Neighborhoods,
         images: &Periodicity<V>,
-        dt: f32,
-    ) -> (u32, f32, bool) {
+    ) {
         let n = fluid.len();
+        let (x, m) = (&fluid.position, fluid.mass);
+        let (bx, psi, bv) = (&boundary.position, &boundary.psi, &boundary.velocity);
+        let h2 = self.support_radius * self.support_radius;
         let tiny = 1e-9 * self.support_radius;
-        let rest = self.rest_density;
-        let dt2 = dt * dt;
-        self.kappa.resize(n, 0.0);
-        self.total.clear();
-        self.total.resize(n, 0.0);
-        if self.options.warm_start {
-            // Half the last step's Σκ, where the fluid is compressed now (as SPlisHSPlasH does).
-            self.rate::<V, K, PERIODIC>(kernel, fluid, boundary, lists, images);
-            let rho = &fluid.density;
-            for ((((k, w), t), &r), &d) in self.kappa.iter_mut().zip(&self.warm).zip(&mut self.total).zip(&self.source).zip(rho) {
-                *k = if d + dt * r > rest { warm_factor() * w[0] } else { 0.0 };
-                *t = *k;
-            }
-            Self::apply::<V, K, PERIODIC>(kernel, &self.kappa, dt, fluid, boundary, lists, images, tiny);
-        }
-        let mut iterations = 0;
-        let mut error;
-        loop {
-            self.rate::<V, K, PERIODIC>(kernel, fluid, boundary, lists, images);
-            let rho = &fluid.density;
-            let sum: f64 = self
-                .source
-                .par_iter_mut()
-                .zip(rho)
-                .map(|(r, &rho)| {
-                    // The predicted density; the error counts compression only.
-                    *r = rho + dt * *r;
-                    (*r - rest).max(0.0) as f64
-                })
-                .sum();
-            error = (sum / n as f64) as f32 / rest;
-            if std::env::var("DBG").is_ok() { eprintln!("  it {iterations} error {error:.3e} max {:.3e}", self.source.iter().cloned().fold(0.0f32, f32::max) / rest - 1.0); }
-            if (error <= self.options.max_density_error && iterations >= 2) || iterations >= self.options.max_iterations {
-                break;
-            }
-            let alpha = &self.alpha;
-            self.kappa.par_iter_mut().zip(&self.source).zip(alpha).zip(&mut self.total).for_each(|(((k, &predicted), &a), t)| {
-                // The accumulated stiffness (the pressure) stays ≥ 0, an increment may be negative.
-                let next = *t + relax() * a * (predicted - rest).max(0.0) / dt2;
-                *k = next - *t;
-                *t = next;
+        let needed = if self.dimension == 2 { 7 } else { 20 };
+        let blocks = lists.fluid.block_count();
+        self.gradients.resize_with(blocks, Vec::new);
+        self.gradients.truncate(blocks);
+        self.wall.resize(n, V::ZERO);
+        self.wall_flux.resize(n, 0.0);
+        self.alpha.resize(n, 0.0);
+        self.sparse.resize(n, false);
+        self.gradients
+            .par_iter_mut()
+            .zip(self.wall.par_chunks_mut(BLOCK))
+            .zip(self.wall_flux.par_chunks_mut(BLOCK))
+            .zip(self.alpha.par_chunks_mut(BLOCK))
+            .zip(self.sparse.par_chunks_mut(BLOCK))
+            .enumerate()
+            .for_each(|(block, ((((grads, wall), flux), alpha), sparse))| {
+                grads.clear();
+                grads.resize(lists.fluid.block(block).len(), V::ZERO);
+                for k in 0..wall.len() {
+                    let i = block * BLOCK + k;
+                    let xi = x[i];
+                    let mut fluid_sum = V::ZERO;
+                    let mut squares = 0.0f32;
+                    let mut count = 0usize;
+                    let span = lists.fluid.span(i);
+                    for (&j, g) in lists.fluid.of(i).iter().zip(&mut grads[span]) {
+                        let d = difference::<V, PERIODIC>(images, xi, x[j as usize]);
+                        let r2 = d.length_squared();
+                        count += usize::from(r2 < h2);
+                        *g = gradient(kernel, d, tiny) * m;
+                        fluid_sum += *g;
+                        squares += g.length_squared();
+                    }
+                    let mut wall_sum = V::ZERO;
+                    let mut wall_flux = 0.0f32;
+                    for &b in lists.boundary.of(i) {
+                        let b = b as usize;
+                        let d = difference::<V, PERIODIC>(images, xi, bx[b]);
+                        count += usize::from(d.length_squared() < h2);
+                        let g = gradient(kernel, d, tiny) * psi[b];
+                        wall_sum += g;
+                        wall_flux += bv[b].dot(g);
+                    }
+                    let total = fluid_sum + wall_sum;
+                    let denominator = (fluid_sum + wall_sum * WALL).dot(total) + squares;
+                    alpha[k] = if denominator > 1e-30 { 1.0 / denominator } else { 0.0 };
+                    wall[k] = wall_sum;
+                    flux[k] = wall_flux;
+                    sparse[k] = count < needed;
+                }
             });
-            Self::apply::<V, K, PERIODIC>(kernel, &self.kappa, dt, fluid, boundary, lists, images, tiny);
+    }
+
+    /// Dρ/Dt of the current velocities into `source`.
+    fn rate(&mut self, fluid: &Fluid<V>, lists: &Neighborhoods) {
+        let v = &fluid.velocity;
+        let (gradients, wall, flux) = (&self.gradients, &self.wall, &self.wall_flux);
+        self.source.resize(fluid.len(), 0.0);
+        self.source.par_chunks_mut(BLOCK).enumerate().for_each(|(block, out)| {
+            let grads = &gradients[block];
+            for (k, rate) in out.iter_mut().enumerate() {
+                let i = block * BLOCK + k;
+                let vi = v[i];
+                let mut sum = vi.dot(wall[i]) - flux[i];
+                for (&j, g) in lists.fluid.of(i).iter().zip(&grads[lists.fluid.span(i)]) {
+                    sum += (vi - v[j as usize]).dot(*g);
+                }
+                *rate = sum;
+            }
+        });
+    }
+
+    /// a(π) into `accel`.
+    fn accelerations(&mut self, lists: &Neighborhoods) {
+        let (gradients, wall, pi) = (&self.gradients, &self.wall, &self.pi);
+        self.accel.resize(pi.len(), V::ZERO);
+        self.accel.par_chunks_mut(BLOCK).enumerate().for_each(|(block, out)| {
+            let grads = &gradients[block];
+            for (k, a) in out.iter_mut().enumerate() {
+                let i = block * BLOCK + k;
+                let own = pi[i];
+                let mut sum = wall[i] * (WALL * own);
+                for (&j, g) in lists.fluid.of(i).iter().zip(&grads[lists.fluid.span(i)]) {
+                    sum += *g * (own + pi[j as usize]);
+                }
+                *a = -sum;
+            }
+        });
+    }
+
+    /// Jacobi iterations on π: each computes a(π), the change it makes to the source over the
+    /// step, c_i = `scale`·(Σ_j (a_i − a_j)·g_ij + a_i·Σ_b g_ib) (`scale` = Δt for the
+    /// divergence solver, Δt² for the density solver), the dimensionless error
+    /// e_i = `error`(c_i, source_i) and π_i += α_i e_i ρ0/Δt², until the mean error is below
+    /// `tolerance` after at least `min_iterations`. Returns (iterations, mean error).
+    #[allow(clippy::too_many_arguments)]
+    fn solve(
+        &mut self,
+        fluid: &Fluid<V>,
+        lists: &Neighborhoods,
+        dt: f32,
+        scale: f32,
+        error: impl Fn(f32, f32) -> f32 + Sync,
+        tolerance: f32,
+        min_iterations: u32,
+    ) -> (u32, f32) {
+        let n = fluid.len();
+        let rest = self.rest_density;
+        let gain = rest / (dt * dt) * std::env::var("OMEGA").map_or(1.0, |s| s.parse::<f32>().unwrap());
+        let mut iterations = 0;
+        loop {
+            self.accelerations(lists);
+            let (gradients, wall, accel, alpha, source) = (&self.gradients, &self.wall, &self.accel, &self.alpha, &self.source);
+            // Chunks of CHUNK (a multiple of BLOCK) particles: a fixed summation order.
+            let sums: Vec<f64> = self
+                .pi
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .map(|(chunk, pis)| {
+                    let mut sum = 0.0f64;
+                    for (k, pi) in pis.iter_mut().enumerate() {
+                        let i = chunk * CHUNK + k;
+                        let grads = &gradients[i / BLOCK];
+                        let ai = accel[i];
+                        let mut change = ai.dot(wall[i]);
+                        for (&j, g) in lists.fluid.of(i).iter().zip(&grads[lists.fluid.span(i)]) {
+                            change += (ai - accel[j as usize]).dot(*g);
+                        }
+                        let e = error(scale * change, source[i]);
+                        *pi += alpha[i] * e * gain;
+                        sum += e as f64;
+                    }
+                    sum
+                })
+                .collect();
+            let mean = (sums.iter().sum::<f64>() / n.max(1) as f64) as f32;
             iterations += 1;
+            if (mean <= tolerance && iterations >= min_iterations) || iterations >= self.options.max_iterations {
+                return (iterations, mean);
+            }
         }
-        let warm_start = self.options.warm_start;
-        for (w, &t) in self.warm.iter_mut().zip(&self.total) {
-            w[0] = if warm_start { t } else { 0.0 };
-        }
-        fluid.pressure.par_iter_mut().zip(&fluid.density).zip(&self.total).for_each(|((p, &rho), &t)| *p = rho * t);
-        (iterations, error, error <= self.options.max_density_error)
+    }
+
+    /// v += Δt a(π).
+    fn apply(&mut self, fluid: &mut Fluid<V>, lists: &Neighborhoods, dt: f32) {
+        self.accelerations(lists);
+        fluid.velocity.par_iter_mut().zip(&self.accel).for_each(|(v, &a)| *v += a * dt);
     }
 }
 
@@ -408,6 +427,6 @@ fn gradient<V: Vector, K: KernelPair>(kernel: &K, d: V, tiny: f32) -> V {
     let r = d.length();
     d * kernel.gradient_factor(r, 1.0 / r.max(tiny))
 }
-fn relax() -> f32 { std::env::var("RELAX").map_or(1.0, |s| s.parse().unwrap()) }
-fn boundary_factor() -> f32 { std::env::var("BF").map_or(1.0, |s| s.parse().unwrap()) }
-fn warm_factor() -> f32 { std::env::var("WF").map_or(1.0, |s| s.parse().unwrap()) }
+fn warm_factor() -> f32 {
+    std::env::var("WARM").map_or(0.5, |s| s.parse().unwrap())
+}
