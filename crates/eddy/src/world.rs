@@ -358,7 +358,7 @@ impl<V: Vector> World<V> {
             reference: self.reference.clone(),
             solver_state: match &self.dfsph {
                 Some(dfsph) => {
-                    let mut state = vec![self.last_dt];
+                    let mut state = vec![self.last_dt, dfsph.step_cap];
                     state.extend(dfsph.warm.iter().flatten());
                     state
                 }
@@ -386,16 +386,18 @@ impl<V: Vector> World<V> {
             });
         }
         if let Some(dfsph) = &mut self.dfsph {
-            // [last Δt, then the warm-start pairs per particle]; an empty state starts cold.
+            // [last Δt, the step cap, then the warm-start pairs per particle]; an empty state
+            // starts cold.
             let values = &state.solver_state;
-            if values.len() == 1 + 2 * n {
+            if values.len() == 2 + 2 * n {
                 self.last_dt = values[0];
-                dfsph.warm = values[1..].chunks_exact(2).map(|c| [c[0], c[1]]).collect();
+                dfsph.step_cap = values[1];
+                dfsph.warm = values[2..].chunks_exact(2).map(|c| [c[0], c[1]]).collect();
             } else if !values.is_empty() {
                 return Err(crate::error::SetupError::InvalidParameter {
                     field: "checkpoint",
                     value: values.len() as f32,
-                    allowed: "the DFSPH state of the same particles (1 + 2 per particle values)",
+                    allowed: "the DFSPH state of the same particles (2 + 2 per particle values)",
                 });
             }
         }
@@ -529,7 +531,11 @@ impl<V: Vector> World<V> {
                         hint: BLOW_UP_HINT,
                     });
                 }
-                bound.min(max)
+                match &self.dfsph {
+                    // DFSPH: also the cap its solvers' iteration counts steer.
+                    Some(dfsph) => bound.min(max).min(dfsph.step_cap.max(min)),
+                    None => bound.min(max),
+                }
             }
         };
         let eps = self.solver.options.xsph;
@@ -548,6 +554,9 @@ impl<V: Vector> World<V> {
                 report.density_iterations = iterations;
                 report.density_error = error;
                 report.converged &= converged;
+                if let TimeStep::Adaptive { max, .. } = self.time_step {
+                    dfsph.steer(report, dt, max);
+                }
             }
             true
         } else {

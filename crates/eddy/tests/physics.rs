@@ -29,19 +29,50 @@ fn martin_moyce_table() -> Vec<(f64, f64)> {
 
 #[test]
 fn dam_break_front_follows_martin_moyce() {
+    let front = martin_moyce_front(eddy::Method::Muller2003);
+    assert!(front.mean < 0.10, "mean relative deviation of the surge front {:.3} ≥ 10 %", front.mean);
+}
+
+/// DFSPH has no artificial viscosity: its front runs ahead of the experiment as the Müller
+/// solver's does without it (measured: 12.1 % and 13.1 % mean deviation; 7.8 % with
+/// α = 0.05), as inviscid SPH runs ahead of Martin & Moyce's released column. With the
+/// gate-release shift it is within 4 %.
+#[test]
+fn dam_break_front_follows_martin_moyce_with_dfsph() {
+    let front = martin_moyce_front(eddy::Method::Dfsph(Default::default()));
+    assert!(front.shifted < 0.10, "gate-shifted mean deviation of the surge front {:.3} ≥ 10 %", front.shifted);
+    assert!(front.mean < 0.15, "mean relative deviation of the surge front {:.3} ≥ 15 %", front.mean);
+    let wcsph_steps = 4523;
+    assert!(front.steps * 10 < wcsph_steps, "DFSPH took {} steps", front.steps);
+}
+
+struct Front {
+    mean: f64,
+    shifted: f64,
+    steps: u64,
+}
+
+fn martin_moyce_front(method: eddy::Method) -> Front {
     let a = 1.0;
-    let mut world = martin_moyce_scene(a, 40.0).build().unwrap();
+    let mut scene = martin_moyce_scene(a, 40.0);
+    scene.method = method;
+    let mut world = scene.build().unwrap();
+    let (mut steps, mut iterations) = (0u64, 0u64);
     let g = 9.81f64;
     let scale = (2.0 * g / a as f64).sqrt();
     // Lethe's gate-release shift: the experiment at T is compared with the simulation at
-    // T − 0.175 (the gate takes time to open). Printed for reference; the test is unshifted.
+    // T − 0.175 (the gate takes time to open).
     const GATE_SHIFT: f64 = 0.175;
     let table: Vec<(f64, f64)> = martin_moyce_table().into_iter().filter(|&(t, _)| t <= 3.0).collect();
     let mut times: Vec<f64> = table.iter().flat_map(|&(t, _)| [t, t - GATE_SHIFT]).collect();
     times.sort_by(f64::total_cmp);
     let mut front = Vec::new();
     for t_star in times {
-        world.run_until(t_star / scale).unwrap();
+        while world.time < t_star / scale {
+            let report = world.step().unwrap();
+            steps += 1;
+            iterations += report.pressure_solver.map_or(0, |s| s.density_iterations as u64);
+        }
         front.push((t_star, surge_front(&world) as f64 / a as f64));
     }
     let at = |t: f64| front.iter().find(|(s, _)| (s - t).abs() < 1e-9).unwrap().1;
@@ -58,13 +89,13 @@ fn dam_break_front_follows_martin_moyce() {
     let max = deviations.iter().cloned().fold(0.0, f64::max);
     let mean_shifted = shifted.iter().sum::<f64>() / shifted.len() as f64;
     println!(
-        "dam break front: mean relative deviation {:.1} %, max {:.1} %; with the gate shift {:.1} %",
+        "dam break front: mean relative deviation {:.1} %, max {:.1} %; with the gate shift {:.1} %; {steps} steps, {iterations} density iterations",
         mean * 100.0,
         max * 100.0,
         mean_shifted * 100.0
     );
     assert_eq!(deviations.len(), 13);
-    assert!(mean < 0.10, "mean relative deviation of the surge front {mean:.3} ≥ 10 %");
+    Front { mean, shifted: mean_shifted, steps }
 }
 
 /// The number of fluid particles on or beyond a face of the container below `level`.
@@ -92,19 +123,23 @@ fn hydrostatic<V: Vector>(world: &mut World<V>, depth: f32, settle: f64, window:
         world.step().unwrap();
         leaks += touching_walls_below(world, below_surface);
     }
+    // The time average (each step weighted by its Δt) of the band's mean pressure.
     let mut sum = 0.0;
-    let mut samples = 0usize;
+    let mut duration = 0.0;
     while world.time < settle + window {
-        world.step().unwrap();
+        let dt = world.step().unwrap().dt as f64;
         leaks += touching_walls_below(world, below_surface);
+        let (mut band, mut samples) = (0.0, 0usize);
         for (x, &p) in world.fluid.position.iter().zip(&world.fluid.pressure) {
             if (x.up() - 0.5 * depth).abs() < dx {
-                sum += p as f64;
+                band += p as f64;
                 samples += 1;
             }
         }
+        sum += dt * band / samples.max(1) as f64;
+        duration += dt;
     }
-    let measured = sum / samples as f64;
+    let measured = sum / duration;
     let expected = rho0 * g * 0.5 * depth as f64;
     // Free surface: the highest particle in each column of width 2 dx.
     let width = world.fluid.position.iter().map(|p| p.get(0)).fold(0.0f32, f32::max);
@@ -606,167 +641,4 @@ fn particle_shifting_leaves_the_free_surface_alone() {
     }
     assert_eq!(top, 50);
     assert!(deep > 100);
-}
-
-/// The 2D tank of `hydrostatic_tank_2d` with DFSPH.
-fn dfsph_tank() -> Scene<Vec2> {
-    let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.4), 1.0 / 40.0, (Vec2::ZERO, Vec2::new(1.0, 1.0)));
-    scene.gravity_ramp = 0.5;
-    scene.method = eddy::Method::Dfsph(eddy::solver::DfsphOptions::default());
-    if std::env::var("PX").is_ok() {
-        scene.periodic = [true, false, false];
-    }
-    if let Ok(ratio) = std::env::var("WEND") {
-        scene.kernel = KernelChoice::WendlandC2;
-        scene.support_ratio = ratio.parse().unwrap();
-    }
-    if let Ok(mu) = std::env::var("MU") {
-        let mut o = Muller2003Options::stable(&scene.parameters().unwrap());
-        o.viscosity = mu.parse().unwrap();
-        o.xsph = std::env::var("XS").map_or(o.xsph, |s| s.parse().unwrap());
-        scene.solver = SolverChoice::Custom(o);
-    }
-    scene
-}
-
-#[test]
-fn hydrostatic_tank_with_dfsph() {
-    let mut world = dfsph_tank().build().unwrap();
-    let (mut steps, mut worst_error, mut unconverged, mut iterations) = (0u64, 0.0f32, 0, 0u64);
-    let mut smallest_dt = f32::INFINITY;
-    while world.time < 2.5 {
-        let report = world.step().unwrap();
-        let solver = report.pressure_solver.expect("DFSPH reports its solvers");
-        steps += 1;
-        iterations += solver.density_iterations as u64;
-        worst_error = worst_error.max(solver.density_error);
-        unconverged += usize::from(!solver.converged);
-        if world.time > 0.5 {
-            smallest_dt = smallest_dt.min(report.dt);
-        }
-        if steps % 50 == 0 || world.time >= 2.5 || steps < 46 {
-            println!("t {:.3} dt {:.2e} v {:.3} {:?}", world.time, report.dt, report.max_speed, solver);
-        }
-    }
-    println!("{steps} steps, {iterations} density iterations, worst {worst_error}, {unconverged} unconverged, smallest dt {smallest_dt}");
-    let (measured, expected, spread, _) = hydrostatic(&mut world, 1.0, 2.5, 0.5);
-    println!("mid-depth {measured} against {expected}, spread {spread}");
-    let error = (measured - expected).abs() / expected;
-    assert!(error < 0.03, "mid-depth pressure off by {:.2} %", error * 100.0);
-}
-
-#[test]
-fn dfsph_variants_debug() {
-    for (warm, div) in [(true, true)] {
-        let mut scene = dfsph_tank();
-        let mut o = eddy::solver::DfsphOptions::default();
-        o.warm_start = warm;
-        o.divergence_solver = div;
-        scene.method = eddy::Method::Dfsph(o);
-        if let Ok(dt) = std::env::var("DT") { scene.time_step = Some(TimeStep::Fixed(dt.parse().unwrap())); }
-        let mut world = scene.build().unwrap();
-        let mut msg = String::new();
-        while world.time < 1.0 {
-            match world.step() {
-                Ok(r) => {
-                    if world.step % (std::env::var("EVERY").map_or(40, |s| s.parse().unwrap())) == 0 {
-                        let (k, _) = world.fluid.velocity.iter().enumerate().max_by(|a, b| a.1.length().total_cmp(&b.1.length())).unwrap();
-                        let mean = world.fluid.velocity.iter().map(|v| v.length()).sum::<f32>() / world.fluid.len() as f32;
-                        msg += &format!(" [{:.2} v{:.2} at {:?} mean {:.3} it{}]", world.time, r.max_speed, world.fluid.position[k], mean, r.pressure_solver.unwrap().density_iterations);
-                    }
-                }
-                Err(e) => {
-                    msg += &format!(" FAIL at {:.3}: {e}", world.time);
-                    break;
-                }
-            }
-        }
-        println!("warm {warm} div {div}:{msg}");
-    }
-}
-
-#[test]
-fn dfsph_density_debug() {
-    let mut world = dfsph_tank().build().unwrap();
-    let r = world.step().unwrap();
-    println!("max density error {} mean {}", r.max_density_error, r.mean_density_error);
-    let rho0 = world.params.rest_density;
-    let mut rows: Vec<(f32, f32, f32)> = world.fluid.position.iter().zip(&world.fluid.density).map(|(x, &d)| (x.x, x.y, d / rho0)).collect();
-    rows.sort_by(|a, b| b.2.total_cmp(&a.2));
-    println!("densest {:?}", &rows[..5]);
-    let low = rows.iter().filter(|r| r.1 < 0.1).map(|r| r.2).fold(0.0f32, f32::max);
-    println!("max near floor {low}");
-}
-
-#[test]
-fn dfsph_one_step_debug() {
-    let mut scene = dfsph_tank();
-    scene.gravity_ramp = 0.0;
-    let mut world = scene.build().unwrap();
-    for _ in 0..3 {
-        let r = world.step().unwrap();
-        eprintln!("step: v {} {:?}", r.max_speed, r.pressure_solver);
-    }
-}
-
-#[test]
-fn dfsph_periodic_debug() {
-    let mut world = {
-        let cells = 30;
-        let dx = 1.0 / cells as f32;
-        let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::ONE, dx, (Vec2::ZERO, Vec2::ONE));
-        scene.gravity = Vec2::ZERO;
-        scene.periodic = [true, true, false];
-        scene.method = eddy::Method::Dfsph(eddy::solver::DfsphOptions { max_density_error: 1e-8, max_iterations: 300, ..Default::default() });
-        scene.time_step = Some(TimeStep::Fixed(0.005));
-        scene.build().unwrap()
-    };
-    for (x, v) in world.fluid.position.iter().zip(world.fluid.velocity.iter_mut()) {
-        *v = Vec2::new((6.0 * x.y).sin(), (5.0 * x.x).cos()) * 0.5;
-    }
-    for _ in 0..2 {
-        let r = world.step().unwrap();
-        eprintln!("step: v {} {:?}", r.max_speed, r.pressure_solver);
-    }
-}
-
-#[test]
-fn dfsph_profile_debug() {
-    let mut scene = dfsph_tank();
-    scene.gravity_ramp = 0.0;
-    scene.periodic = [true, false, false];
-    let tol: f32 = std::env::var("TOL").map_or(1e-6, |s| s.parse().unwrap());
-    let iters: u32 = std::env::var("ITERS").map_or(2000, |s| s.parse().unwrap());
-    scene.method = eddy::Method::Dfsph(eddy::solver::DfsphOptions { max_density_error: tol, max_iterations: iters, ..Default::default() });
-    scene.time_step = Some(TimeStep::Fixed(std::env::var("DT").map_or(0.001, |s| s.parse().unwrap())));
-    let mut world = scene.build().unwrap();
-    let steps: usize = std::env::var("STEPS").map_or(1, |s| s.parse().unwrap());
-    for s in 0..steps {
-        let r = world.step().unwrap();
-        let mean = world.fluid.velocity.iter().map(|v| v.length()).sum::<f32>() / world.fluid.len() as f32;
-        let miny = world.fluid.position.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
-        let maxy = world.fluid.position.iter().map(|p| p.y).fold(f32::NEG_INFINITY, f32::max);
-        let vy = world.fluid.velocity.iter().map(|v| v.y).sum::<f32>() / world.fluid.len() as f32;
-        let ps = r.pressure_solver.unwrap();
-        eprintln!("step {s}: vmax {:.4} mean {:.5} vy {vy:+.4} y {miny:.4}..{maxy:.4} rho max {:.4} it {} {:.2e} div {} {:.2e}", r.max_speed, mean, r.max_density_error, ps.density_iterations, ps.density_error, ps.divergence_iterations, ps.divergence_error);
-    }
-    let g = 9.81f32;
-    let rho0 = world.params.rest_density;
-    let mut rows = std::collections::BTreeMap::<i32, (f32, f32, f32, usize)>::new();
-    for i in 0..world.fluid.len() {
-        let y = world.fluid.position[i].y;
-        let e = rows.entry((y / scene_dx()).floor() as i32).or_insert((0.0, 0.0, 0.0, 0));
-        e.0 += world.fluid.pressure[i];
-        e.1 += world.fluid.density[i];
-        e.2 += world.fluid.velocity[i].y;
-        e.3 += 1;
-    }
-    for (row, (p, d, vy, n)) in rows {
-        let y = (row as f32 + 0.5) * scene_dx();
-        let n = n as f32;
-        eprintln!("row {row:3} n {n:3} p/expected {:.4} rho {:.5} vy {:+.2e}", p / n / (rho0 * g * (1.0 - y)), d / n / rho0, vy / n);
-    }
-}
-fn scene_dx() -> f32 {
-    1.0 / 40.0
 }

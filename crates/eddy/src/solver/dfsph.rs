@@ -57,6 +57,11 @@ pub struct DfsphOptions {
     /// Stop the constant-density solver when the mean density error max(ρ* − ρ0, 0)/ρ0 is
     /// below this (Bender & Koschier: 0.01–0.1 %; default 0.05 %).
     pub max_density_error: f32,
+    /// And only when no particle's error exceeds this (default 0.25 %): the mean over all
+    /// particles hides a column in free fall, whose compression sits in its bottom rows (with
+    /// the mean alone the first steps of a 160-particle-deep dam break fell freely and then
+    /// burst — measured).
+    pub max_peak_density_error: f32,
     /// Stop the divergence-free solver when the mean Δt·max(Dρ/Dt, 0)/ρ0 is below this
     /// (default 0.1 %).
     pub max_divergence_error: f32,
@@ -73,6 +78,7 @@ impl Default for DfsphOptions {
     fn default() -> Self {
         Self {
             max_density_error: 5e-4,
+            max_peak_density_error: 2.5e-3,
             max_divergence_error: 1e-3,
             max_iterations: 100,
             divergence_solver: true,
@@ -95,6 +101,13 @@ pub struct SolverReport {
     /// Both reached their tolerances within the iteration limit.
     pub converged: bool,
 }
+
+/// The step cap of the first step (s); [`Dfsph::steer`] grows it from there.
+const FIRST_STEP: f32 = 5e-4;
+/// More solver iterations than this in a step shrink the step cap.
+const BUSY: u32 = 60;
+/// Fewer than this grow it.
+const IDLE: u32 = 30;
 
 /// Particles per chunk of the deterministic sums.
 const CHUNK: usize = 1024;
@@ -129,6 +142,11 @@ pub struct Dfsph<V: Vector> {
     source: Vec<f32>,
     /// Warm start: [π Δt², π^v Δt] of the last step, per particle in the current order.
     pub(crate) warm: Vec<[f32; 2]>,
+    /// π^v Δt of this step's divergence solve (its impulse, counted into the step's pressure).
+    impulse: Vec<f32>,
+    /// The largest step the iteration counts allow now (s), for adaptive steps
+    /// ([`Dfsph::steer`]).
+    pub(crate) step_cap: f32,
 }
 
 impl<V: Vector> Dfsph<V> {
@@ -149,7 +167,30 @@ impl<V: Vector> Dfsph<V> {
             accel: Vec::new(),
             source: Vec::new(),
             warm: Vec::new(),
+            impulse: Vec::new(),
+            step_cap: FIRST_STEP,
         }
+    }
+
+    /// Steers the step cap by the solvers' work (SPlisHSPlasH's "CFL with iterations" rule in
+    /// spirit): a step that did not converge halves it, one that needed more than
+    /// [`BUSY`] iterations shrinks it by 10 %, one that needed fewer than [`IDLE`] grows it by
+    /// 10 %, up to `max`. The pressure information of a Jacobi sweep travels about one support
+    /// radius, so a deep column at a long step needs more iterations than the limit: without
+    /// this the bottom of a 160-particle column compressed by 40 % in its first ten 5 ms steps
+    /// (measured) and burst.
+    pub(crate) fn steer(&mut self, report: &SolverReport, dt: f32, max: f32) {
+        let busiest = report.density_iterations.max(report.divergence_iterations);
+        let cap = self.step_cap.min(dt.max(self.step_cap * 0.5));
+        self.step_cap = if !report.converged {
+            0.5 * cap
+        } else if busiest > BUSY {
+            0.9 * cap
+        } else if busiest < IDLE {
+            (1.1 * self.step_cap).min(max)
+        } else {
+            self.step_cap
+        };
     }
 
     /// The warm-start state, reordered with the fluid (`order[k]` = old index of new slot k).
@@ -194,6 +235,8 @@ impl<V: Vector> Dfsph<V> {
             self.warm.clear();
             self.warm.resize(n, [0.0; 2]);
         }
+        self.impulse.clear();
+        self.impulse.resize(n, 0.0);
         if !self.options.divergence_solver || dt <= 0.0 {
             for w in &mut self.warm {
                 w[1] = 0.0;
@@ -208,15 +251,16 @@ impl<V: Vector> Dfsph<V> {
         self.source.par_iter_mut().zip(&mut self.pi).zip(&self.sparse).zip(&self.warm).for_each(
             |(((s, pi), &sparse), w)| {
                 *s = if sparse { 0.0 } else { s.max(0.0) };
-                *pi = if warm_start && *s > 0.0 { warm_factor() * w[1] / dt } else { 0.0 };
+                *pi = if warm_start && *s > 0.0 { 0.5 * w[1] / dt } else { 0.0 };
             },
         );
         let tolerance = self.options.max_divergence_error;
         let (iterations, error) =
-            self.solve(fluid, lists, dt, dt, |change, rate| (rate + change).max(0.0) * dt / rest, tolerance, 1);
+            self.solve(fluid, lists, dt, dt, |change, rate| (rate + change).max(0.0) * dt / rest, tolerance, f32::INFINITY, 1);
         self.apply(fluid, lists, dt);
-        for (w, &pi) in self.warm.iter_mut().zip(&self.pi) {
+        for ((w, &pi), impulse) in self.warm.iter_mut().zip(&self.pi).zip(&mut self.impulse) {
             w[1] = if warm_start { pi * dt } else { 0.0 };
+            *impulse = pi * dt;
         }
         (iterations, error, error <= tolerance)
     }
@@ -232,19 +276,23 @@ impl<V: Vector> Dfsph<V> {
         self.source.par_iter_mut().zip(&mut self.pi).zip(&fluid.density).zip(&self.warm).for_each(
             |(((s, pi), &rho), w)| {
                 let advected = rho + dt * *s;
-                *pi = if warm_start && advected > rest { warm_factor() * w[0] / (dt * dt) } else { 0.0 };
-                *s = advected.max(rest);
+                *pi = if warm_start && advected > rest { 0.5 * w[0] / (dt * dt) } else { 0.0 };
+                *s = advected;
             },
         );
         let tolerance = self.options.max_density_error;
         let dt2 = dt * dt;
         let (iterations, error) =
-            self.solve(fluid, lists, dt, dt2, |change, adv| (adv + change - rest).max(0.0) / rest, tolerance, 2);
+            self.solve(fluid, lists, dt, dt2, |change, adv| (adv + change - rest).max(0.0) / rest, tolerance, self.options.max_peak_density_error, 2);
         self.apply(fluid, lists, dt);
         for (w, &pi) in self.warm.iter_mut().zip(&self.pi) {
             w[0] = if warm_start { pi * dt2 } else { 0.0 };
         }
-        fluid.pressure.par_iter_mut().zip(&fluid.density).zip(&self.pi).for_each(|((p, &rho), &pi)| *p = pi * rho * rho);
+        // The step's pressure: the density solve's and the divergence solve's impulse spread
+        // over the step, p = ρ² (π + π^v Δt_last/Δt).
+        fluid.pressure.par_iter_mut().zip(&fluid.density).zip(&self.pi).zip(&self.impulse).for_each(
+            |(((p, &rho), &pi), &impulse)| *p = (pi + impulse / dt) * rho * rho,
+        );
         (iterations, error, error <= tolerance)
     }
 
@@ -356,7 +404,8 @@ impl<V: Vector> Dfsph<V> {
     /// step, c_i = `scale`·(Σ_j (a_i − a_j)·g_ij + a_i·Σ_b g_ib) (`scale` = Δt for the
     /// divergence solver, Δt² for the density solver), the dimensionless error
     /// e_i = `error`(c_i, source_i) and π_i += α_i e_i ρ0/Δt², until the mean error is below
-    /// `tolerance` after at least `min_iterations`. Returns (iterations, mean error).
+    /// `tolerance` and the largest below `peak_tolerance`, after at least `min_iterations`.
+    /// Returns (iterations, mean error).
     #[allow(clippy::too_many_arguments)]
     fn solve(
         &mut self,
@@ -366,22 +415,24 @@ impl<V: Vector> Dfsph<V> {
         scale: f32,
         error: impl Fn(f32, f32) -> f32 + Sync,
         tolerance: f32,
+        peak_tolerance: f32,
         min_iterations: u32,
     ) -> (u32, f32) {
         let n = fluid.len();
         let rest = self.rest_density;
-        let gain = rest / (dt * dt) * std::env::var("OMEGA").map_or(1.0, |s| s.parse::<f32>().unwrap());
+        let gain = rest / (dt * dt);
         let mut iterations = 0;
         loop {
             self.accelerations(lists);
             let (gradients, wall, accel, alpha, source) = (&self.gradients, &self.wall, &self.accel, &self.alpha, &self.source);
             // Chunks of CHUNK (a multiple of BLOCK) particles: a fixed summation order.
-            let sums: Vec<f64> = self
+            let sums: Vec<(f64, f32)> = self
                 .pi
                 .par_chunks_mut(CHUNK)
                 .enumerate()
                 .map(|(chunk, pis)| {
                     let mut sum = 0.0f64;
+                    let mut peak = 0.0f32;
                     for (k, pi) in pis.iter_mut().enumerate() {
                         let i = chunk * CHUNK + k;
                         let grads = &gradients[i / BLOCK];
@@ -393,13 +444,15 @@ impl<V: Vector> Dfsph<V> {
                         let e = error(scale * change, source[i]);
                         *pi += alpha[i] * e * gain;
                         sum += e as f64;
+                        peak = peak.max(e);
                     }
-                    sum
+                    (sum, peak)
                 })
                 .collect();
-            let mean = (sums.iter().sum::<f64>() / n.max(1) as f64) as f32;
+            let mean = (sums.iter().map(|s| s.0).sum::<f64>() / n.max(1) as f64) as f32;
+            let peak = sums.iter().map(|s| s.1).fold(0.0f32, f32::max);
             iterations += 1;
-            if (mean <= tolerance && iterations >= min_iterations) || iterations >= self.options.max_iterations {
+            if (mean <= tolerance && peak <= peak_tolerance && iterations >= min_iterations) || iterations >= self.options.max_iterations {
                 return (iterations, mean);
             }
         }
@@ -426,7 +479,4 @@ fn difference<V: Vector, const PERIODIC: bool>(images: &Periodicity<V>, a: V, b:
 fn gradient<V: Vector, K: KernelPair>(kernel: &K, d: V, tiny: f32) -> V {
     let r = d.length();
     d * kernel.gradient_factor(r, 1.0 / r.max(tiny))
-}
-fn warm_factor() -> f32 {
-    std::env::var("WARM").map_or(0.5, |s| s.parse().unwrap())
 }
