@@ -13,7 +13,7 @@ use crate::boundary::Shape;
 use crate::error::SetupError;
 use crate::kernel::KernelChoice;
 use crate::scene::{BoundaryModel, Scene, SolverChoice, MAX_PARTICLES};
-use crate::solver::{EquationOfState, Muller2003Options, PressureForce, TimeStep, ViscosityModel};
+use crate::solver::{DfsphOptions, EquationOfState, Muller2003Options, PressureForce, TimeStep, ViscosityModel};
 use crate::vector::Vector;
 
 /// A scene file. Sections: `[domain]`, `[particles]`, `[physics]`, `[[fluid]]`,
@@ -231,6 +231,8 @@ pub enum Method {
     /// Weakly compressible SPH after Müller, Charypar & Gross 2003.
     #[default]
     Muller2003,
+    /// Divergence-free SPH (Bender & Koschier 2015/2017): incompressible, long steps.
+    Dfsph,
 }
 
 /// Kernel names in scene files.
@@ -270,9 +272,30 @@ pub enum PressureForceName {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Solver {
-    /// `"muller2003"`.
+    /// `"muller2003"` (default) or `"dfsph"`. Under DFSPH the equation of state, its sound
+    /// speed and stiffness, the pressure-force form, the clamp and the artificial viscosity do
+    /// not apply (there is no equation of state) and are ignored.
     #[serde(default)]
     pub method: Method,
+    /// DFSPH: stop the density solver at this mean density error (fraction; default 0.0005 =
+    /// 0.05 %).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_density_error: Option<f32>,
+    /// DFSPH: and only when no particle's error exceeds this (fraction; default 0.0025).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_peak_density_error: Option<f32>,
+    /// DFSPH: stop the divergence solver at this mean Δt·(Dρ/Dt)/ρ0 (default 0.001).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_divergence_error: Option<f32>,
+    /// DFSPH: the most iterations of either solver in a step (default 100).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_iterations: Option<u32>,
+    /// DFSPH: run the divergence-free solver (default true).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub divergence_solver: Option<bool>,
+    /// DFSPH: start each solve from the last step's pressure (default true).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warm_start: Option<bool>,
     /// `"cubic-spline"` (default), `"muller2003"` (poly6 + spiky) or `"wendland-c2"`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kernel: Option<KernelName>,
@@ -1058,6 +1081,7 @@ impl SceneFile {
             return Err(field_error("solver.xsph", format!("{} is not allowed: between 0 and 1", options.xsph)));
         }
         scene.solver = SolverChoice::Custom(options);
+        scene.method = self.method()?;
         if solver.time_step.is_some() && solver.cfl.is_some() {
             return Err(field_error("solver.time_step", "give a fixed `time_step` or a `cfl` number, not both"));
         }
@@ -1124,6 +1148,70 @@ impl SceneFile {
         }
         scene.parameters().map_err(setup_field)?;
         Ok(scene)
+    }
+}
+
+impl SceneFile {
+    /// The pressure solver of `[solver]`, its options checked.
+    fn method(&self) -> Result<crate::scene::Method, FieldError> {
+        let solver = &self.solver;
+        let dfsph_fields = [
+            ("max_density_error", solver.max_density_error.is_some()),
+            ("max_peak_density_error", solver.max_peak_density_error.is_some()),
+            ("max_divergence_error", solver.max_divergence_error.is_some()),
+            ("max_iterations", solver.max_iterations.is_some()),
+            ("divergence_solver", solver.divergence_solver.is_some()),
+            ("warm_start", solver.warm_start.is_some()),
+        ];
+        if solver.method == Method::Muller2003 {
+            if let Some((name, _)) = dfsph_fields.iter().find(|(_, set)| *set) {
+                return Err(field_error(
+                    &format!("solver.{name}"),
+                    "is an option of DFSPH: set `method = \"dfsph\"` too, or remove it",
+                ));
+            }
+            return Ok(crate::scene::Method::Muller2003);
+        }
+        let defaults = DfsphOptions::default();
+        let fraction = |name: &str, value: Option<f32>, default: f32| -> Result<f32, FieldError> {
+            let value = value.unwrap_or(default);
+            if !(value > 0.0 && value < 0.1) {
+                return Err(field_error(
+                    &format!("solver.{name}"),
+                    format!("{value} is not allowed: a fraction between 0 and 0.1 (default {default}, i.e. {} %)", default * 100.0),
+                ));
+            }
+            Ok(value)
+        };
+        let options = DfsphOptions {
+            max_density_error: fraction("max_density_error", solver.max_density_error, defaults.max_density_error)?,
+            max_peak_density_error: fraction(
+                "max_peak_density_error",
+                solver.max_peak_density_error,
+                defaults.max_peak_density_error,
+            )?,
+            max_divergence_error: fraction(
+                "max_divergence_error",
+                solver.max_divergence_error,
+                defaults.max_divergence_error,
+            )?,
+            max_iterations: solver.max_iterations.unwrap_or(defaults.max_iterations),
+            divergence_solver: solver.divergence_solver.unwrap_or(defaults.divergence_solver),
+            warm_start: solver.warm_start.unwrap_or(defaults.warm_start),
+        };
+        if options.max_peak_density_error < options.max_density_error {
+            return Err(field_error(
+                "solver.max_peak_density_error",
+                "is below `max_density_error`: the largest error cannot be below the mean",
+            ));
+        }
+        if !(1..=10_000).contains(&options.max_iterations) {
+            return Err(field_error(
+                "solver.max_iterations",
+                format!("{} is not allowed: 1 to 10000 (default 100)", options.max_iterations),
+            ));
+        }
+        Ok(crate::scene::Method::Dfsph(options))
     }
 }
 
@@ -1200,6 +1288,58 @@ max = [1.0, 0.5]
         assert_eq!(file.fluid[0].max, Some(vec![0.5, 0.5]));
         let e = SceneFile::parse("t", TANK, &["particles.spacing=0".into()]).unwrap_err();
         assert_eq!(e.from_override.as_deref(), Some("particles.spacing=0"), "{e}");
+    }
+
+    #[test]
+    fn dfsph_is_selected_and_its_options_checked() {
+        let file = SceneFile::parse(
+            "t",
+            TANK,
+            &["solver.method=dfsph".into(), "solver.max_density_error=0.001".into(), "solver.warm_start=false".into()],
+        )
+        .unwrap();
+        match file.scene::<glam::Vec2>().unwrap().method {
+            crate::scene::Method::Dfsph(o) => {
+                assert_eq!(o.max_density_error, 0.001);
+                assert!(!o.warm_start && o.divergence_solver);
+            }
+            other => panic!("{other:?}"),
+        }
+        for (set, field, says) in [
+            ("solver.max_iterations=5", "solver.max_iterations", "option of DFSPH"),
+            ("solver.method=dfsph\nsolver.max_density_error=0.5", "solver.max_density_error", "between 0 and 0.1"),
+            ("solver.method=dfsph\nsolver.max_iterations=0", "solver.max_iterations", "1 to 10000"),
+            ("solver.method=dfsph\nsolver.max_peak_density_error=0.0001", "solver.max_peak_density_error", "below"),
+            // A bad name is a syntax error of the override, blamed on it.
+            ("solver.method=sph", "", "expected `muller2003` or `dfsph`"),
+        ] {
+            let overrides: Vec<String> = set.split('\n').map(String::from).collect();
+            let e = SceneFile::parse("t", TANK, &overrides).unwrap_err();
+            assert_eq!(e.field, field, "{e}");
+            assert!(e.to_string().contains(says), "{e}");
+        }
+    }
+
+    #[test]
+    fn every_preset_runs_with_dfsph() {
+        for preset in crate::scene::presets::PRESETS {
+            let file = SceneFile::parse(preset.name, preset.text, &["solver.method=dfsph".into()])
+                .unwrap_or_else(|e| panic!("{e}"));
+            fn steps<V: crate::Vector>(file: &SceneFile, name: &str, coarser: f32) {
+                let mut scene = file.scene::<V>().unwrap();
+                scene.spacing *= coarser;
+                let mut world = scene.build().unwrap();
+                for _ in 0..3 {
+                    let report = world.step().unwrap_or_else(|e| panic!("{name}: {e}"));
+                    assert!(report.pressure_solver.is_some(), "{name}");
+                }
+            }
+            if file.dimension == 2 {
+                steps::<glam::Vec2>(&file, preset.name, 2.0);
+            } else {
+                steps::<glam::Vec3A>(&file, preset.name, 3.0);
+            }
+        }
     }
 
     #[test]
