@@ -106,7 +106,7 @@ fn main() -> anyhow::Result<()> {
         }
         Command::Scaling { max, threads, out } => scaling::report(max, threads, &out),
         Command::Case { scene, particles, steps, warmup } => {
-            let case = eddy::bench::Case { scene, particles, steps, warmup, from: 0.0 };
+            let case = eddy::bench::Case { scene, particles, steps, warmup, from: 0.0, dfsph: false, window: 0.0 };
             let measured = eddy::bench::measure(&case)?;
             println!("{}", measured.line());
             Ok(())

@@ -27,7 +27,7 @@ pub fn run(cases: &[Case], threads: Option<usize>) -> anyhow::Result<Vec<Measure
             m.case.scene,
             m.particles,
             m.threads,
-            m.case.steps,
+            m.steps,
             m.particle_steps_per_second(),
             m.pair_interactions_per_second(),
             m.peak_mb

@@ -65,7 +65,7 @@ enum Command {
     /// Time the standard scenes (2D dam break 10k/40k, 3D 20k/100k) or one case; prints one
     /// `RESULT …` line per case in the peer harnesses' format, then a table.
     #[command(
-        after_help = "Examples:\n  eddy bench                             the standard cases\n  eddy bench --scene dam3d --particles 100000 --steps 20 --threads 1\n  eddy bench --scene dam2d --particles 40000 --steps 100 --from 0.3   (later in the flow)"
+        after_help = "Examples:\n  eddy bench                             the standard cases\n  eddy bench --scene dam3d --particles 100000 --steps 20 --threads 1\n  eddy bench --scene dam2d --particles 40000 --steps 100 --from 0.3   (later in the flow)\n  eddy bench --scene dam3d --particles 100000 --method dfsph --window 0.2 --warmup 0   (SPlisHSPlasH's window)"
     )]
     Bench(BenchArgs),
 }
@@ -90,6 +90,13 @@ struct BenchArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// The pressure solver: muller2003 (default) or dfsph.
+    #[arg(long, value_parser = ["muller2003", "dfsph"], default_value = "muller2003")]
+    method: String,
+    /// Time the steps covering this many simulated seconds instead of --steps (DFSPH's step
+    /// size varies; SPlisHSPlasH's figure is over the first 0.2 s).
+    #[arg(long, requires = "scene")]
+    window: Option<f64>,
 }
 
 #[derive(Args)]
@@ -332,6 +339,8 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
                     steps: args.steps.unwrap_or(20),
                     warmup: args.warmup,
                     from: args.from,
+                    dfsph: args.method == "dfsph",
+                    window: args.window.unwrap_or(0.0),
                 }],
                 None => eddy::bench::STANDARD
                     .iter()
@@ -341,6 +350,8 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
                         steps,
                         warmup: args.warmup,
                         from: args.from,
+                        dfsph: args.method == "dfsph",
+                        window: 0.0,
                     })
                     .collect(),
             };

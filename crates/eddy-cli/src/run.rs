@@ -22,7 +22,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use crate::frames::{geometry_of, make_video, style_of, write_frame};
-use crate::summary::{Phases, Summary};
+use crate::summary::{Phases, PressureSolver, Summary};
 use crate::{LoadedScene, ReportArgs};
 
 /// The run's bookkeeping, kept in checkpoints so a resumed run continues its outputs and its
@@ -48,6 +48,9 @@ struct Book {
     /// Time spent stepping in earlier sessions (s).
     step_time: f64,
     phases: Phases,
+    /// DFSPH's solver reports, summed.
+    #[serde(default)]
+    pressure_solver: Option<PressureSolver>,
     /// Files written (relative to the output folder).
     outputs: BTreeSet<String>,
     /// The step the current session started from.
@@ -387,6 +390,9 @@ fn drive_in_pool<V: Vector>(
         book.density_error_sum += r.mean_density_error as f64;
         book.pair_sum += (r.fluid_pairs + r.boundary_pairs) as f64;
         book.boundary_pair_sum += r.boundary_pairs as f64;
+        if let Some(solver) = &r.pressure_solver {
+            book.pressure_solver.get_or_insert_with(PressureSolver::default).add(solver);
+        }
         if world.time + 1e-9 * every >= book.frame_index as f64 * every {
             write(&world, &mut book, &mut output_time)?;
         }
@@ -444,7 +450,8 @@ fn drive_in_pool<V: Vector>(
         preset: book.preset.clone(),
         scene: book.scene.clone(),
         dimension: V::DIM,
-        solver: "muller2003".into(),
+        solver: if world.dfsph.is_some() { "dfsph" } else { "muller2003" }.into(),
+        pressure_solver: book.pressure_solver.map(|p| p.means(steps)),
         particles: n,
         boundary_particles: world.boundary.len(),
         steps,
@@ -491,5 +498,6 @@ fn phases_of<V: Vector>(book: &Book, world: &World<V>, start: eddy::world::Phase
         forces: book.phases.forces + (t.forces - start.forces).as_secs_f64(),
         integration: book.phases.integration + (t.integration - start.integration).as_secs_f64(),
         output: book.phases.output + output.as_secs_f64(),
+        pressure_solve: book.phases.pressure_solve + (t.pressure_solve - start.pressure_solve).as_secs_f64(),
     }
 }

@@ -15,23 +15,67 @@ pub struct Phases {
     pub integration: f64,
     /// Writing frames, snapshots and checkpoints.
     pub output: f64,
+    /// DFSPH's pressure solvers (0 for the Müller solver).
+    #[serde(default)]
+    pub pressure_solve: f64,
 }
 
 impl Phases {
     /// Sum of the phases.
     pub fn total(&self) -> f64 {
-        self.neighbor_search + self.density + self.forces + self.integration + self.output
+        self.neighbor_search + self.density + self.forces + self.integration + self.output + self.pressure_solve
     }
 
-    /// The phases as (name, seconds).
-    pub fn named(&self) -> [(&'static str, f64); 5] {
-        [
+    /// The phases as (name, seconds); the pressure solve only where there is one.
+    pub fn named(&self) -> Vec<(&'static str, f64)> {
+        let mut named = vec![
             ("neighbour search", self.neighbor_search),
             ("density", self.density),
             ("forces", self.forces),
-            ("integration", self.integration),
-            ("output", self.output),
-        ]
+        ];
+        if self.pressure_solve > 0.0 {
+            named.push(("pressure solve", self.pressure_solve));
+        }
+        named.extend([("integration", self.integration), ("output", self.output)]);
+        named
+    }
+}
+
+/// What DFSPH's pressure solvers did over a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct PressureSolver {
+    /// Mean iterations of the constant-density solver per step.
+    pub density_iterations: f64,
+    /// Mean iterations of the divergence-free solver per step.
+    pub divergence_iterations: f64,
+    /// Mean over steps of the mean density error it reached (fraction).
+    pub density_error: f64,
+    /// Mean over steps of the divergence error it reached (fraction).
+    pub divergence_error: f64,
+    /// Steps whose solvers stopped at the iteration limit without reaching their tolerance.
+    pub unconverged_steps: u64,
+}
+
+impl PressureSolver {
+    /// Adds one step's report (sums; [`PressureSolver::means`] divides).
+    pub fn add(&mut self, report: &eddy::solver::SolverReport) {
+        self.density_iterations += report.density_iterations as f64;
+        self.divergence_iterations += report.divergence_iterations as f64;
+        self.density_error += report.density_error as f64;
+        self.divergence_error += report.divergence_error as f64;
+        self.unconverged_steps += u64::from(!report.converged);
+    }
+
+    /// The sums over `steps` steps as means.
+    pub fn means(&self, steps: u64) -> Self {
+        let n = steps.max(1) as f64;
+        Self {
+            density_iterations: self.density_iterations / n,
+            divergence_iterations: self.divergence_iterations / n,
+            density_error: self.density_error / n,
+            divergence_error: self.divergence_error / n,
+            unconverged_steps: self.unconverged_steps,
+        }
     }
 }
 
@@ -46,8 +90,11 @@ pub struct Summary {
     pub scene: Option<String>,
     /// 2 or 3.
     pub dimension: usize,
-    /// The solver method.
+    /// The solver method: `muller2003` or `dfsph`.
     pub solver: String,
+    /// DFSPH's solvers: mean iterations and errors per step, unconverged steps.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pressure_solver: Option<PressureSolver>,
     /// Fluid particles.
     pub particles: usize,
     /// Boundary particles.
@@ -102,6 +149,19 @@ impl Summary {
                 format!("max {:.3} %, mean {:.3} %", self.max_density_error * 100.0, self.mean_density_error * 100.0),
             ),
         ];
+        if let Some(p) = &self.pressure_solver {
+            rows.push((
+                "pressure solver".into(),
+                format!(
+                    "{:.1} density iterations/step (error {:.3} %), {:.1} divergence iterations/step (error {:.3} %), {} steps unconverged",
+                    p.density_iterations,
+                    p.density_error * 100.0,
+                    p.divergence_iterations,
+                    p.divergence_error * 100.0,
+                    p.unconverged_steps
+                ),
+            ));
+        }
         let total = self.phases.total().max(1e-12);
         let phases: Vec<String> =
             self.phases.named().iter().map(|(name, s)| format!("{name} {:.0} %", 100.0 * s / total)).collect();

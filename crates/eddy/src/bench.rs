@@ -2,9 +2,10 @@
 //! `../shared/peers/salva-bench` ([`Scene::dam_break`]), each case described by one line in the
 //! peer harnesses' format so that a script can compare them:
 //!
-//! `RESULT scene=dam3d n=… nb=… threads=… warmup=… steps=… from=… secs=… pps=… pips=…
-//! sim_per_wall=… rss_mb=… live_mb=… rebuilds=… neighbor_s=… density_s=… forces_s=…
-//! integration_s=…` (one line).
+//! `RESULT scene=dam3d method=… n=… nb=… threads=… warmup=… steps=… from=… simulated=… secs=…
+//! pps=… pips=… sim_per_wall=… rss_mb=… live_mb=… rebuilds=… neighbor_s=… density_s=…
+//! forces_s=… integration_s=… pressure_s=… density_iters=… divergence_iters=…` (one line;
+//! `method` is `muller2003` or `dfsph`, the iterations are DFSPH's means per timed step).
 //!
 //! `secs` is the wall time of the timed steps (after `warmup` untimed steps and after running to
 //! `from` simulated seconds; the set-up is not included), `pps` = fluid particles × steps / secs,
@@ -52,6 +53,11 @@ pub struct Case {
     pub warmup: usize,
     /// Simulated seconds to run before the warm-up (0: the first steps, as the peers time).
     pub from: f64,
+    /// Time DFSPH instead of the Müller solver.
+    pub dfsph: bool,
+    /// Time the steps that cover this many simulated seconds instead of `steps` steps (0: use
+    /// `steps`); with DFSPH the step size varies, so a simulated window is the fair measure.
+    pub window: f64,
 }
 
 /// What one timed case measured.
@@ -73,8 +79,12 @@ pub struct Measured {
     pub simulated: f64,
     /// Steps among the timed ones that rebuilt the neighbour lists.
     pub rebuilds: u64,
-    /// Seconds per phase: neighbour search, density, forces, integration.
-    pub phases: [f64; 4],
+    /// Seconds per phase: neighbour search, density, forces, integration, pressure solve.
+    pub phases: [f64; 5],
+    /// Timed steps (`case.steps`, or the steps the window took).
+    pub steps: usize,
+    /// Mean density and divergence iterations per timed step (DFSPH; 0 otherwise).
+    pub iterations: [f64; 2],
     /// Peak resident memory of the process (MB), VmHWM.
     pub peak_mb: f64,
     /// Resident memory at the end (MB), VmRSS.
@@ -84,7 +94,7 @@ pub struct Measured {
 impl Measured {
     /// Fluid particles × steps per second.
     pub fn particle_steps_per_second(&self) -> f64 {
-        (self.particles * self.case.steps) as f64 / self.seconds
+        (self.particles * self.steps) as f64 / self.seconds
     }
 
     /// Pair interactions evaluated per second.
@@ -95,16 +105,19 @@ impl Measured {
     /// The `RESULT …` line.
     pub fn line(&self) -> String {
         format!(
-            "RESULT scene={} n={} nb={} threads={} warmup={} steps={} from={} secs={:.6} pps={:.3e} pips={:.3e} \
-             sim_per_wall={:.5} rss_mb={:.1} live_mb={:.1} rebuilds={} neighbor_s={:.6} density_s={:.6} \
-             forces_s={:.6} integration_s={:.6}",
+            "RESULT scene={} method={} n={} nb={} threads={} warmup={} steps={} from={} simulated={:.6} secs={:.6} \
+             pps={:.3e} pips={:.3e} sim_per_wall={:.5} rss_mb={:.1} live_mb={:.1} rebuilds={} neighbor_s={:.6} \
+             density_s={:.6} forces_s={:.6} integration_s={:.6} pressure_s={:.6} density_iters={:.2} \
+             divergence_iters={:.2}",
             self.case.scene,
+            if self.case.dfsph { "dfsph" } else { "muller2003" },
             self.particles,
             self.boundary,
             self.threads,
             self.case.warmup,
-            self.case.steps,
+            self.steps,
             self.case.from,
+            self.simulated,
             self.seconds,
             self.particle_steps_per_second(),
             self.pair_interactions_per_second(),
@@ -116,6 +129,9 @@ impl Measured {
             self.phases[1],
             self.phases[2],
             self.phases[3],
+            self.phases[4],
+            self.iterations[0],
+            self.iterations[1],
         )
     }
 }
@@ -130,18 +146,29 @@ pub fn status_mb(field: &str) -> f64 {
 }
 
 fn time<V: Vector>(case: &Case) -> Result<Measured, BenchError> {
-    let mut world = Scene::<V>::dam_break(case.particles).build()?;
+    let mut scene = Scene::<V>::dam_break(case.particles);
+    if case.dfsph {
+        scene.method = crate::Method::Dfsph(Default::default());
+    }
+    let mut world = scene.build()?;
     world.run_until(case.from)?;
     for _ in 0..case.warmup {
         world.step()?;
     }
     let (before, rebuilds) = (world.timings, world.rebuilds);
-    let (mut pairs, mut simulated) = (0usize, 0.0f64);
+    let (mut pairs, mut simulated, mut steps) = (0usize, 0.0f64, 0usize);
+    let mut iterations = [0.0f64; 2];
     let start = Instant::now();
-    for _ in 0..case.steps {
+    let end = world.time + case.window;
+    while if case.window > 0.0 { world.time < end } else { steps < case.steps } {
         let report = world.step()?;
         pairs += report.fluid_pairs + report.boundary_pairs;
         simulated += report.dt as f64;
+        steps += 1;
+        if let Some(solver) = report.pressure_solver {
+            iterations[0] += solver.density_iterations as f64;
+            iterations[1] += solver.divergence_iterations as f64;
+        }
     }
     let seconds = start.elapsed().as_secs_f64();
     let t = world.timings;
@@ -159,7 +186,10 @@ fn time<V: Vector>(case: &Case) -> Result<Measured, BenchError> {
             (t.density - before.density).as_secs_f64(),
             (t.forces - before.forces).as_secs_f64(),
             (t.integration - before.integration).as_secs_f64(),
+            (t.pressure_solve - before.pressure_solve).as_secs_f64(),
         ],
+        steps,
+        iterations: iterations.map(|i| i / steps.max(1) as f64),
         peak_mb: status_mb("VmHWM:"),
         live_mb: status_mb("VmRSS:"),
     })
@@ -174,7 +204,10 @@ pub fn measure(case: &Case) -> Result<Measured, BenchError> {
             case.particles
         )));
     }
-    if case.steps == 0 {
+    if !(case.window >= 0.0 && case.window.is_finite()) {
+        return Err(BenchError::Invalid(format!("--window {} is not allowed: simulated seconds ≥ 0", case.window)));
+    }
+    if case.steps == 0 && case.window == 0.0 {
         return Err(BenchError::Invalid("--steps 0 is not allowed: at least 1 timed step".into()));
     }
     if !(case.from >= 0.0 && case.from.is_finite()) {

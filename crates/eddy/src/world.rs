@@ -32,12 +32,15 @@ pub struct PhaseTimes {
     pub forces: Duration,
     /// Time step choice, integration, walls and checks.
     pub integration: Duration,
+    /// DFSPH's two pressure solvers (zero for the Müller solver, whose pressure is in
+    /// `density` and `forces`).
+    pub pressure_solve: Duration,
 }
 
 impl PhaseTimes {
     /// Sum of all phases.
     pub fn total(&self) -> Duration {
-        self.neighbor_search + self.density + self.forces + self.integration
+        self.neighbor_search + self.density + self.forces + self.integration + self.pressure_solve
     }
 }
 
@@ -114,6 +117,8 @@ pub struct World<V: Vector> {
     pub dfsph: Option<Dfsph<V>>,
     /// The last step's size (s), for DFSPH's divergence solver; 0 before the first step.
     last_dt: f32,
+    /// Time of this step's DFSPH density solve (inside `integrate`), for [`PhaseTimes`].
+    density_solve_time: Duration,
     /// Gravity (m/s²).
     pub gravity: V,
     /// Gravity is ramped up smoothly over this many seconds, g(t) = g·½(sin(π(t/T − ½)) + 1)
@@ -201,6 +206,7 @@ impl<V: Vector> World<V> {
             solver,
             dfsph: None,
             last_dt: 0.0,
+            density_solve_time: Duration::ZERO,
             gravity,
             gravity_ramp: 0.0,
             time_step,
@@ -457,6 +463,7 @@ impl<V: Vector> World<V> {
         });
         self.solver.density(&mut self.fluid, &self.boundary, &mut self.neighborhoods, search, &self.images);
         let mut solver_report = None;
+        let solve_start = Instant::now();
         if let Some(dfsph) = &mut self.dfsph {
             // The end of the last step: its velocities made divergence-free at these positions.
             let (iterations, error, converged) =
@@ -469,6 +476,7 @@ impl<V: Vector> World<V> {
             });
         }
         let densities = Instant::now();
+        let divergence_time = densities - solve_start;
         let gravity = self.current_gravity();
         self.solver.forces(&mut self.fluid, &self.boundary, &self.neighborhoods, gravity, &mut self.xsph, &self.images);
         if self.solver.options.particle_shifting > 0.0 {
@@ -488,10 +496,12 @@ impl<V: Vector> World<V> {
             ..r
         });
         let done = Instant::now();
+        let density_solve = std::mem::take(&mut self.density_solve_time);
         self.timings.neighbor_search += sorted - start;
-        self.timings.density += densities - sorted;
+        self.timings.density += densities - sorted - divergence_time;
         self.timings.forces += forces - densities;
-        self.timings.integration += done - forces;
+        self.timings.integration += (done - forces).saturating_sub(density_solve);
+        self.timings.pressure_solve += divergence_time + density_solve;
         report
     }
 
@@ -549,7 +559,9 @@ impl<V: Vector> World<V> {
                 .zip(self.fluid.acceleration.par_iter())
                 .zip(self.xsph.par_iter())
                 .for_each(|((v, &a), &smooth)| *v += a * dt + smooth * eps);
-            let (iterations, error, converged) = dfsph.density(&mut self.fluid, &self.neighborhoods, dt);
+            let solve_start = Instant::now();
+            let (iterations, error, converged) = dfsph.density(&mut self.fluid, dt);
+            self.density_solve_time = solve_start.elapsed();
             if let Some(report) = solver_report.as_mut() {
                 report.density_iterations = iterations;
                 report.density_error = error;

@@ -281,7 +281,7 @@ pub struct Solver {
     /// 0.05 %).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_density_error: Option<f32>,
-    /// DFSPH: and only when no particle's error exceeds this (fraction; default 0.0025).
+    /// DFSPH: and only when no particle's error exceeds this (fraction; default 0.01).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_peak_density_error: Option<f32>,
     /// DFSPH: stop the divergence solver at this mean Δt·(Dρ/Dt)/ρ0 (default 0.001).

@@ -55,6 +55,9 @@ pub enum Method {
     Dfsph(DfsphOptions),
 }
 
+/// The default CFL number of DFSPH (relative to the support radius, 2 spacings).
+pub const DFSPH_CFL: f32 = 0.25;
+
 /// The longest DFSPH step (s) when the step is adaptive (Bender & Koschier's 5 ms).
 pub const DFSPH_MAX_STEP: f32 = 0.005;
 
@@ -299,7 +302,10 @@ impl<V: Vector> Scene<V> {
         };
         let mut time_step = self.time_step.unwrap_or_else(|| {
             let typical = 0.2 * h / options.equation_of_state.sound_speed(params.rest_density).max(1e-6);
-            TimeStep::Adaptive { cfl: 0.2, min: 1e-4 * typical, max: 0.01 }
+            // DFSPH: half a particle spacing per step at the fastest particle, as SPlisHSPlasH
+            // (CFL factor 0.5 of the particle diameter); the Müller solver's 0.2 h/(c + |v|).
+            let cfl = if matches!(self.method, Method::Dfsph(_)) { DFSPH_CFL } else { 0.2 };
+            TimeStep::Adaptive { cfl, min: 1e-4 * typical, max: 0.01 }
         });
         let dfsph = match self.method {
             Method::Muller2003 => None,

@@ -57,7 +57,7 @@ pub struct DfsphOptions {
     /// Stop the constant-density solver when the mean density error max(ρ* − ρ0, 0)/ρ0 is
     /// below this (Bender & Koschier: 0.01–0.1 %; default 0.05 %).
     pub max_density_error: f32,
-    /// And only when no particle's error exceeds this (default 0.25 %): the mean over all
+    /// And only when no particle's error exceeds this (default 1 %): the mean over all
     /// particles hides a column in free fall, whose compression sits in its bottom rows (with
     /// the mean alone the first steps of a 160-particle-deep dam break fell freely and then
     /// burst — measured).
@@ -78,7 +78,7 @@ impl Default for DfsphOptions {
     fn default() -> Self {
         Self {
             max_density_error: 5e-4,
-            max_peak_density_error: 2.5e-3,
+            max_peak_density_error: 1e-2,
             max_divergence_error: 1e-3,
             max_iterations: 100,
             divergence_solver: true,
@@ -109,6 +109,20 @@ const BUSY: u32 = 60;
 /// Fewer than this grow it.
 const IDLE: u32 = 30;
 
+/// A fluid pair of the solvers: the neighbour and g_ij (the first `DIM` components).
+#[derive(Debug, Clone, Copy)]
+struct Pair {
+    j: u32,
+    g: [f32; 3],
+}
+
+impl Pair {
+    #[inline(always)]
+    fn gradient<V: Vector>(&self) -> V {
+        V::from_fn(|a| self.g[a])
+    }
+}
+
 /// Particles per chunk of the deterministic sums.
 const CHUNK: usize = 1024;
 
@@ -124,8 +138,12 @@ pub struct Dfsph<V: Vector> {
     dimension: usize,
     support_radius: f32,
     rest_density: f32,
-    /// g_ij per fluid pair, laid out like the fluid neighbour lists (a vector per block).
-    gradients: Vec<Vec<V>>,
+    /// The fluid pairs closer than the support radius with their g_ij, a vector per block of
+    /// [`BLOCK`] particles (16 bytes a pair, read twice per iteration: the solvers' cost is
+    /// the memory traffic, so the lists' skin pairs, a quarter in 3D, are left out).
+    pairs: Vec<Vec<Pair>>,
+    /// Where particle i's pairs lie in its block.
+    spans: Vec<[u32; 2]>,
     /// Σ_b g_ib per particle.
     wall: Vec<V>,
     /// Σ_b v_b·g_ib per particle (moving walls).
@@ -158,7 +176,8 @@ impl<V: Vector> Dfsph<V> {
             dimension: params.dimension,
             support_radius: params.support_radius,
             rest_density: params.rest_density,
-            gradients: Vec::new(),
+            pairs: Vec::new(),
+            spans: Vec::new(),
             wall: Vec::new(),
             wall_flux: Vec::new(),
             alpha: Vec::new(),
@@ -203,8 +222,9 @@ impl<V: Vector> Dfsph<V> {
 
     /// Bytes held per pair and per particle (for memory reports).
     pub fn bytes(&self) -> usize {
-        let pairs: usize = self.gradients.iter().map(|b| b.capacity()).sum();
-        pairs * std::mem::size_of::<V>()
+        let pairs: usize = self.pairs.iter().map(|b| b.capacity()).sum();
+        pairs * std::mem::size_of::<Pair>()
+            + self.spans.capacity() * 8
             + self.wall.capacity() * std::mem::size_of::<V>()
             + self.accel.capacity() * std::mem::size_of::<V>()
             + (self.wall_flux.capacity() + self.alpha.capacity() + self.pi.capacity() + self.source.capacity()) * 4
@@ -245,7 +265,7 @@ impl<V: Vector> Dfsph<V> {
         }
         let rest = self.rest_density;
         // Dρ/Dt of the current velocities, compression only, none for sparse particles.
-        self.rate(fluid, lists);
+        self.rate(fluid);
         let warm_start = self.options.warm_start;
         self.pi.resize(n, 0.0);
         self.source.par_iter_mut().zip(&mut self.pi).zip(&self.sparse).zip(&self.warm).for_each(
@@ -256,8 +276,8 @@ impl<V: Vector> Dfsph<V> {
         );
         let tolerance = self.options.max_divergence_error;
         let (iterations, error) =
-            self.solve(fluid, lists, dt, dt, |change, rate| (rate + change).max(0.0) * dt / rest, tolerance, f32::INFINITY, 1);
-        self.apply(fluid, lists, dt);
+            self.solve(fluid, dt, dt, |change, rate| (rate + change).max(0.0) * dt / rest, tolerance, f32::INFINITY, 1);
+        self.apply(fluid, dt);
         for ((w, &pi), impulse) in self.warm.iter_mut().zip(&self.pi).zip(&mut self.impulse) {
             w[1] = if warm_start { pi * dt } else { 0.0 };
             *impulse = pi * dt;
@@ -267,10 +287,10 @@ impl<V: Vector> Dfsph<V> {
 
     /// The constant-density solver on the predicted velocities (`fluid.velocity` = v*) for a
     /// step of `dt`; sets `fluid.pressure` to π_i ρ_i². Returns (iterations, error, converged).
-    pub fn density(&mut self, fluid: &mut Fluid<V>, lists: &Neighborhoods, dt: f32) -> (u32, f32, bool) {
+    pub fn density(&mut self, fluid: &mut Fluid<V>, dt: f32) -> (u32, f32, bool) {
         let n = fluid.len();
         let rest = self.rest_density;
-        self.rate(fluid, lists);
+        self.rate(fluid);
         let warm_start = self.options.warm_start;
         self.pi.resize(n, 0.0);
         self.source.par_iter_mut().zip(&mut self.pi).zip(&fluid.density).zip(&self.warm).for_each(
@@ -283,8 +303,8 @@ impl<V: Vector> Dfsph<V> {
         let tolerance = self.options.max_density_error;
         let dt2 = dt * dt;
         let (iterations, error) =
-            self.solve(fluid, lists, dt, dt2, |change, adv| (adv + change - rest).max(0.0) / rest, tolerance, self.options.max_peak_density_error, 2);
-        self.apply(fluid, lists, dt);
+            self.solve(fluid, dt, dt2, |change, adv| (adv + change - rest).max(0.0) / rest, tolerance, self.options.max_peak_density_error, 2);
+        self.apply(fluid, dt);
         for (w, &pi) in self.warm.iter_mut().zip(&self.pi) {
             w[0] = if warm_start { pi * dt2 } else { 0.0 };
         }
@@ -312,37 +332,46 @@ impl<V: Vector> Dfsph<V> {
         let tiny = 1e-9 * self.support_radius;
         let needed = if self.dimension == 2 { 7 } else { 20 };
         let blocks = lists.fluid.block_count();
-        self.gradients.resize_with(blocks, Vec::new);
-        self.gradients.truncate(blocks);
+        self.pairs.resize_with(blocks, Vec::new);
+        self.pairs.truncate(blocks);
+        self.spans.resize(n, [0, 0]);
         self.wall.resize(n, V::ZERO);
         self.wall_flux.resize(n, 0.0);
         self.alpha.resize(n, 0.0);
         self.sparse.resize(n, false);
-        self.gradients
+        self.pairs
             .par_iter_mut()
+            .zip(self.spans.par_chunks_mut(BLOCK))
             .zip(self.wall.par_chunks_mut(BLOCK))
             .zip(self.wall_flux.par_chunks_mut(BLOCK))
             .zip(self.alpha.par_chunks_mut(BLOCK))
             .zip(self.sparse.par_chunks_mut(BLOCK))
             .enumerate()
-            .for_each(|(block, ((((grads, wall), flux), alpha), sparse))| {
-                grads.clear();
-                grads.resize(lists.fluid.block(block).len(), V::ZERO);
+            .for_each(|(block, (((((pairs, spans), wall), flux), alpha), sparse))| {
+                pairs.clear();
                 for k in 0..wall.len() {
                     let i = block * BLOCK + k;
                     let xi = x[i];
                     let mut fluid_sum = V::ZERO;
                     let mut squares = 0.0f32;
                     let mut count = 0usize;
-                    let span = lists.fluid.span(i);
-                    for (&j, g) in lists.fluid.of(i).iter().zip(&mut grads[span]) {
+                    let start = pairs.len() as u32;
+                    for &j in lists.fluid.of(i) {
                         let d = difference::<V, PERIODIC>(images, xi, x[j as usize]);
-                        let r2 = d.length_squared();
-                        count += usize::from(r2 < h2);
-                        *g = gradient(kernel, d, tiny) * m;
-                        fluid_sum += *g;
+                        if d.length_squared() >= h2 {
+                            continue;
+                        }
+                        count += 1;
+                        let g = gradient(kernel, d, tiny) * m;
+                        fluid_sum += g;
                         squares += g.length_squared();
+                        let mut packed = [0.0f32; 3];
+                        for (a, p) in packed.iter_mut().enumerate().take(V::DIM) {
+                            *p = g.get(a);
+                        }
+                        pairs.push(Pair { j, g: packed });
                     }
+                    spans[k] = [start, pairs.len() as u32];
                     let mut wall_sum = V::ZERO;
                     let mut wall_flux = 0.0f32;
                     for &b in lists.boundary.of(i) {
@@ -364,18 +393,19 @@ impl<V: Vector> Dfsph<V> {
     }
 
     /// Dρ/Dt of the current velocities into `source`.
-    fn rate(&mut self, fluid: &Fluid<V>, lists: &Neighborhoods) {
+    fn rate(&mut self, fluid: &Fluid<V>) {
         let v = &fluid.velocity;
-        let (gradients, wall, flux) = (&self.gradients, &self.wall, &self.wall_flux);
+        let (pairs, spans, wall, flux) = (&self.pairs, &self.spans, &self.wall, &self.wall_flux);
         self.source.resize(fluid.len(), 0.0);
         self.source.par_chunks_mut(BLOCK).enumerate().for_each(|(block, out)| {
-            let grads = &gradients[block];
+            let pairs = &pairs[block];
             for (k, rate) in out.iter_mut().enumerate() {
                 let i = block * BLOCK + k;
                 let vi = v[i];
                 let mut sum = vi.dot(wall[i]) - flux[i];
-                for (&j, g) in lists.fluid.of(i).iter().zip(&grads[lists.fluid.span(i)]) {
-                    sum += (vi - v[j as usize]).dot(*g);
+                let [start, end] = spans[i];
+                for p in &pairs[start as usize..end as usize] {
+                    sum += (vi - v[p.j as usize]).dot(p.gradient());
                 }
                 *rate = sum;
             }
@@ -383,17 +413,18 @@ impl<V: Vector> Dfsph<V> {
     }
 
     /// a(π) into `accel`.
-    fn accelerations(&mut self, lists: &Neighborhoods) {
-        let (gradients, wall, pi) = (&self.gradients, &self.wall, &self.pi);
+    fn accelerations(&mut self) {
+        let (pairs, spans, wall, pi) = (&self.pairs, &self.spans, &self.wall, &self.pi);
         self.accel.resize(pi.len(), V::ZERO);
         self.accel.par_chunks_mut(BLOCK).enumerate().for_each(|(block, out)| {
-            let grads = &gradients[block];
+            let pairs = &pairs[block];
             for (k, a) in out.iter_mut().enumerate() {
                 let i = block * BLOCK + k;
                 let own = pi[i];
                 let mut sum = wall[i] * (WALL * own);
-                for (&j, g) in lists.fluid.of(i).iter().zip(&grads[lists.fluid.span(i)]) {
-                    sum += *g * (own + pi[j as usize]);
+                let [start, end] = spans[i];
+                for p in &pairs[start as usize..end as usize] {
+                    sum += p.gradient::<V>() * (own + pi[p.j as usize]);
                 }
                 *a = -sum;
             }
@@ -410,7 +441,6 @@ impl<V: Vector> Dfsph<V> {
     fn solve(
         &mut self,
         fluid: &Fluid<V>,
-        lists: &Neighborhoods,
         dt: f32,
         scale: f32,
         error: impl Fn(f32, f32) -> f32 + Sync,
@@ -423,8 +453,9 @@ impl<V: Vector> Dfsph<V> {
         let gain = rest / (dt * dt);
         let mut iterations = 0;
         loop {
-            self.accelerations(lists);
-            let (gradients, wall, accel, alpha, source) = (&self.gradients, &self.wall, &self.accel, &self.alpha, &self.source);
+            self.accelerations();
+            let (pairs, spans, wall, accel, alpha, source) =
+                (&self.pairs, &self.spans, &self.wall, &self.accel, &self.alpha, &self.source);
             // Chunks of CHUNK (a multiple of BLOCK) particles: a fixed summation order.
             let sums: Vec<(f64, f32)> = self
                 .pi
@@ -435,11 +466,11 @@ impl<V: Vector> Dfsph<V> {
                     let mut peak = 0.0f32;
                     for (k, pi) in pis.iter_mut().enumerate() {
                         let i = chunk * CHUNK + k;
-                        let grads = &gradients[i / BLOCK];
                         let ai = accel[i];
                         let mut change = ai.dot(wall[i]);
-                        for (&j, g) in lists.fluid.of(i).iter().zip(&grads[lists.fluid.span(i)]) {
-                            change += (ai - accel[j as usize]).dot(*g);
+                        let [start, end] = spans[i];
+                        for p in &pairs[i / BLOCK][start as usize..end as usize] {
+                            change += (ai - accel[p.j as usize]).dot(p.gradient());
                         }
                         let e = error(scale * change, source[i]);
                         *pi += alpha[i] * e * gain;
@@ -459,8 +490,8 @@ impl<V: Vector> Dfsph<V> {
     }
 
     /// v += Δt a(π).
-    fn apply(&mut self, fluid: &mut Fluid<V>, lists: &Neighborhoods, dt: f32) {
-        self.accelerations(lists);
+    fn apply(&mut self, fluid: &mut Fluid<V>, dt: f32) {
+        self.accelerations();
         fluid.velocity.par_iter_mut().zip(&self.accel).for_each(|(v, &a)| *v += a * dt);
     }
 }
