@@ -44,12 +44,14 @@ fn mid_depth_pressure(world: &mut World<Vec2>, from: f64, to: f64, mut each: imp
 #[test]
 fn hydrostatic_tank_holds_with_steps_twenty_times_longer() {
     let wcsph_dt = tank(Method::Muller2003).build().unwrap().step().unwrap().dt;
-    let mut scene = tank(dfsph());
     // The adaptive rule keeps the iterations near 30–60 (steps of ~3 ms here); fixed at 20×
-    // the Müller solver's step, the solver needs more iterations per step.
+    // the Müller solver's step, the Jacobi iterations must carry the pressure through 40
+    // particles of depth and take up to ~150 (with the default limit of 100, a tenth of the
+    // steps stop short of the tolerance).
+    let options = DfsphOptions { max_iterations: 300, ..Default::default() };
+    let mut scene = tank(Method::Dfsph(options));
     scene.time_step = Some(TimeStep::Fixed(20.0 * wcsph_dt));
     let mut world = scene.build().unwrap();
-    let options = DfsphOptions::default();
     let (mut steps, mut unconverged, mut iterations, mut worst, mut sum) = (0usize, 0usize, 0u64, 0.0f32, 0.0f64);
     let mut dts = Vec::new();
     let measured = mid_depth_pressure(&mut world, 2.0, 2.5, |report| {
