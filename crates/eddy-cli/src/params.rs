@@ -96,49 +96,106 @@ fn rows<V: Vector>(loaded: &LoadedScene) -> anyhow::Result<Vec<Row>> {
         rows.push(row(d.name, format!("{:.6e} {}", d.value, d.unit), d.rule));
     }
     let c = solver.sound_speed();
-    let reference = (2.0 * scene.gravity.length() * scene.fluid_height().max(params.spacing)).sqrt();
-    let c_rule = if file.solver.stiffness.is_some() {
-        "from the given stiffness".to_string()
-    } else if file.solver.sound_speed.is_some() {
-        "given in the scene".to_string()
-    } else {
-        format!(
-            "c0 = {}·√(2gH): the fastest free-fall speed is {:.3} m/s, so the Mach number stays below {:.2} and the density varies by about {:.2} %",
-            scene.sound_speed_factor,
-            reference,
-            reference / c,
-            100.0 * (reference / c).powi(2)
-        )
-    };
-    rows.push(row("sound_speed", format!("{c:.4} m/s"), c_rule));
     let options = match scene.solver {
         SolverChoice::Custom(o) => o,
         _ => solver.options,
     };
-    let (eos, stiffness) = match options.equation_of_state {
-        EquationOfState::Linear { stiffness } => ("linear, p = k(ρ − ρ0)", format!("k = {stiffness:.6e} m²/s²")),
-        EquationOfState::Tait { stiffness, gamma } => {
-            ("Tait", format!("B = {stiffness:.6e} Pa (γ = {gamma}, B = ρ0·c0²/γ)"))
-        }
-    };
-    rows.push(row("equation_of_state", eos.to_string(), stiffness));
+    if let Some(dfsph) = world.dfsph.as_ref().map(|d| d.options) {
+        rows.push(row(
+            "method",
+            "dfsph".to_string(),
+            "divergence-free SPH (Bender & Koschier 2015/2017): pressure from two Jacobi solvers, no equation of state \
+             (sound_speed, stiffness, equation_of_state, pressure_force, clamp and artificial_viscosity do not apply)",
+        ));
+        rows.push(row(
+            "max_density_error",
+            format!("{} %", dfsph.max_density_error * 100.0),
+            "the density solver stops when the mean compression max(ρ* − ρ0, 0)/ρ0 is below this…",
+        ));
+        rows.push(row(
+            "max_peak_density_error",
+            format!("{} %", dfsph.max_peak_density_error * 100.0),
+            "…and no particle's is above this (the mean alone lets a deep column fall freely at the start)",
+        ));
+        rows.push(row(
+            "max_divergence_error",
+            format!("{} %", dfsph.max_divergence_error * 100.0),
+            "the divergence solver stops when the mean Δt·max(Dρ/Dt, 0)/ρ0 is below this",
+        ));
+        rows.push(row(
+            "max_iterations",
+            format!("{}", dfsph.max_iterations),
+            "per solver and step; a step that reaches it is reported as unconverged (summary: unconverged steps)",
+        ));
+        rows.push(row(
+            "divergence_solver",
+            format!("{}", dfsph.divergence_solver),
+            "make the velocities divergence-free at the start of each step",
+        ));
+        rows.push(row(
+            "warm_start",
+            format!("{}", dfsph.warm_start),
+            "start each solve from half the last step's pressure where the fluid is compressed",
+        ));
+    } else {
+        let reference = (2.0 * scene.gravity.length() * scene.fluid_height().max(params.spacing)).sqrt();
+        let c_rule = if file.solver.stiffness.is_some() {
+            "from the given stiffness".to_string()
+        } else if file.solver.sound_speed.is_some() {
+            "given in the scene".to_string()
+        } else {
+            format!(
+                "c0 = {}·√(2gH): the fastest free-fall speed is {:.3} m/s, so the Mach number stays below {:.2} and the density varies by about {:.2} %",
+                scene.sound_speed_factor,
+                reference,
+                reference / c,
+                100.0 * (reference / c).powi(2)
+            )
+        };
+        rows.push(row("sound_speed", format!("{c:.4} m/s"), c_rule));
+        let (eos, stiffness) = match options.equation_of_state {
+            EquationOfState::Linear { stiffness } => ("linear, p = k(ρ − ρ0)", format!("k = {stiffness:.6e} m²/s²")),
+            EquationOfState::Tait { stiffness, gamma } => {
+                ("Tait", format!("B = {stiffness:.6e} Pa (γ = {gamma}, B = ρ0·c0²/γ)"))
+            }
+        };
+        rows.push(row("equation_of_state", eos.to_string(), stiffness));
+    }
     rows.push(row("kernel", format!("{:?}", params.kernel), "density kernel and pressure gradient"));
-    rows.push(row("pressure_force", format!("{:?}", options.pressure_force), ""));
-    rows.push(row(
-        "clamp_negative_pressure",
-        format!("{}", options.clamp_negative_pressure),
-        "negative pressures set to zero at the free surface",
-    ));
+    if world.dfsph.is_none() {
+        rows.push(row("pressure_force", format!("{:?}", options.pressure_force), ""));
+        rows.push(row(
+            "clamp_negative_pressure",
+            format!("{}", options.clamp_negative_pressure),
+            "negative pressures set to zero at the free surface",
+        ));
+    }
     let nu = solver.kinematic_viscosity(V::DIM);
     rows.push(row(
         "viscosity",
         format!("{:.3e} Pa·s", options.viscosity),
-        format!(
-            "dynamic μ of Müller's Laplacian; kinematic ν = μ/ρ0 = {:.3e} m²/s",
-            options.viscosity / params.rest_density
-        ),
+        {
+            let nu = options.viscosity / params.rest_density;
+            let speed = (2.0 * scene.gravity.length() * scene.fluid_height().max(params.spacing)).sqrt().max(1e-6);
+            format!(
+                "dynamic μ of {}; kinematic ν = μ/ρ0 = {nu:.3e} m²/s. It shapes the flow where the cell Reynolds number \
+                 U·dx/ν ≲ 10; here U·dx/ν = {:.1e} (U = √(2gH)), so {}",
+                if matches!(options.viscosity_model, eddy::solver::ViscosityModel::Morris1997) {
+                    "Morris's Laplacian (no-slip walls)"
+                } else {
+                    "Müller's Laplacian"
+                },
+                speed * params.spacing / nu.max(1e-30),
+                if speed * params.spacing / nu.max(1e-30) > 10.0 {
+                    "the numerical smoothing (XSPH, the kernel) dominates and the run is effectively inviscid"
+                } else {
+                    "the physical viscosity is resolved"
+                }
+            )
+        },
     ));
-    rows.push(row(
+    if world.dfsph.is_none() {
+        rows.push(row(
         "artificial_viscosity",
         format!("{}", options.artificial_viscosity),
         format!(
@@ -146,7 +203,16 @@ fn rows<V: Vector>(loaded: &LoadedScene) -> anyhow::Result<Vec<Row>> {
             options.artificial_viscosity * c * 0.5 * h / (2.0 * (V::DIM as f32 + 2.0))
         ),
     ));
-    rows.push(row("xsph", format!("{}", options.xsph), "XSPH velocity smoothing ε"));
+    }
+    rows.push(row(
+        "xsph",
+        format!("{}", options.xsph),
+        if world.dfsph.is_some() {
+            "XSPH velocity smoothing ε, applied to the velocity before the density solve (so the move stays divergence-free)"
+        } else {
+            "XSPH velocity smoothing ε"
+        },
+    ));
     rows.push(row(
         "particle_shifting",
         format!("{}", options.particle_shifting),
@@ -173,7 +239,11 @@ fn rows<V: Vector>(loaded: &LoadedScene) -> anyhow::Result<Vec<Row>> {
             rows.push(row(
                 "time_step",
                 "adaptive".to_string(),
-                format!("dt = min(CFL·h/(c0 + |v|max), 0.25·√(h/|a|max), 0.125·(h/2)²/ν), CFL = {cfl}, within [{min:.2e}, {max:.2e}] s"),
+                if world.dfsph.is_some() {
+                    format!("dt = min(CFL·h/|v|max, 0.25·√(h/|a|max), 0.125·(h/2)²/ν, the iteration-steered cap), CFL = {cfl}, within [{min:.2e}, {max:.2e}] s; the cap starts at 0.5 ms, grows 10 % a step while the solvers need < 30 iterations, shrinks above 60, halves when one fails")
+                } else {
+                    format!("dt = min(CFL·h/(c0 + |v|max), 0.25·√(h/|a|max), 0.125·(h/2)²/ν), CFL = {cfl}, within [{min:.2e}, {max:.2e}] s")
+                },
             ));
             rows.push(row(
                 "  at rest",

@@ -21,6 +21,8 @@ macro_rules! presets {
 presets!(
     "dam-break-2d",
     "dam-break-3d",
+    "dam-break-dfsph-2d",
+    "dam-break-dfsph-3d",
     "double-dam-break-2d",
     "drop-into-pool-2d",
     "drop-into-pool-3d",
