@@ -33,12 +33,25 @@ fn deviations(simulated: &[(f64, f64)], reference: &[(f64, f64)], shift: f64) ->
     (d.iter().sum::<f64>() / d.len().max(1) as f64, d.iter().cloned().fold(0.0, f64::max))
 }
 
-/// Runs the case.
+/// Runs the case with the Müller solver.
 pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
+    run_with(settings, false)
+}
+
+/// Runs the case with DFSPH.
+pub fn run_dfsph(settings: &Settings) -> Result<Outcome, ValidateError> {
+    run_with(settings, true)
+}
+
+fn run_with(settings: &Settings, dfsph: bool) -> Result<Outcome, ValidateError> {
+    let name = if dfsph { "dam-break-dfsph" } else { "dam-break" };
     let a = 1.0f32;
     let columns = if settings.quick { 20.0 } else { 80.0 };
-    let scene =
+    let mut scene =
         Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(5.0 * a, 3.0 * a), a / columns, (Vec2::ZERO, Vec2::new(a, 2.0 * a)));
+    if dfsph {
+        scene.method = eddy::Method::Dfsph(Default::default());
+    }
     let mut world = scene.build()?;
     let n = world.fluid.len();
     let g = world.gravity.length() as f64;
@@ -64,9 +77,12 @@ pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
     let (ko_mean, ko_max) = deviations(&simulated, &ko, 0.0);
     let (ko_shifted, _) = deviations(&simulated, &ko, GATE_SHIFT);
     let shifted: Vec<(f64, f64)> = simulated.iter().map(|&(t, z)| (t + GATE_SHIFT, z)).collect();
-    let plot_path = output(settings, "dam-break.png")?;
+    let plot_path = output(settings, &format!("{name}.png"))?;
     Plot {
-        title: format!("Dam break n² = 2: surge front ({n} particles, a/dx = {columns})"),
+        title: format!(
+            "Dam break n² = 2{}: surge front ({n} particles, a/dx = {columns})",
+            if dfsph { ", DFSPH" } else { "" }
+        ),
         x_label: "T = t √(2g/a)".into(),
         y_label: "Z = z / a".into(),
         series: vec![
@@ -97,15 +113,15 @@ pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
             surface_options: eddy::surface::SurfaceOptions::default(),
         };
         let image = eddy_render::render(&frame, &geometry, &style);
-        let path = output(settings, "dam-break_frame.png")?;
+        let path = output(settings, &format!("{name}_frame.png"))?;
         eddy::io::write_atomic(&path, |w| image.write_png(w))
             .map_err(|e| ValidateError::Io(format!("writing {}: {e}", path.display())))?;
         files.push(path);
     }
     let measure = mm_mean.max(ko_mean);
     Ok(Outcome {
-        case: "dam-break",
-        solver: "muller2003",
+        case: name,
+        solver: if dfsph { "dfsph" } else { "muller2003" },
         measure_name: "front mean deviation (worse of MM, K&O)".into(),
         measure,
         tolerance: TOLERANCE,

@@ -25,29 +25,31 @@ pub fn profile<V: Vector>(world: &mut World<V>, depth: f32, settle: f64) -> Resu
     let dx = world.params.spacing;
     let layers = (depth / dx).round() as usize;
     world.run_until(settle)?;
-    let (mut sums, mut counts) = (vec![0.0f64; layers], vec![0usize; layers]);
-    let (mut mid_sum, mut mid_count) = (0.0f64, 0usize);
+    let (mut sums, mut counts, mut weights) = (vec![0.0f64; layers], vec![0usize; layers], vec![0.0f64; layers]);
+    // Time averages: each step weighted by its Δt (DFSPH's steps vary in length).
+    let (mut mid_sum, mut mid_count) = (0.0f64, 0.0f64);
     while world.time < settle + 0.5 {
-        world.step()?;
+        let dt = world.step()?.dt as f64;
         for (x, &p) in world.fluid.position.iter().zip(&world.fluid.pressure) {
             let d = depth - x.up();
             let k = (d / dx).floor();
             if k >= 0.0 && (k as usize) < layers {
-                sums[k as usize] += p as f64;
+                sums[k as usize] += dt * p as f64;
                 counts[k as usize] += 1;
+                weights[k as usize] += dt;
             }
             if (x.up() - 0.5 * depth).abs() < dx {
-                mid_sum += p as f64;
-                mid_count += 1;
+                mid_sum += dt * p as f64;
+                mid_count += dt;
             }
         }
     }
     let scale = rho0 * g * depth as f64;
     let layers = (0..layers)
         .filter(|&k| counts[k] > 0)
-        .map(|k| (((k as f64 + 0.5) * dx as f64) / depth as f64, sums[k] / counts[k] as f64 / scale))
+        .map(|k| (((k as f64 + 0.5) * dx as f64) / depth as f64, sums[k] / weights[k] / scale))
         .collect();
-    let mid_depth_error = (mid_sum / mid_count.max(1) as f64) / (0.5 * scale) - 1.0;
+    let mid_depth_error = (mid_sum / mid_count.max(1e-30)) / (0.5 * scale) - 1.0;
     let width = world.fluid.position.iter().map(|p| p.get(0)).fold(0.0f32, f32::max);
     let bins = ((width / (2.0 * dx)).floor() as usize).max(1);
     let mut top = vec![f32::NEG_INFINITY; bins];
@@ -73,6 +75,8 @@ fn tank<V: Vector>(per_depth: f32) -> (Scene<V>, f32) {
 
 /// The tolerance on the full runs: mid-depth pressure within 2 %.
 const TOLERANCE: f64 = 0.02;
+/// The DFSPH issue's: within 3 %.
+const DFSPH_TOLERANCE: f64 = 0.03;
 /// The quick runs are coarse (20 particles over the depth): 5 %, the engine test's bound, which
 /// still catches a wrong pressure force (Müller's average gives +100 %).
 const QUICK_TOLERANCE: f64 = 0.05;
@@ -85,21 +89,30 @@ fn tolerance(settings: &Settings) -> f64 {
     }
 }
 
-fn tank_case<V: Vector>(settings: &Settings, name: &'static str) -> Result<Outcome, ValidateError> {
+fn tank_case<V: Vector>(settings: &Settings, name: &'static str, dfsph: bool) -> Result<Outcome, ValidateError> {
     let per_depth = match (V::DIM, settings.quick) {
         (2, true) => 20.0,
         (2, false) => 80.0,
         (_, true) => 20.0,
         (_, false) => 30.0,
     };
-    let (scene, depth) = tank::<V>(per_depth);
+    let (mut scene, depth) = tank::<V>(per_depth);
+    if dfsph {
+        scene.method = eddy::Method::Dfsph(Default::default());
+    }
     let mut world = scene.build()?;
     let n = world.fluid.len();
     let settle = if V::DIM == 2 { 2.0 } else { 1.5 };
     let profile = profile(&mut world, depth, settle)?;
+    let tank_tolerance = if dfsph && !settings.quick { DFSPH_TOLERANCE } else { tolerance(settings) };
     let path = output(settings, &format!("{name}.png"))?;
     Plot {
-        title: format!("Hydrostatic tank {}D, {} particles (H/dx = {per_depth})", V::DIM, n),
+        title: format!(
+            "Hydrostatic tank {}D{}, {} particles (H/dx = {per_depth})",
+            V::DIM,
+            if dfsph { ", DFSPH" } else { "" },
+            n
+        ),
         x_label: "depth / H".into(),
         y_label: "p / (ρ0 g H)".into(),
         series: vec![
@@ -111,10 +124,10 @@ fn tank_case<V: Vector>(settings: &Settings, name: &'static str) -> Result<Outco
     .write_png(&path)?;
     Ok(Outcome {
         case: name,
-        solver: "muller2003",
+        solver: if dfsph { "dfsph" } else { "muller2003" },
         measure_name: "mid-depth pressure error".into(),
         measure: profile.mid_depth_error.abs(),
-        tolerance: tolerance(settings),
+        tolerance: tank_tolerance,
         figures: vec![
             Figure { name: "particles".into(), value: n.to_string() },
             Figure {
@@ -126,19 +139,24 @@ fn tank_case<V: Vector>(settings: &Settings, name: &'static str) -> Result<Outco
                 value: format!("{:.2} spacings", profile.surface_spread / world.params.spacing as f64),
             },
         ],
-        passed: profile.mid_depth_error.abs() <= tolerance(settings),
+        passed: profile.mid_depth_error.abs() <= tank_tolerance,
         files: vec![path],
     })
 }
 
 /// The 2D tank.
 pub fn tank_2d(settings: &Settings) -> Result<Outcome, ValidateError> {
-    tank_case::<Vec2>(settings, "hydrostatic-2d")
+    tank_case::<Vec2>(settings, "hydrostatic-2d", false)
+}
+
+/// The 2D tank with DFSPH (the DFSPH issue's tolerance: 3 %).
+pub fn tank_2d_dfsph(settings: &Settings) -> Result<Outcome, ValidateError> {
+    tank_case::<Vec2>(settings, "hydrostatic-2d-dfsph", true)
 }
 
 /// The 3D tank.
 pub fn tank_3d(settings: &Settings) -> Result<Outcome, ValidateError> {
-    tank_case::<Vec3A>(settings, "hydrostatic-3d")
+    tank_case::<Vec3A>(settings, "hydrostatic-3d", false)
 }
 
 /// The 2D tank at three resolutions: the mid-depth error against the spacing, and the order

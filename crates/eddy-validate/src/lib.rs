@@ -109,6 +109,11 @@ pub const CASES: &[Case] = &[
         run: hydrostatic::tank_2d,
     },
     Case {
+        name: "hydrostatic-2d-dfsph",
+        description: "2D tank at rest with DFSPH: pressure against rho0·g·depth",
+        run: hydrostatic::tank_2d_dfsph,
+    },
+    Case {
         name: "hydrostatic-3d",
         description: "3D tank at rest: pressure against rho0·g·depth",
         run: hydrostatic::tank_3d,
@@ -122,6 +127,11 @@ pub const CASES: &[Case] = &[
         name: "dam-break",
         description: "2D dam break, n² = 2: surge front against Martin & Moyce 1952 and Koshizuka & Oka 1996",
         run: dam_break::run,
+    },
+    Case {
+        name: "dam-break-dfsph",
+        description: "the dam break with DFSPH",
+        run: dam_break::run_dfsph,
     },
     Case {
         name: "poiseuille",
