@@ -171,38 +171,34 @@ fn rows<V: Vector>(loaded: &LoadedScene) -> anyhow::Result<Vec<Row>> {
         ));
     }
     let nu = solver.kinematic_viscosity(V::DIM);
-    rows.push(row(
-        "viscosity",
-        format!("{:.3e} Pa·s", options.viscosity),
-        {
-            let nu = options.viscosity / params.rest_density;
-            let speed = (2.0 * scene.gravity.length() * scene.fluid_height().max(params.spacing)).sqrt().max(1e-6);
-            format!(
-                "dynamic μ of {}; kinematic ν = μ/ρ0 = {nu:.3e} m²/s. It shapes the flow where the cell Reynolds number \
+    rows.push(row("viscosity", format!("{:.3e} Pa·s", options.viscosity), {
+        let nu = options.viscosity / params.rest_density;
+        let speed = (2.0 * scene.gravity.length() * scene.fluid_height().max(params.spacing)).sqrt().max(1e-6);
+        format!(
+            "dynamic μ of {}; kinematic ν = μ/ρ0 = {nu:.3e} m²/s. It shapes the flow where the cell Reynolds number \
                  U·dx/ν ≲ 10; here U·dx/ν = {:.1e} (U = √(2gH)), so {}",
-                if matches!(options.viscosity_model, eddy::solver::ViscosityModel::Morris1997) {
-                    "Morris's Laplacian (no-slip walls)"
-                } else {
-                    "Müller's Laplacian"
-                },
-                speed * params.spacing / nu.max(1e-30),
-                if speed * params.spacing / nu.max(1e-30) > 10.0 {
-                    "the numerical smoothing (XSPH, the kernel) dominates and the run is effectively inviscid"
-                } else {
-                    "the physical viscosity is resolved"
-                }
-            )
-        },
-    ));
+            if matches!(options.viscosity_model, eddy::solver::ViscosityModel::Morris1997) {
+                "Morris's Laplacian (no-slip walls)"
+            } else {
+                "Müller's Laplacian"
+            },
+            speed * params.spacing / nu.max(1e-30),
+            if speed * params.spacing / nu.max(1e-30) > 10.0 {
+                "the numerical smoothing (XSPH, the kernel) dominates and the run is effectively inviscid"
+            } else {
+                "the physical viscosity is resolved"
+            }
+        )
+    }));
     if world.dfsph.is_none() {
         rows.push(row(
-        "artificial_viscosity",
-        format!("{}", options.artificial_viscosity),
-        format!(
-            "Monaghan α; acts like ν ≈ α·c0·(h/2)/(2(D + 2)) = {:.3e} m²/s",
-            options.artificial_viscosity * c * 0.5 * h / (2.0 * (V::DIM as f32 + 2.0))
-        ),
-    ));
+            "artificial_viscosity",
+            format!("{}", options.artificial_viscosity),
+            format!(
+                "Monaghan α; acts like ν ≈ α·c0·(h/2)/(2(D + 2)) = {:.3e} m²/s",
+                options.artificial_viscosity * c * 0.5 * h / (2.0 * (V::DIM as f32 + 2.0))
+            ),
+        ));
     }
     rows.push(row(
         "xsph",

@@ -28,11 +28,8 @@ impl Phases {
 
     /// The phases as (name, seconds); the pressure solve only where there is one.
     pub fn named(&self) -> Vec<(&'static str, f64)> {
-        let mut named = vec![
-            ("neighbour search", self.neighbor_search),
-            ("density", self.density),
-            ("forces", self.forces),
-        ];
+        let mut named =
+            vec![("neighbour search", self.neighbor_search), ("density", self.density), ("forces", self.forces)];
         if self.pressure_solve > 0.0 {
             named.push(("pressure solve", self.pressure_solve));
         }

@@ -128,11 +128,7 @@ pub const CASES: &[Case] = &[
         description: "2D dam break, n² = 2: surge front against Martin & Moyce 1952 and Koshizuka & Oka 1996",
         run: dam_break::run,
     },
-    Case {
-        name: "dam-break-dfsph",
-        description: "the dam break with DFSPH",
-        run: dam_break::run_dfsph,
-    },
+    Case { name: "dam-break-dfsph", description: "the dam break with DFSPH", run: dam_break::run_dfsph },
     Case {
         name: "poiseuille",
         description: "2D channel flow from rest (Morris et al. 1997): velocity profiles against the series solution",

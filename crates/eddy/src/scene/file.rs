@@ -1166,7 +1166,7 @@ impl SceneFile {
         if solver.method == Method::Muller2003 {
             if let Some((name, _)) = dfsph_fields.iter().find(|(_, set)| *set) {
                 return Err(field_error(
-                    &format!("solver.{name}"),
+                    format!("solver.{name}"),
                     "is an option of DFSPH: set `method = \"dfsph\"` too, or remove it",
                 ));
             }
@@ -1177,8 +1177,11 @@ impl SceneFile {
             let value = value.unwrap_or(default);
             if !(value > 0.0 && value < 0.1) {
                 return Err(field_error(
-                    &format!("solver.{name}"),
-                    format!("{value} is not allowed: a fraction between 0 and 0.1 (default {default}, i.e. {} %)", default * 100.0),
+                    format!("solver.{name}"),
+                    format!(
+                        "{value} is not allowed: a fraction between 0 and 0.1 (default {default}, i.e. {} %)",
+                        default * 100.0
+                    ),
                 ));
             }
             Ok(value)

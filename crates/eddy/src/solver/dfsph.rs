@@ -302,17 +302,28 @@ impl<V: Vector> Dfsph<V> {
         );
         let tolerance = self.options.max_density_error;
         let dt2 = dt * dt;
-        let (iterations, error) =
-            self.solve(fluid, dt, dt2, |change, adv| (adv + change - rest).max(0.0) / rest, tolerance, self.options.max_peak_density_error, 2);
+        let (iterations, error) = self.solve(
+            fluid,
+            dt,
+            dt2,
+            |change, adv| (adv + change - rest).max(0.0) / rest,
+            tolerance,
+            self.options.max_peak_density_error,
+            2,
+        );
         self.apply(fluid, dt);
         for (w, &pi) in self.warm.iter_mut().zip(&self.pi) {
             w[0] = if warm_start { pi * dt2 } else { 0.0 };
         }
         // The step's pressure: the density solve's and the divergence solve's impulse spread
         // over the step, p = ρ² (π + π^v Δt_last/Δt).
-        fluid.pressure.par_iter_mut().zip(&fluid.density).zip(&self.pi).zip(&self.impulse).for_each(
-            |(((p, &rho), &pi), &impulse)| *p = (pi + impulse / dt) * rho * rho,
-        );
+        fluid
+            .pressure
+            .par_iter_mut()
+            .zip(&fluid.density)
+            .zip(&self.pi)
+            .zip(&self.impulse)
+            .for_each(|(((p, &rho), &pi), &impulse)| *p = (pi + impulse / dt) * rho * rho);
         (iterations, error, error <= tolerance)
     }
 
@@ -483,7 +494,9 @@ impl<V: Vector> Dfsph<V> {
             let mean = (sums.iter().map(|s| s.0).sum::<f64>() / n.max(1) as f64) as f32;
             let peak = sums.iter().map(|s| s.1).fold(0.0f32, f32::max);
             iterations += 1;
-            if (mean <= tolerance && peak <= peak_tolerance && iterations >= min_iterations) || iterations >= self.options.max_iterations {
+            if (mean <= tolerance && peak <= peak_tolerance && iterations >= min_iterations)
+                || iterations >= self.options.max_iterations
+            {
                 return (iterations, mean);
             }
         }
