@@ -26,8 +26,14 @@ pub fn exact(y: f64, t: f64) -> f64 {
     V0 * y / L + transient
 }
 
+const COUETTE: Channel = Channel { force: 0.0, top_velocity: V0, exact, scale: V0 };
+
 /// Runs the case.
 pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
-    let couette = Channel { force: 0.0, top_velocity: V0, exact, scale: V0 };
-    profile_case(settings, "couette", "Couette flow from rest", "V0", couette)
+    profile_case(settings, "couette", "Couette flow from rest", "V0", COUETTE, false)
+}
+
+/// The case with DFSPH (water's viscosity as the explicit Morris Laplacian).
+pub fn run_dfsph(settings: &Settings) -> Result<Outcome, ValidateError> {
+    profile_case(settings, "couette-dfsph", "Couette flow from rest", "V0", COUETTE, true)
 }

@@ -140,6 +140,12 @@ pub const CASES: &[Case] = &[
         run: couette::run,
     },
     Case {
+        name: "poiseuille-dfsph",
+        description: "the channel flow with DFSPH and water's viscosity as an explicit Laplacian",
+        run: poiseuille::run_dfsph,
+    },
+    Case { name: "couette-dfsph", description: "the Couette flow with DFSPH", run: couette::run_dfsph },
+    Case {
         name: "poiseuille-convergence",
         description: "the channel at three resolutions: profile error and observed order",
         run: poiseuille::convergence,

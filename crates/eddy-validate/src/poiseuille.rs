@@ -68,11 +68,11 @@ pub(crate) struct Channel {
 const POISEUILLE: Channel = Channel { force: F, top_velocity: 0.0, exact, scale: F * L * L / (8.0 * NU) };
 
 fn simulate(across: usize) -> Result<Run, ValidateError> {
-    simulate_channel(across, POISEUILLE)
+    simulate_channel(across, POISEUILLE, false)
 }
 
 /// Runs `channel` with `across` particles between the plates.
-pub(crate) fn simulate_channel(across: usize, channel: Channel) -> Result<Run, ValidateError> {
+pub(crate) fn simulate_channel(across: usize, channel: Channel, dfsph: bool) -> Result<Run, ValidateError> {
     let dx = (L / across as f64) as f32;
     // A channel 10 spacings long along x (periodic: the stencil needs 9 of its finer cells).
     let length = 10.0 * dx;
@@ -99,6 +99,11 @@ pub(crate) fn simulate_channel(across: usize, channel: Channel) -> Result<Run, V
     });
     let typical = 0.2 * params.support_radius / sound_speed;
     scene.time_step = Some(TimeStep::Adaptive { cfl: 0.2, min: 1e-4 * typical, max: 1.0 });
+    if dfsph {
+        // The same explicit Morris viscosity as the non-pressure force; DFSPH keeps the fluid
+        // incompressible without the equation of state (the viscous limit sets the step here).
+        scene.method = eddy::Method::Dfsph(Default::default());
+    }
     let mut world = scene.build()?;
     let u0 = channel.scale;
     let mut run = Run { errors: Vec::new(), profiles: Vec::new(), particles: world.fluid.len() };
@@ -137,9 +142,10 @@ pub(crate) fn profile_case(
     title: &str,
     scale_name: &str,
     channel: Channel,
+    dfsph: bool,
 ) -> Result<Outcome, ValidateError> {
     let across = if settings.quick { 20 } else { 80 };
-    let result = simulate_channel(across, channel)?;
+    let result = simulate_channel(across, channel, dfsph)?;
     let path = output(settings, &format!("{case}.png"))?;
     let mut series = Vec::new();
     for (t, profile) in &result.profiles {
@@ -149,7 +155,7 @@ pub(crate) fn profile_case(
         series.push(Series::new(format!("series, t = {t:.4} s"), curve, Style::Line));
     }
     Plot {
-        title: format!("{title} (Morris et al. 1997), {across} particles across"),
+        title: format!("{title} (Morris et al. 1997){}, {across} particles across", if dfsph { ", DFSPH" } else { "" }),
         x_label: "y / L".into(),
         y_label: format!("u / {scale_name}"),
         series,
@@ -160,7 +166,7 @@ pub(crate) fn profile_case(
     let tolerance = if settings.quick { QUICK_TOLERANCE } else { TOLERANCE };
     Ok(Outcome {
         case,
-        solver: "muller2003",
+        solver: if dfsph { "dfsph" } else { "muller2003" },
         measure_name: format!("worst RMS error / {scale_name}"),
         measure,
         tolerance,
@@ -183,7 +189,13 @@ pub(crate) fn profile_case(
 
 /// Runs the case: profiles at four times against the series.
 pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
-    profile_case(settings, "poiseuille", "Poiseuille flow from rest", "u0", POISEUILLE)
+    profile_case(settings, "poiseuille", "Poiseuille flow from rest", "u0", POISEUILLE, false)
+}
+
+/// The case with DFSPH: water's viscosity (ν = 10⁻⁶ m²/s) as the explicit Morris Laplacian of
+/// an incompressible solver.
+pub fn run_dfsph(settings: &Settings) -> Result<Outcome, ValidateError> {
+    profile_case(settings, "poiseuille-dfsph", "Poiseuille flow from rest", "u0", POISEUILLE, true)
 }
 
 /// The channel at three resolutions: the worst RMS error against the spacing, and the order.
