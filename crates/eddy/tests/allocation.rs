@@ -31,12 +31,16 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 /// (allocations in steps that reused the lists, in steps that rebuilt them, blocks of the
-/// fluid and boundary lists).
-fn allocations_during_steps<V: Vector>(particles: usize) -> (usize, usize, usize) {
+/// fluid and boundary lists — and of DFSPH's pair records, which grow with them).
+fn allocations_during_steps<V: Vector>(particles: usize, dfsph: bool) -> (usize, usize, usize) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
     pool.install(|| {
         let start = ALLOCATIONS.load(Ordering::SeqCst);
-        let mut world = Scene::<V>::dam_break(particles).build().unwrap();
+        let mut scene = Scene::<V>::dam_break(particles);
+        if dfsph {
+            scene.method = eddy::Method::Dfsph(Default::default());
+        }
+        let mut world = scene.build().unwrap();
         assert!(ALLOCATIONS.load(Ordering::SeqCst) > start, "the counter sees the set-up's allocations");
         for _ in 0..20 {
             world.step().unwrap();
@@ -52,16 +56,23 @@ fn allocations_during_steps<V: Vector>(particles: usize) -> (usize, usize, usize
                 steady += allocated;
             }
         }
-        (steady, rebuilding, 2 * world.fluid.len().div_ceil(eddy::neighbors::BLOCK))
+        let per_block = if dfsph { 3 } else { 2 };
+        (steady, rebuilding, per_block * world.fluid.len().div_ceil(eddy::neighbors::BLOCK))
     })
 }
 
 #[test]
 fn the_step_loop_does_not_allocate() {
-    for (dimension, (steady, rebuilding, blocks)) in
-        [(2, allocations_during_steps::<Vec2>(5000)), (3, allocations_during_steps::<Vec3A>(5000))]
-    {
-        assert_eq!(steady, 0, "{dimension}D steps that reused the lists allocated");
-        assert!(rebuilding <= blocks, "{dimension}D rebuilds allocated {rebuilding} times ({blocks} list blocks)");
+    for dfsph in [false, true] {
+        for (dimension, (steady, rebuilding, blocks)) in
+            [(2, allocations_during_steps::<Vec2>(5000, dfsph)), (3, allocations_during_steps::<Vec3A>(5000, dfsph))]
+        {
+            println!("{dimension}D, DFSPH {dfsph}: {steady} allocations in steady steps, {rebuilding} in rebuilds");
+            assert_eq!(steady, 0, "{dimension}D (DFSPH {dfsph}) steps that reused the lists allocated");
+            assert!(
+                rebuilding <= blocks,
+                "{dimension}D (DFSPH {dfsph}) rebuilds allocated {rebuilding} times ({blocks} list blocks)"
+            );
+        }
     }
 }

@@ -160,6 +160,10 @@ pub struct Dfsph<V: Vector> {
     source: Vec<f32>,
     /// Warm start: [π Δt², π^v Δt] of the last step, per particle in the current order.
     pub(crate) warm: Vec<[f32; 2]>,
+    /// The other buffer of `warm` when the fluid is re-sorted.
+    warm_scratch: Vec<[f32; 2]>,
+    /// Per chunk of [`CHUNK`] particles: the sum and the largest of the errors (scratch).
+    partials: Vec<(f64, f32)>,
     /// π^v Δt of this step's divergence solve (its impulse, counted into the step's pressure).
     impulse: Vec<f32>,
     /// The largest step the iteration counts allow now (s), for adaptive steps
@@ -186,6 +190,8 @@ impl<V: Vector> Dfsph<V> {
             accel: Vec::new(),
             source: Vec::new(),
             warm: Vec::new(),
+            warm_scratch: Vec::new(),
+            partials: Vec::new(),
             impulse: Vec::new(),
             step_cap: FIRST_STEP,
         }
@@ -200,6 +206,8 @@ impl<V: Vector> Dfsph<V> {
     /// (measured) and burst.
     pub(crate) fn steer(&mut self, report: &SolverReport, dt: f32, max: f32) {
         let busiest = report.density_iterations.max(report.divergence_iterations);
+        // Shrink from the step actually taken when the CFL rule held it below the cap (but by
+        // no more than half the cap at once), so that a shrink takes effect.
         let cap = self.step_cap.min(dt.max(self.step_cap * 0.5));
         self.step_cap = if !report.converged {
             0.5 * cap
@@ -215,21 +223,8 @@ impl<V: Vector> Dfsph<V> {
     /// The warm-start state, reordered with the fluid (`order[k]` = old index of new slot k).
     pub(crate) fn reorder(&mut self, order: &[u32]) {
         if self.warm.len() == order.len() {
-            let old = std::mem::take(&mut self.warm);
-            self.warm = order.iter().map(|&k| old[k as usize]).collect();
+            crate::neighbors::reorder(&mut self.warm, &mut self.warm_scratch, order);
         }
-    }
-
-    /// Bytes held per pair and per particle (for memory reports).
-    pub fn bytes(&self) -> usize {
-        let pairs: usize = self.pairs.iter().map(|b| b.capacity()).sum();
-        pairs * std::mem::size_of::<Pair>()
-            + self.spans.capacity() * 8
-            + self.wall.capacity() * std::mem::size_of::<V>()
-            + self.accel.capacity() * std::mem::size_of::<V>()
-            + (self.wall_flux.capacity() + self.alpha.capacity() + self.pi.capacity() + self.source.capacity()) * 4
-            + self.sparse.capacity()
-            + self.warm.capacity() * 8
     }
 
     /// After the density pass: the pair gradients and factors of this step, then the
@@ -360,6 +355,13 @@ impl<V: Vector> Dfsph<V> {
             .enumerate()
             .for_each(|(block, (((((pairs, spans), wall), flux), alpha), sparse))| {
                 pairs.clear();
+                // The list block bounds the pairs within h, and it changes only at rebuilds:
+                // with room for it (and half again, as the lists keep), steps between rebuilds
+                // do not allocate.
+                let candidates = lists.fluid.block(block).len();
+                if pairs.capacity() < candidates {
+                    pairs.reserve(candidates + candidates / 2);
+                }
                 for k in 0..wall.len() {
                     let i = block * BLOCK + k;
                     let xi = x[i];
@@ -468,11 +470,9 @@ impl<V: Vector> Dfsph<V> {
             let (pairs, spans, wall, accel, alpha, source) =
                 (&self.pairs, &self.spans, &self.wall, &self.accel, &self.alpha, &self.source);
             // Chunks of CHUNK (a multiple of BLOCK) particles: a fixed summation order.
-            let sums: Vec<(f64, f32)> = self
-                .pi
-                .par_chunks_mut(CHUNK)
-                .enumerate()
-                .map(|(chunk, pis)| {
+            self.partials.resize(n.div_ceil(CHUNK), (0.0, 0.0));
+            self.pi.par_chunks_mut(CHUNK).zip(self.partials.par_iter_mut()).enumerate().for_each(
+                |(chunk, (pis, partial))| {
                     let mut sum = 0.0f64;
                     let mut peak = 0.0f32;
                     for (k, pi) in pis.iter_mut().enumerate() {
@@ -488,11 +488,11 @@ impl<V: Vector> Dfsph<V> {
                         sum += e as f64;
                         peak = peak.max(e);
                     }
-                    (sum, peak)
-                })
-                .collect();
-            let mean = (sums.iter().map(|s| s.0).sum::<f64>() / n.max(1) as f64) as f32;
-            let peak = sums.iter().map(|s| s.1).fold(0.0f32, f32::max);
+                    *partial = (sum, peak);
+                },
+            );
+            let mean = (self.partials.iter().map(|s| s.0).sum::<f64>() / n.max(1) as f64) as f32;
+            let peak = self.partials.iter().map(|s| s.1).fold(0.0f32, f32::max);
             iterations += 1;
             if (mean <= tolerance && peak <= peak_tolerance && iterations >= min_iterations)
                 || iterations >= self.options.max_iterations
