@@ -9,6 +9,7 @@
 
 pub mod couette;
 pub mod dam_break;
+pub mod droplet;
 pub mod hydrostatic;
 pub mod plot;
 pub mod poiseuille;
@@ -154,6 +155,11 @@ pub const CASES: &[Case] = &[
         name: "taylor-green",
         description: "2D Taylor–Green vortex, Re = 100, periodic: kinetic-energy decay rate against exp(−16π²t/Re)",
         run: taylor_green::run,
+    },
+    Case {
+        name: "square-droplet",
+        description: "2D square droplet under surface tension (DFSPH, CSF): a circle with the Laplace jump σ/R",
+        run: droplet::run,
     },
 ];
 

@@ -18,3 +18,86 @@ pub fn surge_front<V: Vector>(world: &World<V>) -> f32 {
         .fold(f32::NEG_INFINITY, f32::max);
     x + 0.5 * world.params.spacing
 }
+
+/// The outline of a convex 2D body of particles: their convex hull grown by half a spacing
+/// (each particle stands for the cell around it), measured from the particles' centroid.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outline {
+    /// Largest over smallest distance of the outline from the centroid (1 for a circle,
+    /// √2·(1 + …) for a square).
+    pub spread: f64,
+    /// Enclosed area (m²): the hull's area + its perimeter × dx/2 + π(dx/2)².
+    pub area: f64,
+    /// The radius of the circle with that area (m).
+    pub radius: f64,
+}
+
+/// [`Outline`] of the 2D points `x` (at least three, not all on a line) of spacing `dx`.
+pub fn outline_2d(x: &[[f64; 2]], dx: f64) -> Option<Outline> {
+    let mut p: Vec<[f64; 2]> = x.to_vec();
+    p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    p.dedup();
+    if p.len() < 3 {
+        return None;
+    }
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
+    // Andrew's monotone chain: the lower then the upper hull, counter-clockwise.
+    let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * p.len());
+    for pass in 0..2 {
+        let start = hull.len();
+        let points: Box<dyn Iterator<Item = &[f64; 2]>> =
+            if pass == 0 { Box::new(p.iter()) } else { Box::new(p.iter().rev()) };
+        for &q in points {
+            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0 {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        hull.pop();
+    }
+    if hull.len() < 3 {
+        return None;
+    }
+    let n = x.len() as f64;
+    let c = x.iter().fold([0.0, 0.0], |s, q| [s[0] + q[0] / n, s[1] + q[1] / n]);
+    let (mut area, mut perimeter) = (0.0, 0.0);
+    let (mut far, mut near) = (0.0f64, f64::INFINITY);
+    for k in 0..hull.len() {
+        let (a, b) = (hull[k], hull[(k + 1) % hull.len()]);
+        area += 0.5 * cross(c, a, b);
+        let length = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+        perimeter += length;
+        far = far.max(((a[0] - c[0]).powi(2) + (a[1] - c[1]).powi(2)).sqrt());
+        // The distance of the edge's line from the centroid (inside: the hull is convex).
+        if length > 0.0 {
+            near = near.min(cross(a, b, c).abs() / length);
+        }
+    }
+    let half = 0.5 * dx;
+    let area = area + perimeter * half + std::f64::consts::PI * half * half;
+    Some(Outline { spread: (far + half) / (near + half), area, radius: (area / std::f64::consts::PI).sqrt() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_outline_of_a_square_lattice_and_of_a_ring() {
+        // 30 × 30 cells of spacing 1: area 900, spread (14.5·√2 + 0.5)/15.
+        let square: Vec<[f64; 2]> = (0..900).map(|k| [(k % 30) as f64 + 0.5, (k / 30) as f64 + 0.5]).collect();
+        let o = outline_2d(&square, 1.0).unwrap();
+        assert!((o.area - 900.0).abs() < 1.0, "{o:?}");
+        assert!((o.spread - (14.5 * 2f64.sqrt() + 0.5) / 15.0).abs() < 1e-9, "{o:?}");
+        // A disc of radius 10 sampled on 400 points of its rim, spacing 0.
+        let ring: Vec<[f64; 2]> = (0..400)
+            .map(|k| {
+                let t = k as f64 * std::f64::consts::TAU / 400.0;
+                [10.0 * t.cos(), 10.0 * t.sin()]
+            })
+            .collect();
+        let o = outline_2d(&ring, 0.0).unwrap();
+        assert!((o.spread - 1.0).abs() < 1e-3 && (o.radius - 10.0).abs() < 1e-3, "{o:?}");
+        assert!(outline_2d(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]], 1.0).is_none());
+    }
+}

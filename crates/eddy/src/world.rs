@@ -115,6 +115,8 @@ pub struct World<V: Vector> {
     /// them, `solver` has a zero equation of state and supplies the densities, gravity and
     /// viscosity.
     pub dfsph: Option<Dfsph<V>>,
+    /// Surface tension and adhesion, when the scene has them.
+    pub surface_tension: Option<crate::solver::SurfaceTension<V>>,
     /// The last step's size (s), for DFSPH's divergence solver; 0 before the first step.
     last_dt: f32,
     /// Time of this step's DFSPH density solve (inside `integrate`), for [`PhaseTimes`].
@@ -205,6 +207,7 @@ impl<V: Vector> World<V> {
             params,
             solver,
             dfsph: None,
+            surface_tension: None,
             last_dt: 0.0,
             density_solve_time: Duration::ZERO,
             gravity,
@@ -479,6 +482,17 @@ impl<V: Vector> World<V> {
         let divergence_time = densities - solve_start;
         let gravity = self.current_gravity();
         self.solver.forces(&mut self.fluid, &self.boundary, &self.neighborhoods, gravity, &mut self.xsph, &self.images);
+        if let Some(tension) = &mut self.surface_tension {
+            let (h, rest) = (self.params.support_radius, self.params.rest_density);
+            let (fluid, boundary, lists, images) = (&mut self.fluid, &self.boundary, &self.neighborhoods, &self.images);
+            crate::with_kernel_pair!(self.params.kernel, h, self.params.dimension, |k| {
+                if images.any() {
+                    tension.add::<_, true>(&k, fluid, boundary, lists, images, h, rest);
+                } else {
+                    tension.add::<_, false>(&k, fluid, boundary, lists, images, h, rest);
+                }
+            });
+        }
         if self.solver.options.particle_shifting > 0.0 {
             self.solver.shifting_gradient(
                 &self.fluid,
@@ -529,7 +543,10 @@ impl<V: Vector> World<V> {
             TimeStep::Adaptive { cfl, min, max } => {
                 let c = self.solver.sound_speed();
                 let nu = self.solver.kinematic_viscosity(self.params.dimension);
-                let bound = StepLimits::new(cfl, h, c, max_speed, max_acceleration, nu).min();
+                let mut bound = StepLimits::new(cfl, h, c, max_speed, max_acceleration, nu).min();
+                if let Some(tension) = &self.surface_tension {
+                    bound = bound.min(tension.step_limit(h, rest));
+                }
                 if bound.is_nan() || bound < min {
                     return Err(SimError::TimeStepTooSmall {
                         step: self.step + 1,

@@ -190,6 +190,25 @@ pub struct Physics {
     /// above the floor.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fluid_height: Option<f32>,
+    /// Surface tension σ (N/m; water 0.0728), default none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface_tension: Option<f32>,
+    /// The surface-tension model: `csf` (default; σ physical) or `akinci2013`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface_tension_model: Option<SurfaceTensionName>,
+    /// Akinci 2013 adhesion β towards walls and obstacles, default 0 (none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adhesion: Option<f32>,
+}
+
+/// Surface-tension models in scene files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SurfaceTensionName {
+    /// Continuum surface force (Brackbill et al. 1992, Morris 2000).
+    Csf,
+    /// Akinci, Akinci & Teschner 2013.
+    Akinci2013,
 }
 
 /// The shape of a region.
@@ -978,6 +997,28 @@ impl SceneFile {
             }
             scene.gravity_ramp = ramp;
         }
+        if physics.surface_tension.is_some() || physics.adhesion.is_some() {
+            let sigma = at_least_zero(
+                "physics.surface_tension",
+                physics.surface_tension.unwrap_or(0.0),
+                "a surface tension ≥ 0 in N/m (water: 0.0728)",
+            )?;
+            let adhesion = at_least_zero(
+                "physics.adhesion",
+                physics.adhesion.unwrap_or(0.0),
+                "Akinci's adhesion coefficient β ≥ 0 (0 = none)",
+            )?;
+            let model = match physics.surface_tension_model {
+                None | Some(SurfaceTensionName::Csf) => crate::solver::SurfaceTensionModel::Csf,
+                Some(SurfaceTensionName::Akinci2013) => crate::solver::SurfaceTensionModel::Akinci2013,
+            };
+            scene.surface_tension = Some(crate::solver::SurfaceTensionOptions { sigma, model, adhesion });
+        } else if physics.surface_tension_model.is_some() {
+            return Err(field_error(
+                "physics.surface_tension_model",
+                "needs a surface tension: set `physics.surface_tension` (N/m) too, or remove it",
+            ));
+        }
         if let Some(ratio) = self.particles.support_ratio {
             if !(1.5..=5.0).contains(&ratio) {
                 return Err(field_error(
@@ -1228,6 +1269,8 @@ pub fn setup_field(error: SetupError) -> FieldError {
             "gravity" => "physics.gravity".to_string(),
             "fluid_height" => "physics.fluid_height".to_string(),
             "gravity_ramp" => "physics.gravity_ramp".to_string(),
+            "surface_tension" => "physics.surface_tension".to_string(),
+            "adhesion" => "physics.adhesion".to_string(),
             "restitution" => "domain.restitution".to_string(),
             "periodic" => "domain.periodic".to_string(),
             other => format!("solver.{other}"),

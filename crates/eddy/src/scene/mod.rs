@@ -61,6 +61,10 @@ pub const DFSPH_CFL: f32 = 0.25;
 /// The longest DFSPH step (s) when the step is adaptive (Bender & Koschier's 5 ms).
 pub const DFSPH_MAX_STEP: f32 = 0.005;
 
+/// The smallest support ratio CSF surface tension accepts (a square droplet with 2 spacings
+/// blew up within 0.6 s; 2.5 and 3 relax: measured).
+pub const CSF_MIN_SUPPORT_RATIO: f32 = 2.5;
+
 /// A scene.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scene<V: Vector> {
@@ -91,6 +95,8 @@ pub struct Scene<V: Vector> {
     pub solver: SolverChoice,
     /// The pressure solver.
     pub method: Method,
+    /// Surface tension and adhesion; `None` = none.
+    pub surface_tension: Option<crate::solver::SurfaceTensionOptions>,
     /// Time-step rule; `None` = adaptive with CFL number 0.2.
     pub time_step: Option<TimeStep>,
     /// Restitution of the box walls.
@@ -130,6 +136,7 @@ impl<V: Vector> Scene<V> {
             kernel: KernelChoice::CubicSpline,
             solver: SolverChoice::Stable,
             method: Method::Muller2003,
+            surface_tension: None,
             time_step: None,
             restitution: 0.0,
             gravity_ramp: 0.0,
@@ -194,6 +201,32 @@ impl<V: Vector> Scene<V> {
                 value: self.gravity_ramp as f32,
                 allowed: "a duration ≥ 0 in seconds",
             });
+        }
+        if let Some(tension) = self.surface_tension {
+            if !(tension.sigma >= 0.0 && tension.sigma.is_finite()) {
+                return Err(SetupError::InvalidParameter {
+                    field: "surface_tension",
+                    value: tension.sigma,
+                    allowed: "a surface tension ≥ 0 in N/m (water: 0.0728)",
+                });
+            }
+            if !(tension.adhesion >= 0.0 && tension.adhesion.is_finite()) {
+                return Err(SetupError::InvalidParameter {
+                    field: "adhesion",
+                    value: tension.adhesion,
+                    allowed: "Akinci's adhesion coefficient β ≥ 0",
+                });
+            }
+            if tension.sigma > 0.0
+                && tension.model == crate::solver::SurfaceTensionModel::Csf
+                && self.support_ratio < CSF_MIN_SUPPORT_RATIO
+            {
+                return Err(SetupError::InvalidParameter {
+                    field: "support_ratio",
+                    value: self.support_ratio,
+                    allowed: "at least 2.5 spacings (3 recommended) with CSF surface tension: with fewer the surface is one particle thick and its curvature too noisy to be stable",
+                });
+            }
         }
         if !(self.restitution >= 0.0 && self.restitution <= 1.0) {
             return Err(SetupError::InvalidParameter {
@@ -337,6 +370,12 @@ impl<V: Vector> Scene<V> {
         )?;
         world.gravity_ramp = self.gravity_ramp;
         world.dfsph = dfsph;
+        if let Some(options) = self.surface_tension {
+            let h = params.support_radius;
+            world.surface_tension = Some(crate::with_kernel_pair!(params.kernel, h, params.dimension, |k| {
+                crate::solver::SurfaceTension::new(options, &k, &params)
+            }));
+        }
         if self.periodic.iter().take(V::DIM).any(|&p| p) {
             world = world.with_periodic(self.periodic, self.domain_lo, self.domain_hi)?;
         }

@@ -2,9 +2,11 @@
 
 pub mod dfsph;
 pub mod muller2003;
+pub mod surface_tension;
 
 pub use dfsph::{Dfsph, DfsphOptions, SolverReport};
 pub use muller2003::{EquationOfState, Muller2003, Muller2003Options, PressureForce, ViscosityModel};
+pub use surface_tension::{SurfaceTension, SurfaceTensionModel, SurfaceTensionOptions};
 
 /// How the time step is chosen.
 #[derive(Debug, Clone, Copy, PartialEq)]

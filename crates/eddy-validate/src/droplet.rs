@@ -1,0 +1,217 @@
+//! The square droplet (2D, no gravity, DFSPH): a square of water, side L = 5 cm, relaxes under
+//! surface tension σ = 0.0728 N/m (water's, CSF) to a circle of the same area. Checked after
+//! the run: the outline's radius spread (largest over smallest distance of the outline from
+//! the centroid; the outline is the particles' convex hull grown by half a spacing) below 5 %,
+//! the outline's area within 1 % of L², and the interior pressure (particles within R/2 of the
+//! centroid, Δt-weighted over the last 40 % of the run) against the Laplace jump σ/R with R
+//! the radius of the outline's area: within 10 %.
+//!
+//! The viscosity is μ = 1 Pa·s (1000× water's, Ohnesorge number μ/√(ρσR) ≈ 0.7): it damps
+//! the capillary oscillation within the run; the equilibrium (a circle, Δp = σ/R) does not
+//! depend on it. The support radius is 3 spacings: with 2 the surface is one particle thick
+//! and its curvature estimate too noisy to be stable (measured). Only DFSPH applies: the
+//! Laplace jump (2.6 Pa) is far below a weakly compressible solver's pressure noise, and with
+//! no gravity its sound speed rule has no height to scale with.
+
+use eddy::glam::Vec2;
+use eddy::io::particles::ParticleFrame;
+use eddy::measure::outline_2d;
+use eddy::solver::{DfsphOptions, Muller2003Options, SurfaceTensionModel, SurfaceTensionOptions};
+use eddy::{Method, Scene, SolverChoice};
+
+use crate::plot::{Plot, Series, Style};
+use crate::{output, Figure, Outcome, Settings, ValidateError};
+
+/// Water's surface tension (N/m).
+pub const SIGMA: f32 = 0.0728;
+/// The square's side (m).
+pub const SIDE: f32 = 0.05;
+/// Tolerances of the issue: radius spread, area, pressure jump.
+pub const SPREAD_TOLERANCE: f64 = 0.05;
+/// Area within 1 %.
+pub const AREA_TOLERANCE: f64 = 0.01;
+/// The quick run's (30 × 30) area tolerance: the outline shrinks as the outer rows pack
+/// (first order in dx: −2.8 % at 30 × 30, −1.7 % at 60 × 60, measured).
+pub const QUICK_AREA_TOLERANCE: f64 = 0.04;
+/// The pressure jump within 10 % of σ/R.
+pub const JUMP_TOLERANCE: f64 = 0.1;
+
+/// One run of the droplet.
+pub struct Run {
+    /// (t, radius spread − 1).
+    pub spread: Vec<(f64, f64)>,
+    /// (t, outline area / L² − 1).
+    pub area: Vec<(f64, f64)>,
+    /// The interior pressure over σ/R at the end.
+    pub jump: f64,
+    /// The interior pressure (Pa) and σ/R (Pa).
+    pub pressure: (f64, f64),
+    /// The outline's radius at the end (m).
+    pub radius: f64,
+    /// The last frame.
+    pub frame: ParticleFrame,
+    /// The outline radius against the angle (degrees, r/R) at the start and at the end.
+    pub profiles: [Vec<(f64, f64)>; 2],
+    /// Fluid particles.
+    pub particles: usize,
+    /// Support radius and spacing (m).
+    pub scale: (f32, f32),
+}
+
+/// The scene: a `cells` × `cells` square of side [`SIDE`] in a box three times as wide.
+pub fn scene(cells: usize, viscosity: f32) -> Result<Scene<Vec2>, ValidateError> {
+    let dx = SIDE / cells as f32;
+    let mut scene =
+        Scene::<Vec2>::new(Vec2::splat(-SIDE), Vec2::splat(2.0 * SIDE), dx, (Vec2::ZERO, Vec2::splat(SIDE)));
+    scene.gravity = Vec2::ZERO;
+    scene.support_ratio = 3.0;
+    scene.method = Method::Dfsph(DfsphOptions::default());
+    scene.surface_tension =
+        Some(SurfaceTensionOptions { sigma: SIGMA, model: SurfaceTensionModel::Csf, adhesion: 0.0 });
+    let mut options = Muller2003Options::stable(&scene.parameters()?);
+    options.viscosity = viscosity;
+    options.xsph = 0.0;
+    scene.solver = SolverChoice::Custom(options);
+    Ok(scene)
+}
+
+fn points(x: &[Vec2]) -> Vec<[f64; 2]> {
+    x.iter().map(|p| [p.x as f64, p.y as f64]).collect()
+}
+
+/// The outline radius (outermost particle + dx/2) in 72 angular bins around the centroid,
+/// over `radius`.
+fn profile(x: &[Vec2], dx: f32, radius: f64) -> Vec<(f64, f64)> {
+    let c = x.iter().fold(Vec2::ZERO, |a, &p| a + p) / x.len() as f32;
+    let bins = 72;
+    let mut outer = vec![0.0f64; bins];
+    for p in x {
+        let d = *p - c;
+        let k = (((d.y.atan2(d.x) / std::f32::consts::TAU) + 0.5) * bins as f32) as usize % bins;
+        outer[k] = outer[k].max((d.length() + 0.5 * dx) as f64);
+    }
+    outer.iter().enumerate().map(|(k, r)| ((k as f64 + 0.5) * 360.0 / bins as f64 - 180.0, r / radius)).collect()
+}
+
+/// Runs the droplet with `cells` × `cells` particles to `end` seconds.
+pub fn simulate(cells: usize, viscosity: f32, end: f64) -> Result<Run, ValidateError> {
+    let mut world = scene(cells, viscosity)?.build()?;
+    let dx = world.params.spacing;
+    let area0 = (SIDE as f64).powi(2);
+    let radius0 = (area0 / std::f64::consts::PI).sqrt();
+    let first = profile(&world.fluid.position, dx, radius0);
+    let (mut spread, mut area) = (Vec::new(), Vec::new());
+    let (mut pressure, mut weight) = (0.0f64, 0.0f64);
+    let mut next_sample = 0.0;
+    while world.time < end {
+        let report = world.step()?;
+        if world.time >= next_sample {
+            if let Some(o) = outline_2d(&points(&world.fluid.position), dx as f64) {
+                spread.push((world.time, o.spread - 1.0));
+                area.push((world.time, o.area / area0 - 1.0));
+            }
+            next_sample += end / 150.0;
+        }
+        if world.time > 0.6 * end {
+            let x = &world.fluid.position;
+            let c = x.iter().fold(Vec2::ZERO, |a, &p| a + p) / x.len() as f32;
+            let (sum, count) = x
+                .iter()
+                .zip(&world.fluid.pressure)
+                .filter(|(p, _)| ((**p - c).length() as f64) < 0.5 * radius0)
+                .fold((0.0f64, 0usize), |(s, n), (_, &p)| (s + p as f64, n + 1));
+            pressure += report.dt as f64 * sum / count.max(1) as f64;
+            weight += report.dt as f64;
+        }
+    }
+    let o = outline_2d(&points(&world.fluid.position), dx as f64)
+        .ok_or_else(|| ValidateError::Io("the droplet has no outline (fewer than three particles?)".into()))?;
+    let inside = pressure / weight.max(f64::MIN_POSITIVE);
+    let laplace = SIGMA as f64 / o.radius;
+    Ok(Run {
+        spread,
+        area,
+        jump: inside / laplace,
+        pressure: (inside, laplace),
+        radius: o.radius,
+        frame: ParticleFrame::from_fluid(&world.fluid, world.time),
+        profiles: [first, profile(&world.fluid.position, dx, o.radius)],
+        particles: world.fluid.len(),
+        scale: (world.params.support_radius, dx),
+    })
+}
+
+/// Runs the case (DFSPH with CSF surface tension).
+pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
+    let (cells, end) = if settings.quick { (30, 1.5) } else { (60, 3.0) };
+    let result = simulate(cells, 1.0, end)?;
+    let spread = result.spread.last().map_or(f64::NAN, |s| s.1);
+    let area = result.area.last().map_or(f64::NAN, |s| s.1);
+    let jump = (result.jump - 1.0).abs();
+    let history = output(settings, "square-droplet.png")?;
+    Plot {
+        title: format!("Square droplet, σ = {SIGMA} N/m, {cells} × {cells} particles (DFSPH, CSF)"),
+        x_label: "t (s)".into(),
+        y_label: "relative deviation".into(),
+        series: vec![
+            Series::new("radius spread − 1", result.spread.clone(), Style::Line),
+            Series::new("area / L² − 1", result.area.clone(), Style::Line),
+        ],
+        log_log: false,
+    }
+    .write_png(&history)?;
+    let shape = output(settings, "square-droplet_outline.png")?;
+    Plot {
+        title: "Droplet outline: distance from the centroid over R".into(),
+        x_label: "angle (degrees)".into(),
+        y_label: "r / R".into(),
+        series: vec![
+            Series::new("start (the square)", result.profiles[0].clone(), Style::Line),
+            Series::new(format!("t = {end} s"), result.profiles[1].clone(), Style::Markers),
+            Series::new("circle", vec![(-180.0, 1.0), (180.0, 1.0)], Style::Line),
+        ],
+        log_log: false,
+    }
+    .write_png(&shape)?;
+    let frame = output(settings, "square-droplet_frame.png")?;
+    let geometry = eddy_render::Geometry {
+        lo: [-0.2 * SIDE, -0.2 * SIDE, 0.0],
+        hi: [1.2 * SIDE, 1.2 * SIDE, 0.0],
+        spacing: result.scale.1,
+        support_radius: result.scale.0,
+        mass: 1000.0 * result.scale.1 * result.scale.1,
+        solids: Vec::new(),
+    };
+    let style = eddy_render::FrameStyle {
+        width: 600,
+        color_by: eddy_render::ColorBy::Pressure,
+        range: (0.0, 2.0 * result.pressure.1 as f32),
+        surface: false,
+        legend: true,
+        surface_options: eddy::surface::SurfaceOptions::default(),
+    };
+    let image = eddy_render::render(&result.frame, &geometry, &style);
+    eddy::io::write_atomic(&frame, |w| image.write_png(w))
+        .map_err(|e| ValidateError::Io(format!("writing {}: {e}", frame.display())))?;
+    let pct = |x: f64| format!("{:.2} %", x * 100.0);
+    let area_tolerance = if settings.quick { QUICK_AREA_TOLERANCE } else { AREA_TOLERANCE };
+    Ok(Outcome {
+        case: "square-droplet",
+        solver: "dfsph",
+        measure_name: "pressure jump error".into(),
+        measure: jump,
+        tolerance: JUMP_TOLERANCE,
+        figures: vec![
+            Figure { name: "particles".into(), value: result.particles.to_string() },
+            Figure {
+                name: "interior pressure".into(),
+                value: format!("{:.3} Pa (σ/R = {:.3} Pa)", result.pressure.0, result.pressure.1),
+            },
+            Figure { name: "radius spread".into(), value: format!("{} (tolerance 5 %)", pct(spread)) },
+            Figure { name: "area change".into(), value: format!("{} (tolerance {})", pct(area), pct(area_tolerance)) },
+            Figure { name: "radius".into(), value: format!("{:.3} mm", result.radius * 1e3) },
+        ],
+        passed: jump <= JUMP_TOLERANCE && spread <= SPREAD_TOLERANCE && area.abs() <= area_tolerance,
+        files: vec![history, shape, frame],
+    })
+}
