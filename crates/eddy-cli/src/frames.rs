@@ -25,7 +25,8 @@ pub fn geometry_of<V: Vector>(world: &World<V>, file: &SceneFile) -> Geometry {
 
 /// How the frames are drawn: the scene's `[output]` choices, and a colour range fixed for the
 /// whole run (so colours compare between frames): speed 0 to √(2gH), pressure 0 to ρ0·g·H,
-/// density ρ0 ± 2 %.
+/// density ρ0 ± 2 %; without gravity but with surface tension, the capillary speed and twice
+/// the Laplace pressure of a drop of the fluid's volume.
 pub fn style_of<V: Vector>(world: &World<V>, file: &SceneFile) -> FrameStyle {
     let color_by = match file.output.color_by {
         None | Some(ColorName::Speed) => ColorBy::Speed,
@@ -36,7 +37,17 @@ pub fn style_of<V: Vector>(world: &World<V>, file: &SceneFile) -> FrameStyle {
     let height = file.scene::<V>().map(|s| s.fluid_height()).unwrap_or(1.0).max(world.params.spacing);
     let g = world.gravity.length();
     let rho = world.params.rest_density;
+    // Weightless with surface tension: the scales of a drop of the fluid's volume, its
+    // capillary speed √(σ/(ρ0 r)) and twice its Laplace pressure (D − 1)σ/r.
+    let sigma = world.surface_tension.as_ref().map_or(0.0, |t| t.options.sigma);
+    let dim = V::DIM as i32;
+    let volume = world.fluid.len() as f32 * world.params.spacing.powi(dim);
+    let r =
+        if dim == 2 { (volume / std::f32::consts::PI).sqrt() } else { (0.75 * volume / std::f32::consts::PI).cbrt() };
+    let capillary = g == 0.0 && sigma > 0.0 && r > 0.0;
     let range = match color_by {
+        ColorBy::Speed if capillary => (0.0, (sigma / (rho * r)).sqrt()),
+        ColorBy::Pressure if capillary => (0.0, 2.0 * (dim - 1) as f32 * sigma / r),
         ColorBy::Speed => (0.0, if g > 0.0 { (2.0 * g * height).sqrt() } else { 1.0 }),
         ColorBy::Pressure => (0.0, if g > 0.0 { rho * g * height } else { rho }),
         ColorBy::Density => (0.98 * rho, 1.02 * rho),

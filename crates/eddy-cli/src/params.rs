@@ -221,6 +221,43 @@ fn rows<V: Vector>(loaded: &LoadedScene) -> anyhow::Result<Vec<Row>> {
             "off (A = 2 keeps vortices' particles evenly spread)".to_string()
         },
     ));
+    let capillary = world.surface_tension.as_ref().map_or(f32::INFINITY, |t| t.step_limit(h, params.rest_density));
+    if let Some(tension) = &world.surface_tension {
+        let o = tension.options;
+        let sigma = o.sigma;
+        let (name, rule) = match o.model {
+            eddy::solver::SurfaceTensionModel::Csf => (
+                "CSF",
+                format!(
+                    "continuum surface force: a = λ·σ·κ·n/ρ0 on the surface particles (n the colour gradient, κ its curvature at the outline, λ = {:.3} from a flat lattice), physical σ: a drop of radius R holds σ/R more pressure (R = 1 cm: {:.3} Pa). Needs support_ratio ≥ 2.5 (3 used in validation)",
+                    tension.lambda,
+                    sigma / 0.01
+                ),
+            ),
+            eddy::solver::SurfaceTensionModel::Akinci2013 => (
+                "Akinci 2013",
+                format!(
+                    "pair cohesion C(r) + curvature, γ = {:.4e} so a flat lattice interface carries σ; its bulk stress locks the particle lattice at physical σ (a square droplet stays square): a graphics model, use csf where σ matters",
+                    tension.gamma
+                ),
+            ),
+        };
+        if sigma > 0.0 {
+            rows.push(row("surface_tension", format!("{sigma} N/m ({name})"), rule));
+            rows.push(row(
+                "  capillary limit",
+                format!("{capillary:.3e} s"),
+                "0.25·√(ρ0·(h/2)³/(2πσ)): the explicit force's step limit (Brackbill et al. 1992), part of the time-step rule",
+            ));
+        }
+        if o.adhesion > 0.0 {
+            rows.push(row(
+                "adhesion",
+                format!("{}", o.adhesion),
+                "Akinci 2013 β: pulls the fluid towards walls and obstacles within h/2 < r < h",
+            ));
+        }
+    }
     rows.push(row("neighbor_skin", format!("{}", world.skin()), "Verlet skin of the neighbour lists, fraction of h"));
     // Stability limits.
     let cfl_number = match world.time_step {
@@ -243,10 +280,10 @@ fn rows<V: Vector>(loaded: &LoadedScene) -> anyhow::Result<Vec<Row>> {
             ));
             rows.push(row(
                 "  at rest",
-                format!("{:.3e} s", limits.min()),
+                format!("{:.3e} s", limits.min().min(capillary)),
                 format!("CFL {cfl_limit:.3e} s, gravity {force_limit:.3e} s, viscous {viscous_limit:.3e} s"),
             ));
-            let steps = file.duration / limits.min() as f64;
+            let steps = file.duration / limits.min().min(capillary) as f64;
             rows.push(row(
                 "  steps",
                 format!("≈ {steps:.0}"),

@@ -77,6 +77,25 @@ pub enum SimError {
         /// What to change.
         hint: &'static str,
     },
+    /// DFSPH's constant-density solve ended far from its tolerance: it diverged.
+    #[error(
+        "step {step} (t = {time:.6} s): the DFSPH density solve diverged: mean density error \
+         {error:.3e} after {iterations} iterations (tolerance {tolerance:.1e}). {hint}"
+    )]
+    PressureSolveDiverged {
+        /// Step number.
+        step: u64,
+        /// Simulated time (s).
+        time: f64,
+        /// The mean density error reached (a fraction of ρ0; may be NaN).
+        error: f32,
+        /// Iterations done.
+        iterations: u32,
+        /// The solver's tolerance.
+        tolerance: f32,
+        /// What to change.
+        hint: &'static str,
+    },
     /// Particles moved more than the allowed fraction of the support radius in one step.
     #[error(
         "step {step} (t = {time:.6} s): CFL condition violated, the fastest particle moves \

@@ -13,6 +13,9 @@ use crate::solver::muller2003::{NeighborSearch, Neighborhoods};
 use crate::solver::{Dfsph, Muller2003, SolverReport, StepLimits, TimeStep};
 use crate::vector::Vector;
 
+/// A DFSPH density solve that stops above this mean density error (10 % of ρ0) has diverged.
+pub const DIVERGED_DENSITY_ERROR: f32 = 0.1;
+
 /// The default Verlet skin of the neighbour lists (fraction of the support radius), chosen by
 /// measurement (BENCHMARKS.md).
 pub const DEFAULT_SKIN: f32 = 0.1;
@@ -579,6 +582,20 @@ impl<V: Vector> World<V> {
             let solve_start = Instant::now();
             let (iterations, error, converged) = dfsph.density(&mut self.fluid, dt);
             self.density_solve_time = solve_start.elapsed();
+            // An unconverged solve is reported and the step cap halves; one that ends far
+            // from any tolerance has diverged and its velocities are garbage: stop.
+            if !converged && !(error <= DIVERGED_DENSITY_ERROR) {
+                return Err(SimError::PressureSolveDiverged {
+                    step: self.step + 1,
+                    time: self.time,
+                    error,
+                    iterations,
+                    tolerance: dfsph.options.max_density_error,
+                    hint: "Lower the time step (solver.cfl or solver.time_step) or the support ratio \
+                           (particles.support_ratio: the Jacobi iteration can diverge with large \
+                           neighbourhoods, measured in 2D at 4 spacings), or raise solver.max_iterations.",
+                });
+            }
             if let Some(report) = solver_report.as_mut() {
                 report.density_iterations = iterations;
                 report.density_error = error;

@@ -3,7 +3,7 @@
 
 use eddy::glam::{Vec2, Vec3A};
 use eddy::solver::{DfsphOptions, TimeStep};
-use eddy::{Method, Scene, Vector, World};
+use eddy::{Method, Scene, SimError, Vector, World};
 
 fn dfsph() -> Method {
     Method::Dfsph(DfsphOptions::default())
@@ -190,4 +190,25 @@ fn restoring_a_state_continues_bit_identically() {
     let mut again = scene.build().unwrap();
     again.restore(first.state()).unwrap();
     assert_ne!(cold.step().unwrap(), again.step().unwrap());
+}
+
+#[test]
+fn a_diverging_density_solve_stops_the_run_with_its_cause() {
+    // Measured: a 60 × 60 block at rest without gravity, support 4 spacings (2D): the Jacobi
+    // iteration's error grows from step 3 and reaches 6e20 at step 9. Before this check the run
+    // went on with garbage velocities.
+    let side = 0.05f32;
+    let mut scene =
+        Scene::<Vec2>::new(Vec2::splat(-side), Vec2::splat(2.0 * side), side / 60.0, (Vec2::ZERO, Vec2::splat(side)));
+    scene.gravity = Vec2::ZERO;
+    scene.support_ratio = 4.0;
+    scene.method = Method::Dfsph(DfsphOptions::default());
+    let mut world = scene.build().unwrap();
+    match world.run_until(0.05) {
+        Err(e @ SimError::PressureSolveDiverged { .. }) => {
+            let text = e.to_string();
+            assert!(text.contains("diverged") && text.contains("support_ratio"), "{text}");
+        }
+        other => panic!("expected a diverged solve, got {:?}", other.map(|_| world.step)),
+    }
 }

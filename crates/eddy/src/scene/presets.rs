@@ -30,6 +30,7 @@ presets!(
     "hydrostatic-tank-3d",
     "dam-break-obstacle-3d",
     "seed-exact-2d",
+    "square-droplet-2d",
 );
 
 /// The default preset's name.
