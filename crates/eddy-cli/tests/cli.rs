@@ -126,7 +126,7 @@ fn default_run_writes_frames_final_state_and_summary() {
 fn every_preset_runs_a_few_steps() {
     let presets = text(&run(&["presets"], Path::new(".")).stdout);
     let names: Vec<String> = presets.lines().map(|l| l.split_whitespace().next().unwrap().to_string()).collect();
-    assert_eq!(names.len(), 11, "{presets}");
+    assert_eq!(names.len(), 12, "{presets}");
     for name in &names {
         let dir = tempfile::tempdir().unwrap();
         let output = eddy()
@@ -140,8 +140,9 @@ fn every_preset_runs_a_few_steps() {
         assert_eq!(s["preset"].as_str(), Some(name.as_str()));
         assert_eq!(s["dimension"].as_u64().unwrap() == 3, name.ends_with("3d"));
         assert!(s["steps"].as_u64().unwrap() >= 2, "{name}: {s}");
-        // The DFSPH presets say so, with their solvers' iterations.
-        let dfsph = name.contains("dfsph");
+        // The DFSPH presets say so, with their solvers' iterations (the droplet's surface
+        // tension needs DFSPH too).
+        let dfsph = name.contains("dfsph") || name == "square-droplet-2d";
         assert_eq!(s["solver"], if dfsph { "dfsph" } else { "muller2003" }, "{name}");
         assert_eq!(s["pressure_solver"]["density_iterations"].as_f64().is_some_and(|i| i >= 2.0), dfsph, "{name}: {s}");
         for key in [

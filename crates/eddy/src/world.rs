@@ -584,7 +584,7 @@ impl<V: Vector> World<V> {
             self.density_solve_time = solve_start.elapsed();
             // An unconverged solve is reported and the step cap halves; one that ends far
             // from any tolerance has diverged and its velocities are garbage: stop.
-            if !converged && !(error <= DIVERGED_DENSITY_ERROR) {
+            if !converged && (error > DIVERGED_DENSITY_ERROR || error.is_nan()) {
                 return Err(SimError::PressureSolveDiverged {
                     step: self.step + 1,
                     time: self.time,
