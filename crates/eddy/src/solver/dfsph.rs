@@ -124,7 +124,7 @@ impl Pair {
 }
 
 /// Particles per chunk of the deterministic sums.
-const CHUNK: usize = 1024;
+pub(crate) const CHUNK: usize = 1024;
 
 /// The boundary's weight in the pressure force: p_b = p_i, ρ_b = ρ_i.
 const WALL: f32 = 2.0;
@@ -509,8 +509,9 @@ impl<V: Vector> Dfsph<V> {
     }
 }
 
+/// x_a − x_b, the nearest periodic image's when `PERIODIC`.
 #[inline(always)]
-fn difference<V: Vector, const PERIODIC: bool>(images: &Periodicity<V>, a: V, b: V) -> V {
+pub(crate) fn difference<V: Vector, const PERIODIC: bool>(images: &Periodicity<V>, a: V, b: V) -> V {
     if PERIODIC {
         images.min_image(a - b)
     } else {

@@ -36,6 +36,7 @@ use crate::boundary::BoundaryParticles;
 use crate::fluid::Fluid;
 use crate::kernel::KernelPair;
 use crate::neighbors::Periodicity;
+use crate::solver::dfsph::{difference, CHUNK};
 use crate::solver::muller2003::Neighborhoods;
 use crate::vector::Vector;
 
@@ -463,18 +464,6 @@ pub fn lattice_depths<K: KernelPair>(
         rows.push((c, (layer as f32 + 0.5) * dx));
     }
     rows
-}
-
-/// Particles per chunk of the deterministic sums.
-const CHUNK: usize = 1024;
-
-#[inline(always)]
-fn difference<V: Vector, const PERIODIC: bool>(images: &Periodicity<V>, a: V, b: V) -> V {
-    if PERIODIC {
-        images.min_image(a - b)
-    } else {
-        a - b
-    }
 }
 
 /// The colour-gradient profile of a flat lattice surface: Σ over the layers of V |n|, per area
