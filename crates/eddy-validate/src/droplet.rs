@@ -2,14 +2,15 @@
 //! surface tension σ = 0.0728 N/m (water's, CSF) to a circle of the same area. Checked after
 //! the run: the outline's radius spread (largest over smallest distance of the outline from
 //! the centroid; the outline is the particles' convex hull grown by half a spacing) below 5 %,
-//! the outline's area within 1 % of L², and the interior pressure (particles within R/2 of the
-//! centroid, Δt-weighted over the last 40 % of the run) against the Laplace jump σ/R with R
+//! the outline's area within 1 % of L², and the interior pressure (particles within R0/2 of
+//! the centroid, R0 the radius of the square's area, Δt-weighted over the last 40 % of the run) against the Laplace jump σ/R with R
 //! the radius of the outline's area: within 10 %.
 //!
 //! The viscosity is μ = 1 Pa·s (1000× water's, Ohnesorge number μ/√(ρσR) ≈ 0.7): it damps
 //! the capillary oscillation within the run; the equilibrium (a circle, Δp = σ/R) does not
-//! depend on it. The support radius is 3 spacings: with 2 the surface is one particle thick
-//! and its curvature estimate too noisy to be stable (measured). Only DFSPH applies: the
+//! depend on it. The support radius is 3 spacings: with 2 a surface particle has too few
+//! neighbours along the surface and the curvature estimate is too noisy to be stable
+//! (measured: blow-up within 0.6 s). Only DFSPH applies: the
 //! Laplace jump (2.6 Pa) is far below a weakly compressible solver's pressure noise, and with
 //! no gravity its sound speed rule has no height to scale with.
 
@@ -42,6 +43,8 @@ pub struct Run {
     pub spread: Vec<(f64, f64)>,
     /// (t, outline area / L² − 1).
     pub area: Vec<(f64, f64)>,
+    /// The final outline's radius spread − 1 and area / L² − 1.
+    pub last: (f64, f64),
     /// The interior pressure over σ/R at the end.
     pub jump: f64,
     /// The interior pressure (Pa) and σ/R (Pa).
@@ -120,8 +123,10 @@ pub fn simulate(cells: usize, viscosity: f32, end: f64) -> Result<Run, ValidateE
                 .zip(&world.fluid.pressure)
                 .filter(|(p, _)| ((**p - c).length() as f64) < 0.5 * radius0)
                 .fold((0.0f64, 0usize), |(s, n), (_, &p)| (s + p as f64, n + 1));
-            pressure += report.dt as f64 * sum / count.max(1) as f64;
-            weight += report.dt as f64;
+            if count > 0 {
+                pressure += report.dt as f64 * sum / count as f64;
+                weight += report.dt as f64;
+            }
         }
     }
     let o = outline_2d(&points(&world.fluid.position), dx as f64)
@@ -132,6 +137,7 @@ pub fn simulate(cells: usize, viscosity: f32, end: f64) -> Result<Run, ValidateE
         spread,
         area,
         jump: inside / laplace,
+        last: (o.spread - 1.0, o.area / area0 - 1.0),
         pressure: (inside, laplace),
         radius: o.radius,
         frame: ParticleFrame::from_fluid(&world.fluid, world.time),
@@ -145,8 +151,7 @@ pub fn simulate(cells: usize, viscosity: f32, end: f64) -> Result<Run, ValidateE
 pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
     let (cells, end) = if settings.quick { (30, 1.5) } else { (60, 3.0) };
     let result = simulate(cells, 1.0, end)?;
-    let spread = result.spread.last().map_or(f64::NAN, |s| s.1);
-    let area = result.area.last().map_or(f64::NAN, |s| s.1);
+    let (spread, area) = result.last;
     let jump = (result.jump - 1.0).abs();
     let history = output(settings, "square-droplet.png")?;
     Plot {

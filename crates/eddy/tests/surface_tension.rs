@@ -128,6 +128,9 @@ fn bad_surface_tension_settings_are_refused() {
         other => panic!("support ratio 2 with CSF accepted: {:?}", other.map(|_| ())),
     }
     let mut scene = droplet::<Vec2>(10, SurfaceTensionModel::Csf, 1.0);
+    scene.time_step = Some(eddy::solver::TimeStep::Fixed(0.01));
+    assert!(matches!(scene.build(), Err(SetupError::InvalidParameter { field: "time_step", .. })));
+    let mut scene = droplet::<Vec2>(10, SurfaceTensionModel::Csf, 1.0);
     scene.surface_tension.as_mut().unwrap().sigma = -1.0;
     assert!(matches!(scene.build(), Err(SetupError::InvalidParameter { field: "surface_tension", .. })));
 }

@@ -224,7 +224,7 @@ impl<V: Vector> Scene<V> {
                 return Err(SetupError::InvalidParameter {
                     field: "support_ratio",
                     value: self.support_ratio,
-                    allowed: "at least 2.5 spacings (3 recommended) with CSF surface tension: with fewer the surface is one particle thick and its curvature too noisy to be stable",
+                    allowed: "at least 2.5 spacings (3 recommended) with CSF surface tension: with fewer a surface particle has too few neighbours along the surface and its curvature is too noisy to be stable",
                 });
             }
         }
@@ -372,9 +372,20 @@ impl<V: Vector> Scene<V> {
         world.dfsph = dfsph;
         if let Some(options) = self.surface_tension {
             let h = params.support_radius;
-            world.surface_tension = Some(crate::with_kernel_pair!(params.kernel, h, params.dimension, |k| {
+            let tension = crate::with_kernel_pair!(params.kernel, h, params.dimension, |k| {
                 crate::solver::SurfaceTension::new(options, &k, &params)
-            }));
+            });
+            // The adaptive rule holds the step below the capillary limit; a fixed one must be.
+            if let TimeStep::Fixed(dt) = time_step {
+                if dt > tension.step_limit(h, params.rest_density) {
+                    return Err(SetupError::InvalidParameter {
+                        field: "time_step",
+                        value: dt,
+                        allowed: "with surface tension at most the capillary limit 0.25·√(ρ0·(h/2)³/(2πσ)) s (`eddy params` prints it), or an adaptive step",
+                    });
+                }
+            }
+            world.surface_tension = Some(tension);
         }
         if self.periodic.iter().take(V::DIM).any(|&p| p) {
             world = world.with_periodic(self.periodic, self.domain_lo, self.domain_hi)?;

@@ -2,10 +2,11 @@
 //!
 //! **CSF** (the continuum surface force of Brackbill, Kothe & Zemach 1992 in the SPH form of
 //! Morris 2000, for a free surface): a body force σκn̂δ on the particles of the surface,
-//! a_i = λ σ κ̄_i n_i / ρ_i, with the colour gradient n_i = Σ_j V_j ∇W_ij (V = m/ρ0, boundary
+//! a_i = λ σ κ̄_i n_i / ρ0, with the colour gradient n_i = Σ_j V_j ∇W_ij (V = m/ρ0, boundary
 //! particles counted as fluid: it points into the fluid, |n| ≈ δ), the curvature κ = ∇·n̂ of
-//! the outward unit normal taken as the surface divergence (the tangential trace of the
-//! corrected gradient Σ_j V_j (n̂_j − n̂_i) ⊗ ∇W_ij · [Σ_j V_j (x_j − x_i) ⊗ ∇W_ij]⁻¹ over the
+//! the outward unit normal taken as the surface divergence (the trace of the corrected
+//! gradient projected on the tangent plane, tr[(PSP)(PMP)⁻¹] with P = I − n̂n̂ᵀ: the normal
+//! direction of M is near singular at a one-row surface; the gradient Σ_j V_j (n̂_j − n̂_i) ⊗ ∇W_ij · [Σ_j V_j (x_j − x_i) ⊗ ∇W_ij]⁻¹ over the
 //! neighbours with reliable normals, |n|h ≥ [`RELIABLE_NORMAL`]), smoothed over them (Shepard),
 //! and λ the inverse of the colour jump a flat lattice surface samples ([`lattice_profile`]:
 //! the particles see only the inner half of the smoothed step). Its σ is the physical surface
@@ -42,7 +43,8 @@ use crate::vector::Vector;
 
 /// |n|·h (CSF colour gradient times the support radius) from which a particle's normal is
 /// reliable enough for the curvature: a flat lattice's surface row has ≈ 1.2, the row below
-/// 0.4 (support 3 dx) and the bulk 0.
+/// ≈ 0.3 (support 3 dx; 0.5–0.6 at 4 dx) and the bulk 0, so at 2.5–3 dx the curvature is taken
+/// along the surface row.
 pub const RELIABLE_NORMAL: f32 = 0.5;
 
 /// The surface-tension model.
@@ -158,7 +160,8 @@ pub struct SurfaceTension<V: Vector> {
     pub gamma: f32,
     /// CSF's λ = 1/[`lattice_profile`].
     pub lambda: f32,
-    /// CSF: κ̄ per particle (1/m) of the last step, 0 off the surface.
+    /// CSF: κ̄ per particle (1/m) of the last step (the Shepard average of the reliable
+    /// curvatures within h: nonzero on the rows just below the surface too), 0 in the bulk.
     pub curvature: Vec<f32>,
     normals: Vec<V>,
     /// (colour ρ/ρ0, depth below the outline (m)) of a flat lattice's rows, by colour.
@@ -176,7 +179,7 @@ impl<V: Vector> SurfaceTension<V> {
             SurfaceTensionModel::Akinci2013 => (options.sigma as f64 / lattice_tension(dim, dx, h, params.mass)) as f32,
             SurfaceTensionModel::Csf => 0.0,
         };
-        let lambda = (1.0 / lattice_profile(kernel, dim, dx, h)) as f32;
+        let lambda = (1.0 / lattice_profile(kernel, dim, dx, h, params.mass / params.rest_density)) as f32;
         Self {
             options,
             gamma,
@@ -467,10 +470,11 @@ pub fn lattice_depths<K: KernelPair>(
 }
 
 /// The colour-gradient profile of a flat lattice surface: Σ over the layers of V |n|, per area
-/// (the fraction of the colour jump the particles themselves sample).
-pub fn lattice_profile<K: KernelPair>(kernel: &K, dimension: usize, dx: f32, h: f32) -> f64 {
+/// (the fraction of the colour jump the particles themselves sample), with the particle volume
+/// `volume` = m/ρ0 the run uses (the mass is calibrated to the lattice: within 1 % of dx^D).
+pub fn lattice_profile<K: KernelPair>(kernel: &K, dimension: usize, dx: f32, h: f32, volume: f32) -> f64 {
     let span = (h / dx).ceil() as i32 + 1;
-    let volume = (dx as f64).powi(dimension as i32);
+    let volume = volume as f64;
     let mut total = 0.0f64;
     for layer in 0..span {
         // Particle at height −layer·dx below the surface row 0; neighbours at rows ≤ 0.
