@@ -123,6 +123,17 @@ pub fn continuum_tension(dimension: usize, h: f32, rest_density: f32) -> f64 {
     }
 }
 
+/// The squared lateral distances (m²) of a flat lattice's columns within `span` spacings: one
+/// row in 2D, a plane in 3D.
+fn lateral_offsets(dimension: usize, dx: f32, span: i32) -> Vec<f32> {
+    let row = (-span..=span).map(|a| (a as f32 * dx).powi(2));
+    if dimension == 2 {
+        row.collect()
+    } else {
+        row.clone().flat_map(|a| row.clone().map(move |b| a + b)).collect()
+    }
+}
+
 /// σ₁ of the particle lattice itself (spacing `dx`, particle mass `m`): the pair virial summed
 /// over the pairs a flat interface cuts, −½ Σ_{i below} Σ_{j above} f(r) (z² − t²/(D − 1))/r per
 /// area, with f = −m² C. At the usual h = 2 dx it is 27 % above the continuum integral (few
@@ -130,20 +141,15 @@ pub fn continuum_tension(dimension: usize, h: f32, rest_density: f32) -> f64 {
 pub fn lattice_tension(dimension: usize, dx: f32, h: f32, m: f32) -> f64 {
     let span = (h / dx).ceil() as i32 + 1;
     let mut sum = 0.0f64;
-    let planes: Vec<(i32, i32)> = if dimension == 2 {
-        (-span..=span).map(|a| (a, 0)).collect()
-    } else {
-        (-span..=span).flat_map(|a| (-span..=span).map(move |b| (a, b))).collect()
-    };
+    let lateral = lateral_offsets(dimension, dx, span);
     for iz in 0..span {
         let zi = -(iz as f32 + 0.5) * dx;
         for jz in 0..span {
             let z = (jz as f32 + 0.5) * dx - zi;
-            for &(a, b) in &planes {
-                let (tx, ty) = (a as f32 * dx, b as f32 * dx);
-                let r = (tx * tx + ty * ty + z * z).sqrt();
+            for &t2 in &lateral {
+                let r = (t2 + z * z).sqrt();
                 let f = -(m as f64 * m as f64 * cohesion(r, h) as f64);
-                let tangential = ((tx * tx + ty * ty) / (dimension as f32 - 1.0)) as f64;
+                let tangential = (t2 / (dimension as f32 - 1.0)) as f64;
                 sum += -0.5 * f * ((z * z) as f64 - tangential) / r as f64;
             }
         }
@@ -164,6 +170,8 @@ pub struct SurfaceTension<V: Vector> {
     /// curvatures within h: nonzero on the rows just below the surface too), 0 in the bulk.
     pub curvature: Vec<f32>,
     normals: Vec<V>,
+    /// |n_i| (CSF).
+    lengths: Vec<f32>,
     /// (colour ρ/ρ0, depth below the outline (m)) of a flat lattice's rows, by colour.
     depths: Vec<(f32, f32)>,
     raw: Vec<f32>,
@@ -186,16 +194,12 @@ impl<V: Vector> SurfaceTension<V> {
             lambda,
             curvature: Vec::new(),
             normals: Vec::new(),
+            lengths: Vec::new(),
             depths: lattice_depths(kernel, dim, dx, h, params.mass, params.rest_density),
             raw: Vec::new(),
             force: Vec::new(),
             partials: Vec::new(),
         }
-    }
-
-    /// CSF: the last step's surface-tension accelerations (before the momentum correction).
-    pub fn accelerations(&self) -> &[V] {
-        &self.force
     }
 
     /// The capillary-wave step limit 0.25·√(ρ0 h̃³/(2πσ)) with h̃ = h/2 (Brackbill et al. 1992;
@@ -331,13 +335,15 @@ impl<V: Vector> SurfaceTension<V> {
             }
             *out = sum;
         });
+        self.lengths.resize(n, 0.0);
+        self.lengths.par_iter_mut().zip(self.normals.par_iter()).with_min_len(1024).for_each(|(l, v)| *l = v.length());
         let threshold = RELIABLE_NORMAL / h;
-        let normals = &self.normals;
+        let (normals, lengths) = (&self.normals, &self.lengths);
         // κ = ∇·n̂ (outward) at the particles with reliable normals.
         self.raw.resize(n, 0.0);
         self.raw.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, k)| {
             *k = 0.0;
-            let li = normals[i].length();
+            let li = lengths[i];
             if li < threshold {
                 return;
             }
@@ -346,7 +352,7 @@ impl<V: Vector> SurfaceTension<V> {
             let mut mm = [[0.0f32; 3]; 3];
             for &j in lists.fluid.of(i) {
                 let j = j as usize;
-                let lj = normals[j].length();
+                let lj = lengths[j];
                 if j == i || lj < threshold {
                     continue;
                 }
@@ -375,7 +381,7 @@ impl<V: Vector> SurfaceTension<V> {
                 let (mut num, mut den) = (0.0f32, 0.0f32);
                 for &j in lists.fluid.of(i) {
                     let j = j as usize;
-                    if normals[j].length() < threshold {
+                    if lengths[j] < threshold {
                         continue;
                     }
                     let r = difference::<V, PERIODIC>(images, x[i], x[j]).length();
@@ -399,15 +405,15 @@ impl<V: Vector> SurfaceTension<V> {
             let mut weight = 0.0f64;
             for i in range {
                 sum += force[i];
-                weight += normals[i].length() as f64;
+                weight += lengths[i] as f64;
             }
             *out = (sum, weight);
         });
         let (total, weight) = self.partials.iter().fold((V::ZERO, 0.0f64), |(a, w), (s, x)| (a + *s, w + x));
         let correction = if weight > 0.0 { total * (1.0 / weight as f32) } else { V::ZERO };
-        fluid.acceleration.par_iter_mut().zip(force.par_iter()).zip(normals.par_iter()).with_min_len(1024).for_each(
-            |((a, f), n)| {
-                *a += *f - correction * n.length();
+        fluid.acceleration.par_iter_mut().zip(force.par_iter()).zip(lengths.par_iter()).with_min_len(1024).for_each(
+            |((a, f), &l)| {
+                *a += *f - correction * l;
             },
         );
     }
@@ -442,18 +448,13 @@ pub fn lattice_depths<K: KernelPair>(
     rest: f32,
 ) -> Vec<(f32, f32)> {
     let span = (h / dx).ceil() as i32 + 1;
+    let lateral = lateral_offsets(dimension, dx, span);
     let sum_row = |layer: i32| {
         let mut c = 0.0f64;
         for row in 0..=(layer + span) {
             let z = (row - layer) as f32 * dx;
-            let lateral: Vec<(i32, i32)> = if dimension == 2 {
-                (-span..=span).map(|a| (a, 0)).collect()
-            } else {
-                (-span..=span).flat_map(|a| (-span..=span).map(move |b| (a, b))).collect()
-            };
-            for (a, b) in lateral {
-                let (tx, ty) = (a as f32 * dx, b as f32 * dx);
-                c += (m * kernel.value((tx * tx + ty * ty + z * z).sqrt())) as f64;
+            for &t2 in &lateral {
+                c += (m * kernel.value((t2 + z * z).sqrt())) as f64;
             }
         }
         (c / rest as f64) as f32
@@ -475,20 +476,15 @@ pub fn lattice_depths<K: KernelPair>(
 pub fn lattice_profile<K: KernelPair>(kernel: &K, dimension: usize, dx: f32, h: f32, volume: f32) -> f64 {
     let span = (h / dx).ceil() as i32 + 1;
     let volume = volume as f64;
+    let lateral = lateral_offsets(dimension, dx, span);
     let mut total = 0.0f64;
     for layer in 0..span {
         // Particle at height −layer·dx below the surface row 0; neighbours at rows ≤ 0.
         let mut nz = 0.0f64;
         for row in 0..=(layer + span) {
             let z = (row - layer) as f32 * dx; // x_i − x_j along z: i at −layer, j at −row
-            let planes: Vec<(i32, i32)> = if dimension == 2 {
-                (-span..=span).map(|a| (a, 0)).collect()
-            } else {
-                (-span..=span).flat_map(|a| (-span..=span).map(move |b| (a, b))).collect()
-            };
-            for (a, b) in planes {
-                let (tx, ty) = (a as f32 * dx, b as f32 * dx);
-                let r = (tx * tx + ty * ty + z * z).sqrt();
+            for &t2 in &lateral {
+                let r = (t2 + z * z).sqrt();
                 if r > 0.0 && r < h {
                     nz += volume * (kernel.gradient_factor(r, 1.0 / r) * z) as f64;
                 }
