@@ -101,8 +101,10 @@ struct BenchArgs {
 
 #[derive(Args)]
 struct ValidateArgs {
-    /// The cases to run (default: all): hydrostatic-2d, hydrostatic-3d, hydrostatic-convergence,
-    /// dam-break, poiseuille, couette, poiseuille-convergence, taylor-green.
+    /// The cases to run (default: all): hydrostatic-2d, hydrostatic-2d-dfsph, hydrostatic-3d,
+    /// hydrostatic-convergence, dam-break, dam-break-dfsph, poiseuille, couette,
+    /// poiseuille-dfsph, couette-dfsph, poiseuille-convergence, taylor-green,
+    /// taylor-green-dfsph, square-droplet.
     cases: Vec<String>,
     /// Coarse versions with the quick tolerances.
     #[arg(long)]

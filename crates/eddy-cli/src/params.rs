@@ -137,6 +137,17 @@ fn rows<V: Vector>(loaded: &LoadedScene) -> anyhow::Result<Vec<Row>> {
             format!("{}", dfsph.warm_start),
             "start each solve from half the last step's pressure where the fluid is compressed",
         ));
+        rows.push(row(
+            "negative_pressure",
+            format!("{}", dfsph.negative_pressure),
+            "let the pressure pull as well as push, toward the mean density: for closed (periodic) domains without a \
+             free surface, where a one-sided solver cannot hold a vortex's low-pressure core",
+        ));
+        rows.push(row(
+            "relaxation",
+            format!("{}", dfsph.relaxation),
+            "the Jacobi weight ω: lower it (0.25) where the solve diverges, as with wide kernels (4 spacings in 2D)",
+        ));
     } else {
         let reference = (2.0 * scene.gravity.length() * scene.fluid_height().max(params.spacing)).sqrt();
         let c_rule = if file.solver.stiffness.is_some() {

@@ -157,6 +157,11 @@ pub const CASES: &[Case] = &[
         run: taylor_green::run,
     },
     Case {
+        name: "taylor-green-dfsph",
+        description: "the Taylor–Green vortex with DFSPH (two-sided pressure, Jacobi weight 0.25)",
+        run: taylor_green::run_dfsph,
+    },
+    Case {
         name: "square-droplet",
         description: "2D square droplet under surface tension (DFSPH, CSF): a circle with the Laplace jump σ/R",
         run: droplet::run,

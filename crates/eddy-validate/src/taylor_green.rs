@@ -18,8 +18,8 @@ use std::f64::consts::PI;
 
 use eddy::glam::Vec2;
 use eddy::kernel::KernelChoice;
-use eddy::solver::{EquationOfState, Muller2003Options, PressureForce, TimeStep, ViscosityModel};
-use eddy::{Scene, SolverChoice};
+use eddy::solver::{DfsphOptions, EquationOfState, Muller2003Options, PressureForce, TimeStep, ViscosityModel};
+use eddy::{Method, Scene, SolverChoice};
 
 use crate::plot::{Plot, Series, Style};
 use crate::{output, Figure, Outcome, Settings, ValidateError};
@@ -56,11 +56,13 @@ pub struct Run {
     pub l1: f64,
     /// Fluid particles.
     pub particles: usize,
+    /// Steps taken.
+    pub steps: u64,
 }
 
-/// Runs the vortex with `n` × `n` particles to `end` seconds, with particle-shifting
-/// coefficient `shifting`.
-pub fn simulate(n: usize, end: f64, shifting: f32) -> Result<Run, ValidateError> {
+/// The vortex's scene: `n` × `n` particles, particle-shifting coefficient `shifting`, pressure
+/// solver `method` (the velocities are set by [`simulate`]).
+pub fn scene(n: usize, shifting: f32, method: Method) -> Result<Scene<Vec2>, ValidateError> {
     let dx = 1.0 / n as f32;
     let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::ONE, dx, (Vec2::ZERO, Vec2::ONE));
     scene.periodic = [true, true, false];
@@ -68,6 +70,7 @@ pub fn simulate(n: usize, end: f64, shifting: f32) -> Result<Run, ValidateError>
     scene.rest_density = 1.0;
     scene.kernel = KernelChoice::WendlandC2;
     scene.support_ratio = 4.0;
+    scene.method = method;
     scene.solver = SolverChoice::Custom(Muller2003Options {
         equation_of_state: EquationOfState::linear(SOUND_SPEED),
         pressure_force: PressureForce::Symmetric,
@@ -81,12 +84,19 @@ pub fn simulate(n: usize, end: f64, shifting: f32) -> Result<Run, ValidateError>
     let support = scene.parameters()?.support_radius;
     let typical = 0.25 * support / SOUND_SPEED;
     scene.time_step = Some(TimeStep::Adaptive { cfl: 0.25, min: 1e-4 * typical, max: 1.0 });
-    let mut world = scene.build()?;
+    Ok(scene)
+}
+
+/// Runs the vortex with `n` × `n` particles to `end` seconds, with particle-shifting
+/// coefficient `shifting`.
+pub fn simulate(n: usize, end: f64, shifting: f32, method: Method) -> Result<Run, ValidateError> {
+    let mut world = scene(n, shifting, method)?.build()?;
     for (x, v) in world.fluid.position.iter().zip(world.fluid.velocity.iter_mut()) {
         *v = mode(*x);
     }
     let e0 = world.fluid.kinetic_energy();
-    let mut run = Run { energy: vec![(0.0, 1.0)], amplitude: vec![(0.0, 1.0)], l1: 0.0, particles: world.fluid.len() };
+    let mut run =
+        Run { energy: vec![(0.0, 1.0)], amplitude: vec![(0.0, 1.0)], l1: 0.0, particles: world.fluid.len(), steps: 0 };
     let samples = (end / 0.05).round() as usize;
     for k in 1..=samples {
         world.run_until(k as f64 * 0.05)?;
@@ -103,6 +113,7 @@ pub fn simulate(n: usize, end: f64, shifting: f32) -> Result<Run, ValidateError>
         run.amplitude.push((world.time, along / norm));
         run.l1 = error / exact;
     }
+    run.steps = world.step;
     Ok(run)
 }
 
@@ -116,20 +127,42 @@ pub fn log_slope(series: &[(f64, f64)]) -> f64 {
     covariance / variance
 }
 
-/// Runs the case: the kinetic-energy decay against e^{2bt}.
+/// Runs the case with the Müller solver: the kinetic-energy decay against e^{2bt}.
 pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
+    report(settings, Method::Muller2003, "muller2003", "taylor-green")
+}
+
+/// The DFSPH options of the vortex: a two-sided pressure (the domain is closed, and the
+/// vortex's pressure falls below its mean in the cores) and the Jacobi weight 0.25 (with
+/// Wendland C2 over four spacings 1 and 0.5 diverge within the first ten steps: measured).
+pub fn dfsph_options() -> DfsphOptions {
+    DfsphOptions { negative_pressure: true, relaxation: 0.25, ..DfsphOptions::default() }
+}
+
+/// Runs the case with DFSPH.
+pub fn run_dfsph(settings: &Settings) -> Result<Outcome, ValidateError> {
+    report(settings, Method::Dfsph(dfsph_options()), "dfsph", "taylor-green-dfsph")
+}
+
+/// Runs the vortex with `method` and grades it; the plot is `NAME.png`.
+fn report(
+    settings: &Settings,
+    method: Method,
+    solver: &'static str,
+    name: &'static str,
+) -> Result<Outcome, ValidateError> {
     let n = if settings.quick { 50 } else { 100 };
     let end = 2.0;
-    let result = simulate(n, end, SHIFTING)?;
+    let result = simulate(n, end, SHIFTING, method)?;
     let exact = exact_rate();
     // ln E = 2bt: the velocity decay rate is half the energy's.
     let rate = -0.5 * log_slope(&result.energy);
     let mode_rate = -log_slope(&result.amplitude);
     let error = (rate - exact).abs() / exact;
-    let path = output(settings, "taylor-green.png")?;
+    let path = output(settings, &format!("{name}.png"))?;
     let curve = (0..=100).map(|k| k as f64 * end / 100.0).map(|t| (t, (-2.0 * exact * t).exp())).collect();
     Plot {
-        title: format!("Taylor–Green vortex, Re = 100, {n} × {n} particles"),
+        title: format!("Taylor–Green vortex, Re = 100, {n} × {n} particles, {solver}"),
         x_label: "t (s)".into(),
         y_label: "E / E0".into(),
         series: vec![
@@ -141,8 +174,8 @@ pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
     .write_png(&path)?;
     let tolerance = if settings.quick { QUICK_TOLERANCE } else { TOLERANCE };
     Ok(Outcome {
-        case: "taylor-green",
-        solver: "muller2003",
+        case: name,
+        solver,
         measure_name: "decay rate error".into(),
         measure: error,
         tolerance,
@@ -154,6 +187,7 @@ pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
                 value: format!("{mode_rate:.4} 1/s ({:+.2} %)", (mode_rate / exact - 1.0) * 100.0),
             },
             Figure { name: "L1 velocity error at t = 2 s".into(), value: format!("{:.2} %", result.l1 * 100.0) },
+            Figure { name: "steps".into(), value: result.steps.to_string() },
         ],
         passed: error <= tolerance,
         files: vec![path],

@@ -46,7 +46,7 @@ fn without_particle_shifting_the_taylor_green_vortex_falls_apart() {
     use eddy_validate::taylor_green::{exact_rate, simulate};
     let end = 0.6;
     let exact = (-2.0 * exact_rate() * end).exp();
-    let energy = |shifting| simulate(50, end, shifting).unwrap().energy.last().unwrap().1;
+    let energy = |shifting| simulate(50, end, shifting, eddy::Method::Muller2003).unwrap().energy.last().unwrap().1;
     let (plain, shifted) = (energy(0.0), energy(2.0));
     assert!((shifted / exact - 1.0).abs() < 0.1, "with shifting E/E0 = {shifted}, exact {exact}");
     assert!((plain / exact - 1.0).abs() > 0.4, "without shifting E/E0 = {plain}, exact {exact}");

@@ -591,9 +591,10 @@ impl<V: Vector> World<V> {
                     error,
                     iterations,
                     tolerance: dfsph.options.max_density_error,
-                    hint: "Lower the time step (solver.cfl or solver.time_step) or the support ratio \
-                           (particles.support_ratio: the Jacobi iteration can diverge with large \
-                           neighbourhoods, measured in 2D at 4 spacings), or raise solver.max_iterations.",
+                    hint: "Lower the Jacobi weight solver.relaxation (large neighbourhoods make the \
+                           iteration diverge: in 2D at 4 spacings 1 and 0.5 diverge, 0.25 converges, \
+                           measured), the support ratio (particles.support_ratio) or the time step \
+                           (solver.cfl or solver.time_step), or raise solver.max_iterations.",
                 });
             }
             if let Some(report) = solver_report.as_mut() {

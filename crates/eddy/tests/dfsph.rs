@@ -139,6 +139,35 @@ fn the_density_solver_removes_a_compression_and_reports_when_it_cannot() {
     assert!(!report.converged && report.density_iterations == 1);
 }
 
+/// The same waves with a two-sided pressure: the solver removes the expansions as well as the
+/// compressions (the one-sided solver leaves the expanded bands under ρ0).
+#[test]
+fn a_two_sided_pressure_removes_expansions_too() {
+    let spread = |negative_pressure: bool| {
+        let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::ONE, 1.0 / 30.0, (Vec2::ZERO, Vec2::ONE));
+        scene.gravity = Vec2::ZERO;
+        scene.periodic = [true, true, false];
+        scene.method = Method::Dfsph(DfsphOptions { negative_pressure, ..Default::default() });
+        scene.time_step = Some(TimeStep::Fixed(0.004));
+        let mut world = scene.build().unwrap();
+        for (x, v) in world.fluid.position.iter().zip(world.fluid.velocity.iter_mut()) {
+            *v = Vec2::new(-(4.0 * std::f32::consts::TAU * x.x).sin(), 0.0) * 0.2;
+        }
+        let report = world.step().unwrap().pressure_solver.unwrap();
+        assert!(report.converged, "{report:?}");
+        world.step().unwrap();
+        let rho = &world.fluid.density;
+        let (lo, hi) = rho.iter().fold((f32::MAX, f32::MIN), |(a, b), &r| (a.min(r), b.max(r)));
+        (lo / 1000.0 - 1.0, hi / 1000.0 - 1.0)
+    };
+    let (one_lo, one_hi) = spread(false);
+    let (two_lo, two_hi) = spread(true);
+    println!("one-sided {one_lo:+.2e} … {one_hi:+.2e}, two-sided {two_lo:+.2e} … {two_hi:+.2e}");
+    // Measured: one-sided −1.8e-3 … +7.8e-4, two-sided ±1.3e-5.
+    assert!(one_lo < -1e-3, "the one-sided solver left no expansion ({one_lo})");
+    assert!(two_lo.abs().max(two_hi.abs()) < 2e-4, "two-sided: {two_lo} … {two_hi}");
+}
+
 fn run_with_threads<V: Vector>(scene: &Scene<V>, threads: usize, steps: usize) -> Vec<u32> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
@@ -207,8 +236,14 @@ fn a_diverging_density_solve_stops_the_run_with_its_cause() {
     match world.run_until(0.05) {
         Err(e @ SimError::PressureSolveDiverged { .. }) => {
             let text = e.to_string();
-            assert!(text.contains("diverged") && text.contains("support_ratio"), "{text}");
+            assert!(text.contains("diverged") && text.contains("solver.relaxation"), "{text}");
         }
         other => panic!("expected a diverged solve, got {:?}", other.map(|_| world.step)),
     }
+    // What the error suggests: a Jacobi weight of 0.25 converges on the same block.
+    scene.method = Method::Dfsph(DfsphOptions { relaxation: 0.25, ..Default::default() });
+    let mut world = scene.build().unwrap();
+    world.run_until(0.05).unwrap();
+    let speed = world.fluid.velocity.iter().map(|v| v.length()).fold(0.0f32, f32::max);
+    assert!(speed < 1e-3, "the block at rest moves at {speed} m/s");
 }

@@ -315,6 +315,13 @@ pub struct Solver {
     /// DFSPH: start each solve from the last step's pressure (default true).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub warm_start: Option<bool>,
+    /// DFSPH: let the pressure go negative (default false; for closed, periodic domains
+    /// without a free surface).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub negative_pressure: Option<bool>,
+    /// DFSPH: the Jacobi relaxation weight ω in (0, 1] (default 1; 0.5 for wide kernels).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relaxation: Option<f32>,
     /// `"cubic-spline"` (default), `"muller2003"` (poly6 + spiky) or `"wendland-c2"`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kernel: Option<KernelName>,
@@ -1203,6 +1210,8 @@ impl SceneFile {
             ("max_iterations", solver.max_iterations.is_some()),
             ("divergence_solver", solver.divergence_solver.is_some()),
             ("warm_start", solver.warm_start.is_some()),
+            ("negative_pressure", solver.negative_pressure.is_some()),
+            ("relaxation", solver.relaxation.is_some()),
         ];
         if solver.method == Method::Muller2003 {
             if let Some((name, _)) = dfsph_fields.iter().find(|(_, set)| *set) {
@@ -1242,7 +1251,18 @@ impl SceneFile {
             max_iterations: solver.max_iterations.unwrap_or(defaults.max_iterations),
             divergence_solver: solver.divergence_solver.unwrap_or(defaults.divergence_solver),
             warm_start: solver.warm_start.unwrap_or(defaults.warm_start),
+            negative_pressure: solver.negative_pressure.unwrap_or(defaults.negative_pressure),
+            relaxation: solver.relaxation.unwrap_or(defaults.relaxation),
         };
+        if !(options.relaxation > 0.0 && options.relaxation <= 1.0) {
+            return Err(field_error(
+                "solver.relaxation",
+                format!(
+                    "{} is not allowed: a weight above 0 and at most 1 (default 1; 0.5 where the solve diverges)",
+                    options.relaxation
+                ),
+            ));
+        }
         if options.max_peak_density_error < options.max_density_error {
             return Err(field_error(
                 "solver.max_peak_density_error",
@@ -1341,13 +1361,20 @@ max = [1.0, 0.5]
         let file = SceneFile::parse(
             "t",
             TANK,
-            &["solver.method=dfsph".into(), "solver.max_density_error=0.001".into(), "solver.warm_start=false".into()],
+            &[
+                "solver.method=dfsph".into(),
+                "solver.max_density_error=0.001".into(),
+                "solver.warm_start=false".into(),
+                "solver.negative_pressure=true".into(),
+                "solver.relaxation=0.25".into(),
+            ],
         )
         .unwrap();
         match file.scene::<glam::Vec2>().unwrap().method {
             crate::scene::Method::Dfsph(o) => {
                 assert_eq!(o.max_density_error, 0.001);
-                assert!(!o.warm_start && o.divergence_solver);
+                assert!(!o.warm_start && o.divergence_solver && o.negative_pressure);
+                assert_eq!(o.relaxation, 0.25);
             }
             other => panic!("{other:?}"),
         }
@@ -1355,6 +1382,9 @@ max = [1.0, 0.5]
             ("solver.max_iterations=5", "solver.max_iterations", "option of DFSPH"),
             ("solver.method=dfsph\nsolver.max_density_error=0.5", "solver.max_density_error", "between 0 and 0.1"),
             ("solver.method=dfsph\nsolver.max_iterations=0", "solver.max_iterations", "1 to 10000"),
+            ("solver.method=dfsph\nsolver.relaxation=1.5", "solver.relaxation", "at most 1"),
+            ("solver.method=dfsph\nsolver.relaxation=0", "solver.relaxation", "above 0"),
+            ("solver.negative_pressure=true", "solver.negative_pressure", "option of DFSPH"),
             ("solver.method=dfsph\nsolver.max_peak_density_error=0.0001", "solver.max_peak_density_error", "below"),
             // A bad name is a syntax error of the override, blamed on it.
             ("solver.method=sph", "", "expected `muller2003` or `dfsph`"),

@@ -35,6 +35,16 @@
 //!    v = v* + Δt a(π);
 //! 5. x += Δt v.
 //!
+//! Two options leave the paper. `negative_pressure` drops the clamps of steps 2 and 4 (π of
+//! either sign, both errors two-sided) and aims the density solve at the mean of ρ^adv rather
+//! than ρ0: in a closed domain the pressure hardly changes the mean density (its change
+//! Σ_i Σ_j (a_i − a_j)·g_ij = 2 Σ_i a_i·Σ_j g_ij is zero on a lattice and small on a disordered
+//! set), and a disordered set's kernel sums are biased off ρ0 — with ρ0 as the target the error stalled above the tolerance (measured on the
+//! Taylor–Green vortex). `relaxation` ω scales each Jacobi update, π_i += ω α_i e_i ρ0/Δt²:
+//! α_i is the exact inverse diagonal, but with wide kernels the system's largest eigenvalue
+//! over its diagonal exceeds 2/ω for ω = 1 (and 0.5: 2D, Wendland C2 over four spacings,
+//! measured), and the undamped iteration diverges.
+//!
 //! Warm start (as SPlisHSPlasH does): each solver starts from half the last step's π (stored
 //! as π Δt² and π^v Δt so that it carries across step-size changes), where the particle is
 //! compressed now, and from 0 elsewhere. The pressure the outputs show is p_i = π_i ρ_i².
@@ -72,6 +82,17 @@ pub struct DfsphOptions {
     pub divergence_solver: bool,
     /// Start each solver from the last step's pressure (default true).
     pub warm_start: bool,
+    /// Let the pressure go negative (default false): both solvers then drive the density
+    /// error and the divergence to zero from either side, not only where the fluid is
+    /// compressed. For closed domains without a free surface (a periodic box), where the
+    /// flow's pressure falls below its mean (a vortex's core) and a one-sided solver cannot
+    /// pull; at a free surface it would pull the surface particles together (their density
+    /// sums are short of ρ0).
+    pub negative_pressure: bool,
+    /// The Jacobi relaxation weight ω of both solvers, in (0, 1] (default 1, Bender &
+    /// Koschier's): each iteration moves π by ω α_i e_i. Wide kernels (four spacings in 2D)
+    /// make the undamped iteration diverge; 0.5 (IISPH's weight) converges there.
+    pub relaxation: f32,
 }
 
 impl Default for DfsphOptions {
@@ -83,6 +104,8 @@ impl Default for DfsphOptions {
             max_iterations: 100,
             divergence_solver: true,
             warm_start: true,
+            negative_pressure: false,
+            relaxation: 1.0,
         }
     }
 }
@@ -262,16 +285,31 @@ impl<V: Vector> Dfsph<V> {
         // Dρ/Dt of the current velocities, compression only, none for sparse particles.
         self.rate(fluid);
         let warm_start = self.options.warm_start;
+        let two_sided = self.options.negative_pressure;
         self.pi.resize(n, 0.0);
         self.source.par_iter_mut().zip(&mut self.pi).zip(&self.sparse).zip(&self.warm).for_each(
             |(((s, pi), &sparse), w)| {
-                *s = if sparse { 0.0 } else { s.max(0.0) };
-                *pi = if warm_start && *s > 0.0 { 0.5 * w[1] / dt } else { 0.0 };
+                *s = if sparse {
+                    0.0
+                } else if two_sided {
+                    *s
+                } else {
+                    s.max(0.0)
+                };
+                *pi = if warm_start && (two_sided || *s > 0.0) { 0.5 * w[1] / dt } else { 0.0 };
             },
         );
         let tolerance = self.options.max_divergence_error;
-        let (iterations, error) =
-            self.solve(fluid, dt, dt, |change, rate| (rate + change).max(0.0) * dt / rest, tolerance, f32::INFINITY, 1);
+        let floor = if two_sided { f32::NEG_INFINITY } else { 0.0 };
+        let (iterations, error) = self.solve(
+            fluid,
+            dt,
+            dt,
+            |change, rate| (rate + change).max(floor) * dt / rest,
+            tolerance,
+            f32::INFINITY,
+            1,
+        );
         self.apply(fluid, dt);
         for ((w, &pi), impulse) in self.warm.iter_mut().zip(&self.pi).zip(&mut self.impulse) {
             w[1] = if warm_start { pi * dt } else { 0.0 };
@@ -287,21 +325,32 @@ impl<V: Vector> Dfsph<V> {
         let rest = self.rest_density;
         self.rate(fluid);
         let warm_start = self.options.warm_start;
+        let two_sided = self.options.negative_pressure;
         self.pi.resize(n, 0.0);
         self.source.par_iter_mut().zip(&mut self.pi).zip(&fluid.density).zip(&self.warm).for_each(
             |(((s, pi), &rho), w)| {
                 let advected = rho + dt * *s;
-                *pi = if warm_start && advected > rest { 0.5 * w[0] / (dt * dt) } else { 0.0 };
+                *pi = if warm_start && (two_sided || advected > rest) { 0.5 * w[0] / (dt * dt) } else { 0.0 };
                 *s = advected;
             },
         );
         let tolerance = self.options.max_density_error;
         let dt2 = dt * dt;
+        let (floor, target) = if two_sided {
+            // A closed domain's volume is fixed and the pressure cannot change the mean density
+            // (Σ_i Σ_j (a_i − a_j)·g_ij = 0): the solvable part of the error is the deviation
+            // from the mean, which differs from ρ0 by the kernel sum's bias on a disordered
+            // set of particles (with ρ0 as the target the error stalled there, measured).
+            let mean = self.source.iter().map(|&s| s as f64).sum::<f64>() / n.max(1) as f64;
+            (f32::NEG_INFINITY, mean as f32)
+        } else {
+            (0.0, rest)
+        };
         let (iterations, error) = self.solve(
             fluid,
             dt,
             dt2,
-            |change, adv| (adv + change - rest).max(0.0) / rest,
+            |change, adv| (adv + change - target).max(floor) / rest,
             tolerance,
             self.options.max_peak_density_error,
             2,
@@ -463,7 +512,7 @@ impl<V: Vector> Dfsph<V> {
     ) -> (u32, f32) {
         let n = fluid.len();
         let rest = self.rest_density;
-        let gain = rest / (dt * dt);
+        let gain = self.options.relaxation * rest / (dt * dt);
         let mut iterations = 0;
         loop {
             self.accelerations();
@@ -485,6 +534,7 @@ impl<V: Vector> Dfsph<V> {
                         }
                         let e = error(scale * change, source[i]);
                         *pi += alpha[i] * e * gain;
+                        let e = e.abs();
                         sum += e as f64;
                         peak = peak.max(e);
                     }
