@@ -148,6 +148,12 @@ fn rows<V: Vector>(loaded: &LoadedScene) -> anyhow::Result<Vec<Row>> {
             format!("{}", dfsph.relaxation),
             "the Jacobi weight ω: lower it (0.25) where the solve diverges, as with wide kernels (4 spacings in 2D)",
         ));
+        rows.push(row(
+            "continuity_density",
+            format!("{}", dfsph.continuity_density),
+            "carry ρ by the continuity equation from ρ0 instead of the kernel sum: surface rows then resist \
+             compression (a droplet under surface tension keeps its area; the kernel sum let it shrink 1.7 %)",
+        ));
     } else {
         let reference = (2.0 * scene.gravity.length() * scene.fluid_height().max(params.spacing)).sqrt();
         let c_rule = if file.solver.stiffness.is_some() {

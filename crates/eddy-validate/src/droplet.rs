@@ -6,6 +6,11 @@
 //! the centroid, R0 the radius of the square's area, Δt-weighted over the last 40 % of the run) against the Laplace jump σ/R with R
 //! the radius of the outline's area: within 10 %.
 //!
+//! The density is carried by the continuity equation (`solver.continuity_density`): with the
+//! kernel sum a surface particle's density is short of ρ0, the one-sided solver let the outer
+//! rows pack 2–3 % denser under the surface tension, and the area shrank (−2.8 % at 30 × 30,
+//! −1.7 % at 60 × 60; measured).
+//!
 //! The viscosity is μ = 1 Pa·s (1000× water's, Ohnesorge number μ/√(ρσR) ≈ 0.7): it damps
 //! the capillary oscillation within the run; the equilibrium (a circle, Δp = σ/R) does not
 //! depend on it. The support radius is 3 spacings: with 2 a surface particle has too few
@@ -31,9 +36,6 @@ pub const SIDE: f32 = 0.05;
 pub const SPREAD_TOLERANCE: f64 = 0.05;
 /// Area within 1 %.
 pub const AREA_TOLERANCE: f64 = 0.01;
-/// The quick run's (30 × 30) area tolerance: the outline shrinks as the outer rows pack
-/// (first order in dx: −2.8 % at 30 × 30, −1.7 % at 60 × 60, measured).
-pub const QUICK_AREA_TOLERANCE: f64 = 0.04;
 /// The pressure jump within 10 % of σ/R.
 pub const JUMP_TOLERANCE: f64 = 0.1;
 
@@ -68,7 +70,7 @@ pub fn scene(cells: usize, viscosity: f32) -> Result<Scene<Vec2>, ValidateError>
         Scene::<Vec2>::new(Vec2::splat(-SIDE), Vec2::splat(2.0 * SIDE), dx, (Vec2::ZERO, Vec2::splat(SIDE)));
     scene.gravity = Vec2::ZERO;
     scene.support_ratio = 3.0;
-    scene.method = Method::Dfsph(DfsphOptions::default());
+    scene.method = Method::Dfsph(DfsphOptions { continuity_density: true, ..DfsphOptions::default() });
     scene.surface_tension =
         Some(SurfaceTensionOptions { sigma: SIGMA, model: SurfaceTensionModel::Csf, adhesion: 0.0 });
     let mut options = Muller2003Options::stable(&scene.parameters()?);
@@ -149,7 +151,7 @@ pub fn simulate(cells: usize, viscosity: f32, end: f64) -> Result<Run, ValidateE
 
 /// Runs the case (DFSPH with CSF surface tension).
 pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
-    let (cells, end) = if settings.quick { (30, 1.5) } else { (60, 3.0) };
+    let (cells, end) = if settings.quick { (40, 1.5) } else { (60, 3.0) };
     let result = simulate(cells, 1.0, end)?;
     let (spread, area) = result.last;
     let jump = (result.jump - 1.0).abs();
@@ -199,7 +201,6 @@ pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
     eddy::io::write_atomic(&frame, |w| image.write_png(w))
         .map_err(|e| ValidateError::Io(format!("writing {}: {e}", frame.display())))?;
     let pct = |x: f64| format!("{:.2} %", x * 100.0);
-    let area_tolerance = if settings.quick { QUICK_AREA_TOLERANCE } else { AREA_TOLERANCE };
     Ok(Outcome {
         case: "square-droplet",
         solver: "dfsph",
@@ -213,10 +214,10 @@ pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
                 value: format!("{:.3} Pa (σ/R = {:.3} Pa)", result.pressure.0, result.pressure.1),
             },
             Figure { name: "radius spread".into(), value: format!("{} (tolerance 5 %)", pct(spread)) },
-            Figure { name: "area change".into(), value: format!("{} (tolerance {})", pct(area), pct(area_tolerance)) },
+            Figure { name: "area change".into(), value: format!("{} (tolerance {})", pct(area), pct(AREA_TOLERANCE)) },
             Figure { name: "radius".into(), value: format!("{:.3} mm", result.radius * 1e3) },
         ],
-        passed: jump <= JUMP_TOLERANCE && spread <= SPREAD_TOLERANCE && area.abs() <= area_tolerance,
+        passed: jump <= JUMP_TOLERANCE && spread <= SPREAD_TOLERANCE && area.abs() <= AREA_TOLERANCE,
         files: vec![history, shape, frame],
     })
 }

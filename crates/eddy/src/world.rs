@@ -372,6 +372,7 @@ impl<V: Vector> World<V> {
                 Some(dfsph) => {
                     let mut state = vec![self.last_dt, dfsph.step_cap];
                     state.extend(dfsph.warm.iter().flatten());
+                    state.extend(&dfsph.continuity);
                     state
                 }
                 None => Vec::new(),
@@ -400,17 +401,24 @@ impl<V: Vector> World<V> {
         if let Some(dfsph) = &mut self.dfsph {
             // [last Δt, the step cap, then the warm-start pairs per particle]; an empty state
             // starts cold.
+            // With the continuity density, its values per particle follow.
             let values = &state.solver_state;
-            if values.len() == 2 + 2 * n {
+            let per_particle = if dfsph.options.continuity_density { 3 } else { 2 };
+            if values.len() == 2 + per_particle * n {
                 self.last_dt = values[0];
                 dfsph.step_cap = values[1];
-                dfsph.warm = values[2..].chunks_exact(2).map(|c| [c[0], c[1]]).collect();
+                let (warm, continuity) = values[2..].split_at(2 * n);
+                dfsph.warm = warm.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
+                dfsph.continuity = continuity.to_vec();
             } else if !values.is_empty() {
                 return Err(crate::error::SetupError::InvalidParameter {
                     field: "checkpoint",
                     value: values.len() as f32,
-                    allowed: "the DFSPH state of the same particles (2 + 2 per particle values)",
+                    allowed: "the DFSPH state of the same particles (2 + 2 per particle values, 3 with the \
+                              continuity density)",
                 });
+            } else {
+                dfsph.continuity.clear();
             }
         }
         self.step = state.step;

@@ -195,8 +195,14 @@ fn results_are_bit_identical_across_thread_counts() {
 
 #[test]
 fn restoring_a_state_continues_bit_identically() {
+    restore_continues(DfsphOptions::default());
+    // The continuity densities travel in the state too.
+    restore_continues(DfsphOptions { continuity_density: true, ..Default::default() });
+}
+
+fn restore_continues(options: DfsphOptions) {
     let mut scene = Scene::<Vec2>::dam_break(2000);
-    scene.method = dfsph();
+    scene.method = Method::Dfsph(options);
     let mut straight = scene.build().unwrap();
     let mut first = scene.build().unwrap();
     for _ in 0..40 {

@@ -56,6 +56,26 @@ fn a_cube_rounds_to_a_sphere_with_csf() {
     assert!(end < 1.1, "the cube did not round: spread {end}");
 }
 
+/// The square droplet's area after 1 s at 30 × 30 (outline: the hull grown by dx/2), with the
+/// kernel-sum density and with the continuity density.
+#[test]
+fn the_continuity_density_keeps_the_droplets_area() {
+    let area = |continuity_density: bool| {
+        let mut scene = droplet::<Vec2>(30, SurfaceTensionModel::Csf, 1.0);
+        scene.method = Method::Dfsph(DfsphOptions { continuity_density, ..Default::default() });
+        let mut world = scene.build().unwrap();
+        world.run_until(1.0).unwrap();
+        let points: Vec<[f64; 2]> = world.fluid.position.iter().map(|p| [p.x as f64, p.y as f64]).collect();
+        let outline = eddy::measure::outline_2d(&points, world.params.spacing as f64).unwrap();
+        outline.area / 0.05f64.powi(2) - 1.0
+    };
+    let (summed, carried) = (area(false), area(true));
+    println!("area change: kernel sum {:+.2} %, continuity {:+.2} %", summed * 100.0, carried * 100.0);
+    // Measured: −2.8 % (the outer rows pack) against +0.1 %.
+    assert!(summed < -0.015, "{summed}");
+    assert!(carried.abs() < 0.005, "{carried}");
+}
+
 #[test]
 fn csf_conserves_momentum_and_does_not_depend_on_the_thread_count() {
     let run = |threads: usize| {

@@ -319,9 +319,13 @@ pub struct Solver {
     /// without a free surface).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub negative_pressure: Option<bool>,
-    /// DFSPH: the Jacobi relaxation weight ω in (0, 1] (default 1; 0.5 for wide kernels).
+    /// DFSPH: the Jacobi relaxation weight ω in (0, 1] (default 1; 0.25 for wide kernels).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub relaxation: Option<f32>,
+    /// DFSPH: carry the density by the continuity equation from ρ0 instead of the kernel sum
+    /// (default false; keeps free-surface rows from packing under surface tension).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub continuity_density: Option<bool>,
     /// `"cubic-spline"` (default), `"muller2003"` (poly6 + spiky) or `"wendland-c2"`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kernel: Option<KernelName>,
@@ -1212,6 +1216,7 @@ impl SceneFile {
             ("warm_start", solver.warm_start.is_some()),
             ("negative_pressure", solver.negative_pressure.is_some()),
             ("relaxation", solver.relaxation.is_some()),
+            ("continuity_density", solver.continuity_density.is_some()),
         ];
         if solver.method == Method::Muller2003 {
             if let Some((name, _)) = dfsph_fields.iter().find(|(_, set)| *set) {
@@ -1253,6 +1258,7 @@ impl SceneFile {
             warm_start: solver.warm_start.unwrap_or(defaults.warm_start),
             negative_pressure: solver.negative_pressure.unwrap_or(defaults.negative_pressure),
             relaxation: solver.relaxation.unwrap_or(defaults.relaxation),
+            continuity_density: solver.continuity_density.unwrap_or(defaults.continuity_density),
         };
         if !(options.relaxation > 0.0 && options.relaxation <= 1.0) {
             return Err(field_error(
@@ -1367,6 +1373,7 @@ max = [1.0, 0.5]
                 "solver.warm_start=false".into(),
                 "solver.negative_pressure=true".into(),
                 "solver.relaxation=0.25".into(),
+                "solver.continuity_density=true".into(),
             ],
         )
         .unwrap();
@@ -1375,6 +1382,7 @@ max = [1.0, 0.5]
                 assert_eq!(o.max_density_error, 0.001);
                 assert!(!o.warm_start && o.divergence_solver && o.negative_pressure);
                 assert_eq!(o.relaxation, 0.25);
+                assert!(o.continuity_density);
             }
             other => panic!("{other:?}"),
         }

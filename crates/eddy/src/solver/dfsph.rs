@@ -44,6 +44,10 @@
 //! α_i is the exact inverse diagonal, but with wide kernels the system's largest eigenvalue
 //! over its diagonal exceeds 2/ω for ω = 1 (and 0.5: 2D, Wendland C2 over four spacings,
 //! measured), and the undamped iteration diverges.
+//! `continuity_density` replaces the kernel sum of step 1 by a density carried from ρ0 with
+//! the rate the solver predicts, ρ += Δt Dρ/Dt(v^{n+1}) after step 4: a free-surface
+//! particle's kernel sum is short of ρ0, so with it the one-sided solver lets surface rows pack
+//! (a droplet under surface tension lost 1.7 % of its area, measured).
 //!
 //! Warm start (as SPlisHSPlasH does): each solver starts from half the last step's π (stored
 //! as π Δt² and π^v Δt so that it carries across step-size changes), where the particle is
@@ -93,6 +97,14 @@ pub struct DfsphOptions {
     /// Koschier's): each iteration moves π by ω α_i e_i. Wide kernels (four spacings in 2D)
     /// make the undamped iteration diverge; 0.5 (IISPH's weight) converges there.
     pub relaxation: f32,
+    /// Carry each particle's density by the continuity equation, ρ += Δt Σ_j (v_i − v_j)·g_ij
+    /// (+ the walls' term), from ρ0 at the start, instead of the kernel sum (default false). A
+    /// free-surface particle's kernel sum is short of ρ0, so the one-sided solver lets it
+    /// compress until the sum reaches ρ0: under surface tension the outer rows of a droplet
+    /// pack 2–3 % denser and its area shrinks (−2.8 % at 30 × 30, measured). The continuity
+    /// density starts at ρ0 everywhere and resists that compression like the interior's; it
+    /// is not corrected back towards the kernel sum, so long runs can drift.
+    pub continuity_density: bool,
 }
 
 impl Default for DfsphOptions {
@@ -106,6 +118,7 @@ impl Default for DfsphOptions {
             warm_start: true,
             negative_pressure: false,
             relaxation: 1.0,
+            continuity_density: false,
         }
     }
 }
@@ -192,6 +205,10 @@ pub struct Dfsph<V: Vector> {
     /// The largest step the iteration counts allow now (s), for adaptive steps
     /// ([`Dfsph::steer`]).
     pub(crate) step_cap: f32,
+    /// The continuity densities (empty unless [`DfsphOptions::continuity_density`]).
+    pub(crate) continuity: Vec<f32>,
+    /// The other buffer of `continuity` when the fluid is re-sorted.
+    continuity_scratch: Vec<f32>,
 }
 
 impl<V: Vector> Dfsph<V> {
@@ -217,6 +234,8 @@ impl<V: Vector> Dfsph<V> {
             partials: Vec::new(),
             impulse: Vec::new(),
             step_cap: FIRST_STEP,
+            continuity: Vec::new(),
+            continuity_scratch: Vec::new(),
         }
     }
 
@@ -248,6 +267,9 @@ impl<V: Vector> Dfsph<V> {
         if self.warm.len() == order.len() {
             crate::neighbors::reorder(&mut self.warm, &mut self.warm_scratch, order);
         }
+        if self.continuity.len() == order.len() {
+            crate::neighbors::reorder(&mut self.continuity, &mut self.continuity_scratch, order);
+        }
     }
 
     /// After the density pass: the pair gradients and factors of this step, then the
@@ -272,6 +294,15 @@ impl<V: Vector> Dfsph<V> {
         if self.warm.len() != n {
             self.warm.clear();
             self.warm.resize(n, [0.0; 2]);
+        }
+        if self.options.continuity_density {
+            // The step's density is the carried one (ρ0 at the start), for the solvers and for
+            // every force after this.
+            if self.continuity.len() != n {
+                self.continuity.clear();
+                self.continuity.resize(n, self.rest_density);
+            }
+            fluid.density.copy_from_slice(&self.continuity);
         }
         self.impulse.clear();
         self.impulse.resize(n, 0.0);
@@ -358,6 +389,11 @@ impl<V: Vector> Dfsph<V> {
         self.apply(fluid, dt);
         for (w, &pi) in self.warm.iter_mut().zip(&self.pi) {
             w[0] = if warm_start { pi * dt2 } else { 0.0 };
+        }
+        if self.options.continuity_density {
+            // ρ^{n+1} = ρ^n + Δt Dρ/Dt(v^{n+1}) at these positions: what the solve predicted.
+            self.rate(fluid);
+            self.continuity.par_iter_mut().zip(&self.source).for_each(|(rho, &rate)| *rho += dt * rate);
         }
         // The step's pressure: the density solve's and the divergence solve's impulse spread
         // over the step, p = ρ² (π + π^v Δt_last/Δt).
