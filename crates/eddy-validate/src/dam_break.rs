@@ -5,11 +5,17 @@
 //! ahead of it do not count) plus half a spacing. Lethe's gate-release shift (the experiment's
 //! gate takes time to open: compare the experiment at T with the simulation at T − 0.175) is
 //! reported beside the plain comparison; the tolerance applies to the plain one.
+//!
+//! The Müller solver runs a 1 m column (the talk's scene); DFSPH runs the experiment's own
+//! column, a = 2.25 in, with water's viscosity on no-slip walls and water's surface tension.
+//! Measured at 80 columns: 12.2 % for DFSPH on the 1 m column, 12.2 % at a = 2.25 in, 11.4 %
+//! with the no-slip walls, 9.9 % with the surface tension.
 
 use eddy::glam::Vec2;
 use eddy::io::particles::ParticleFrame;
 use eddy::measure::surge_front;
-use eddy::{Scene, Vector};
+use eddy::solver::{Muller2003Options, SurfaceTensionModel, SurfaceTensionOptions, ViscosityModel};
+use eddy::{Scene, SolverChoice, Vector};
 
 use crate::plot::{Plot, Series, Style};
 use crate::{interpolate, output, read_csv, Figure, Outcome, Settings, ValidateError};
@@ -21,6 +27,12 @@ const KOSHIZUKA_OKA: &str = include_str!("../data/koshizuka_oka_1996_surge_front
 pub const GATE_SHIFT: f64 = 0.175;
 
 const TOLERANCE: f64 = 0.10;
+
+/// Martin & Moyce's column width for n² = 2, 2.25 in (m).
+pub const EXPERIMENT_A: f32 = 0.05715;
+
+/// Water's surface tension (N/m).
+const WATER_SIGMA: f32 = 0.0728;
 
 /// Mean and maximum relative deviation of `simulated` (a dense (T, Z) series) from the
 /// reference points, with the simulation read at T − `shift`.
@@ -45,12 +57,22 @@ pub fn run_dfsph(settings: &Settings) -> Result<Outcome, ValidateError> {
 
 fn run_with(settings: &Settings, dfsph: bool) -> Result<Outcome, ValidateError> {
     let name = if dfsph { "dam-break-dfsph" } else { "dam-break" };
-    let a = 1.0f32;
+    // DFSPH runs the experiment itself: Martin & Moyce's a = 2.25 in with water's viscosity on
+    // no-slip walls (Morris) and water's surface tension (CSF, which needs 2.5 spacings); the
+    // Müller solver runs the 1 m column of the talk's scene (its sound speed and artificial
+    // viscosity would drown a 2.6 Pa capillary pressure).
+    let a = if dfsph { EXPERIMENT_A } else { 1.0f32 };
     let columns = if settings.quick { 20.0 } else { 80.0 };
     let mut scene =
         Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(5.0 * a, 3.0 * a), a / columns, (Vec2::ZERO, Vec2::new(a, 2.0 * a)));
     if dfsph {
         scene.method = eddy::Method::Dfsph(Default::default());
+        scene.support_ratio = eddy::scene::CSF_MIN_SUPPORT_RATIO;
+        scene.surface_tension =
+            Some(SurfaceTensionOptions { sigma: WATER_SIGMA, model: SurfaceTensionModel::Csf, adhesion: 0.0 });
+        let mut options = Muller2003Options::stable(&scene.parameters()?);
+        options.viscosity_model = ViscosityModel::Morris1997;
+        scene.solver = SolverChoice::Custom(options);
     }
     let mut world = scene.build()?;
     let n = world.fluid.len();
