@@ -102,7 +102,7 @@ struct BenchArgs {
 #[derive(Args)]
 struct ValidateArgs {
     /// The cases to run (default: all): hydrostatic-2d, hydrostatic-2d-dfsph, hydrostatic-3d,
-    /// hydrostatic-convergence, dam-break, dam-break-dfsph, poiseuille, couette,
+    /// hydrostatic-3d-dfsph, hydrostatic-convergence, dam-break, dam-break-dfsph, poiseuille, couette,
     /// poiseuille-dfsph, couette-dfsph, poiseuille-convergence, taylor-green,
     /// taylor-green-dfsph, square-droplet.
     cases: Vec<String>,

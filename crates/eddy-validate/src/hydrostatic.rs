@@ -159,6 +159,11 @@ pub fn tank_3d(settings: &Settings) -> Result<Outcome, ValidateError> {
     tank_case::<Vec3A>(settings, "hydrostatic-3d", false)
 }
 
+/// The 3D tank with DFSPH.
+pub fn tank_3d_dfsph(settings: &Settings) -> Result<Outcome, ValidateError> {
+    tank_case::<Vec3A>(settings, "hydrostatic-3d-dfsph", true)
+}
+
 /// The 2D tank at three resolutions: the mid-depth error against the spacing, and the order
 /// log₂(e(2dx)/e(dx)) between the two finest.
 pub fn convergence(settings: &Settings) -> Result<Outcome, ValidateError> {

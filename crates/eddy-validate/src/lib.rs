@@ -120,6 +120,11 @@ pub const CASES: &[Case] = &[
         run: hydrostatic::tank_3d,
     },
     Case {
+        name: "hydrostatic-3d-dfsph",
+        description: "3D tank at rest with DFSPH: pressure against rho0·g·depth",
+        run: hydrostatic::tank_3d_dfsph,
+    },
+    Case {
         name: "hydrostatic-convergence",
         description: "2D tank at three resolutions: mid-depth error and observed order",
         run: hydrostatic::convergence,
