@@ -109,24 +109,27 @@ fn a_box_at_rest_stays_at_rest() {
     check::<Vec3A>(8);
 }
 
+/// A periodic box of fluid with four velocity waves along x (compression where the flow
+/// converges, expansion where it diverges), stepped at a fixed `dt`.
+fn waves(options: DfsphOptions, dt: f32) -> World<Vec2> {
+    let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::ONE, 1.0 / 30.0, (Vec2::ZERO, Vec2::ONE));
+    scene.gravity = Vec2::ZERO;
+    scene.periodic = [true, true, false];
+    scene.method = Method::Dfsph(options);
+    scene.time_step = Some(TimeStep::Fixed(dt));
+    let mut world = scene.build().unwrap();
+    for (x, v) in world.fluid.position.iter().zip(world.fluid.velocity.iter_mut()) {
+        *v = Vec2::new(-(4.0 * std::f32::consts::TAU * x.x).sin(), 0.0) * 0.2;
+    }
+    world
+}
+
 /// A compressing flow in a periodic box: the density solver removes the compression it
 /// predicts within its tolerance, and a step limited to one iteration reports that it did not
 /// converge.
 #[test]
 fn the_density_solver_removes_a_compression_and_reports_when_it_cannot() {
-    let build = |options: DfsphOptions| {
-        let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::ONE, 1.0 / 30.0, (Vec2::ZERO, Vec2::ONE));
-        scene.gravity = Vec2::ZERO;
-        scene.periodic = [true, true, false];
-        scene.method = Method::Dfsph(options);
-        scene.time_step = Some(TimeStep::Fixed(0.001));
-        let mut world = scene.build().unwrap();
-        for (x, v) in world.fluid.position.iter().zip(world.fluid.velocity.iter_mut()) {
-            // Four waves along x: compression where the flow converges.
-            *v = Vec2::new(-(4.0 * std::f32::consts::TAU * x.x).sin(), 0.0) * 0.2;
-        }
-        world
-    };
+    let build = |options: DfsphOptions| waves(options, 0.001);
     let mut world = build(DfsphOptions::default());
     let report = world.step().unwrap().pressure_solver.unwrap();
     println!("{report:?}");
@@ -144,15 +147,7 @@ fn the_density_solver_removes_a_compression_and_reports_when_it_cannot() {
 #[test]
 fn a_two_sided_pressure_removes_expansions_too() {
     let spread = |negative_pressure: bool| {
-        let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::ONE, 1.0 / 30.0, (Vec2::ZERO, Vec2::ONE));
-        scene.gravity = Vec2::ZERO;
-        scene.periodic = [true, true, false];
-        scene.method = Method::Dfsph(DfsphOptions { negative_pressure, ..Default::default() });
-        scene.time_step = Some(TimeStep::Fixed(0.004));
-        let mut world = scene.build().unwrap();
-        for (x, v) in world.fluid.position.iter().zip(world.fluid.velocity.iter_mut()) {
-            *v = Vec2::new(-(4.0 * std::f32::consts::TAU * x.x).sin(), 0.0) * 0.2;
-        }
+        let mut world = waves(DfsphOptions { negative_pressure, ..Default::default() }, 0.004);
         let report = world.step().unwrap().pressure_solver.unwrap();
         assert!(report.converged, "{report:?}");
         world.step().unwrap();
