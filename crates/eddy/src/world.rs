@@ -399,9 +399,8 @@ impl<V: Vector> World<V> {
             });
         }
         if let Some(dfsph) = &mut self.dfsph {
-            // [last Δt, the step cap, then the warm-start pairs per particle]; an empty state
-            // starts cold.
-            // With the continuity density, its values per particle follow.
+            // [last Δt, the step cap, the warm-start pairs per particle, then (with the
+            // continuity density) its value per particle]; an empty state starts cold.
             let values = &state.solver_state;
             let per_particle = if dfsph.options.continuity_density { 3 } else { 2 };
             if values.len() == 2 + per_particle * n {

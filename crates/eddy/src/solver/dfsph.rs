@@ -39,8 +39,8 @@
 //! either sign, both errors two-sided) and aims the density solve at the mean of ρ^adv rather
 //! than ρ0: in a closed domain the pressure hardly changes the mean density (its change
 //! Σ_i Σ_j (a_i − a_j)·g_ij = 2 Σ_i a_i·Σ_j g_ij is zero on a lattice and small on a disordered
-//! set), and a disordered set's kernel sums are biased off ρ0 — with ρ0 as the target the error stalled above the tolerance (measured on the
-//! Taylor–Green vortex). `relaxation` ω scales each Jacobi update, π_i += ω α_i e_i ρ0/Δt²:
+//! set), and a disordered set's kernel sums are biased off ρ0 — with ρ0 as the target the
+//! error stalled above the tolerance (measured on the Taylor–Green vortex). `relaxation` ω scales each Jacobi update, π_i += ω α_i e_i ρ0/Δt²:
 //! α_i is the exact inverse diagonal, but with wide kernels the system's largest eigenvalue
 //! over its diagonal exceeds 2/ω for ω = 1 (and 0.5: 2D, Wendland C2 over four spacings,
 //! measured), and the undamped iteration diverges.
@@ -95,7 +95,8 @@ pub struct DfsphOptions {
     pub negative_pressure: bool,
     /// The Jacobi relaxation weight ω of both solvers, in (0, 1] (default 1, Bender &
     /// Koschier's): each iteration moves π by ω α_i e_i. Wide kernels (four spacings in 2D)
-    /// make the undamped iteration diverge; 0.5 (IISPH's weight) converges there.
+    /// make the undamped iteration diverge (1 and 0.5, IISPH's weight, diverge there; 0.25
+    /// converges: measured).
     pub relaxation: f32,
     /// Carry each particle's density by the continuity equation, ρ += Δt Σ_j (v_i − v_j)·g_ij
     /// (+ the walls' term), from ρ0 at the start, instead of the kernel sum (default false). A
@@ -317,21 +318,15 @@ impl<V: Vector> Dfsph<V> {
         self.rate(fluid);
         let warm_start = self.options.warm_start;
         let two_sided = self.options.negative_pressure;
+        let floor = if two_sided { f32::NEG_INFINITY } else { 0.0 };
         self.pi.resize(n, 0.0);
         self.source.par_iter_mut().zip(&mut self.pi).zip(&self.sparse).zip(&self.warm).for_each(
             |(((s, pi), &sparse), w)| {
-                *s = if sparse {
-                    0.0
-                } else if two_sided {
-                    *s
-                } else {
-                    s.max(0.0)
-                };
+                *s = if sparse { 0.0 } else { s.max(floor) };
                 *pi = if warm_start && (two_sided || *s > 0.0) { 0.5 * w[1] / dt } else { 0.0 };
             },
         );
         let tolerance = self.options.max_divergence_error;
-        let floor = if two_sided { f32::NEG_INFINITY } else { 0.0 };
         let (iterations, error) = self.solve(
             fluid,
             dt,
@@ -368,10 +363,10 @@ impl<V: Vector> Dfsph<V> {
         let tolerance = self.options.max_density_error;
         let dt2 = dt * dt;
         let (floor, target) = if two_sided {
-            // A closed domain's volume is fixed and the pressure cannot change the mean density
-            // (Σ_i Σ_j (a_i − a_j)·g_ij = 0): the solvable part of the error is the deviation
-            // from the mean, which differs from ρ0 by the kernel sum's bias on a disordered
-            // set of particles (with ρ0 as the target the error stalled there, measured).
+            // A closed domain's volume is fixed and the pressure hardly changes its mean density
+            // (the change 2 Σ_i a_i·Σ_j g_ij is zero on a lattice): the solvable part of the
+            // error is the deviation from the mean, which differs from ρ0 by the kernel sum's
+            // bias on a disordered set (with ρ0 as the target the error stalled, measured).
             let mean = self.source.iter().map(|&s| s as f64).sum::<f64>() / n.max(1) as f64;
             (f32::NEG_INFINITY, mean as f32)
         } else {
