@@ -16,10 +16,46 @@ pub struct Profile {
     pub mid_depth_error: f64,
     /// Highest minus lowest free-surface particle (m), over columns of two spacings.
     pub surface_spread: f64,
+    /// The force a uniform pressure p exerts across the mid-depth plane through the
+    /// particles' pair forces, over p times the plane's area ([`transmission`]), averaged over
+    /// the window (sampled every tenth step).
+    pub transmission: f64,
+    /// Root-mean-square particle speed over the averaging window (m/s): a tank at rest
+    /// should have none.
+    pub rms_speed: f64,
 }
 
-/// Runs a tank of fluid depth `depth` to `settle` s, then averages the pressure over 0.5 s.
-pub fn profile<V: Vector>(world: &mut World<V>, depth: f32, settle: f64) -> Result<Profile, ValidateError> {
+/// How much of a uniform pressure p the pair forces of the arrangement carry across the plane
+/// y = `height`: Σ over pairs i above, j below of m² (p/ρ_i² + p/ρ_j²)(−∂W/∂y)(x_i − x_j),
+/// over p times the plane's area `area`. It is 1 in the continuum; a lattice and a
+/// disordered set fall short of it, and a fluid at rest then needs a pressure 1/T times its
+/// weight per area to hold that weight: the SPH gradient's first-order consistency error.
+pub fn transmission<V: Vector>(world: &World<V>, height: f32, area: f64) -> f64 {
+    let h = world.params.support_radius;
+    let m = world.fluid.mass as f64;
+    let (x, rho) = (&world.fluid.position, &world.fluid.density);
+    // Only particles within h of the plane have partners across it.
+    let near: Vec<usize> = (0..x.len()).filter(|&i| (x[i].up() - height).abs() < h).collect();
+    let mut sum = 0.0f64;
+    eddy::with_kernel_pair!(world.params.kernel, h, V::DIM, |k| {
+        for &i in near.iter().filter(|&&i| x[i].up() > height) {
+            for &j in near.iter().filter(|&&j| x[j].up() <= height) {
+                let d = x[i] - x[j];
+                let r = d.length();
+                if r < h {
+                    let dwdy = d.get(1) * eddy::kernel::KernelPair::gradient_factor(&k, r, 1.0 / r.max(1e-9 * h));
+                    let (ri, rj) = (rho[i] as f64, rho[j] as f64);
+                    sum -= m * m * (1.0 / (ri * ri) + 1.0 / (rj * rj)) * dwdy as f64;
+                }
+            }
+        }
+    });
+    sum / area
+}
+
+/// Runs a tank of fluid depth `depth` and horizontal cross-section `area` (m², a width in 2D)
+/// to `settle` s, then averages the pressure over 0.5 s.
+pub fn profile<V: Vector>(world: &mut World<V>, depth: f32, area: f64, settle: f64) -> Result<Profile, ValidateError> {
     let rho0 = world.params.rest_density as f64;
     let g = world.gravity.length() as f64;
     let dx = world.params.spacing;
@@ -28,8 +64,19 @@ pub fn profile<V: Vector>(world: &mut World<V>, depth: f32, settle: f64) -> Resu
     let (mut sums, mut counts, mut weights) = (vec![0.0f64; layers], vec![0usize; layers], vec![0.0f64; layers]);
     // Time averages: each step weighted by its Δt (DFSPH's steps vary in length).
     let (mut mid_sum, mut mid_count) = (0.0f64, 0.0f64);
+    let (mut speed2, mut window) = (0.0f64, 0.0f64);
+    let (mut transmitted, mut samples) = (0.0f64, 0usize);
+    let mut steps = 0usize;
     while world.time < settle + 0.5 {
         let dt = world.step()?.dt as f64;
+        if steps % 10 == 0 {
+            transmitted += transmission(world, 0.5 * depth, area);
+            samples += 1;
+        }
+        steps += 1;
+        let n = world.fluid.len().max(1) as f64;
+        speed2 += dt * world.fluid.velocity.iter().map(|v| v.length_squared() as f64).sum::<f64>() / n;
+        window += dt;
         for (x, &p) in world.fluid.position.iter().zip(&world.fluid.pressure) {
             let d = depth - x.up();
             let k = (d / dx).floor();
@@ -59,18 +106,26 @@ pub fn profile<V: Vector>(world: &mut World<V>, depth: f32, settle: f64) -> Resu
     }
     let spread =
         top.iter().cloned().fold(f32::NEG_INFINITY, f32::max) - top.iter().cloned().fold(f32::INFINITY, f32::min);
-    Ok(Profile { layers, mid_depth_error, surface_spread: spread as f64 })
+    Ok(Profile {
+        layers,
+        mid_depth_error,
+        surface_spread: spread as f64,
+        transmission: transmitted / samples.max(1) as f64,
+        rms_speed: (speed2 / window.max(1e-30)).sqrt(),
+    })
 }
 
 /// The tank of `V`'s dimension: 2D 1 × 1.4 m with 1 m of water, 3D 0.5 × 0.7 × 0.5 m with 0.5 m.
-fn tank<V: Vector>(per_depth: f32) -> (Scene<V>, f32) {
+/// Returns the scene, the depth and the horizontal cross-section (m², a width in 2D).
+fn tank<V: Vector>(per_depth: f32) -> (Scene<V>, f32, f64) {
     let (size, depth) = if V::DIM == 2 { ([1.0, 1.4, 0.0], 1.0) } else { ([0.5, 0.7, 0.5], 0.5) };
+    let area = (0..V::DIM).filter(|&a| a != 1).map(|a| size[a] as f64).product();
     let hi = V::from_fn(|a| size[a]);
     let mut fluid = hi;
     fluid.set(1, depth);
     let mut scene = Scene::new(V::ZERO, hi, depth / per_depth, (V::ZERO, fluid));
     scene.gravity_ramp = 0.5;
-    (scene, depth)
+    (scene, depth, area)
 }
 
 /// The tolerance on the full runs: mid-depth pressure within 2 %.
@@ -96,14 +151,14 @@ fn tank_case<V: Vector>(settings: &Settings, name: &'static str, dfsph: bool) ->
         (_, true) => 20.0,
         (_, false) => 30.0,
     };
-    let (mut scene, depth) = tank::<V>(per_depth);
+    let (mut scene, depth, area) = tank::<V>(per_depth);
     if dfsph {
         scene.method = eddy::Method::Dfsph(Default::default());
     }
     let mut world = scene.build()?;
     let n = world.fluid.len();
     let settle = if V::DIM == 2 { 2.0 } else { 1.5 };
-    let profile = profile(&mut world, depth, settle)?;
+    let profile = profile(&mut world, depth, area, settle)?;
     let tank_tolerance = if dfsph && !settings.quick { DFSPH_TOLERANCE } else { tolerance(settings) };
     let path = output(settings, &format!("{name}.png"))?;
     Plot {
@@ -138,6 +193,12 @@ fn tank_case<V: Vector>(settings: &Settings, name: &'static str, dfsph: bool) ->
                 name: "free-surface spread".into(),
                 value: format!("{:.2} spacings", profile.surface_spread / world.params.spacing as f64),
             },
+            Figure { name: "mid-plane transmission T".into(), value: format!("{:.4}", profile.transmission) },
+            Figure {
+                name: "error × T (the gradient's consistency taken out)".into(),
+                value: format!("{:+.2} %", ((1.0 + profile.mid_depth_error) * profile.transmission - 1.0) * 100.0),
+            },
+            Figure { name: "rms speed".into(), value: format!("{:.2e} m/s", profile.rms_speed) },
         ],
         passed: profile.mid_depth_error.abs() <= tank_tolerance,
         files: vec![path],
@@ -170,9 +231,9 @@ pub fn convergence(settings: &Settings) -> Result<Outcome, ValidateError> {
     let resolutions: &[f32] = if settings.quick { &[10.0, 20.0, 40.0] } else { &[20.0, 40.0, 80.0] };
     let mut errors = Vec::new();
     for &per_depth in resolutions {
-        let (scene, depth) = tank::<Vec2>(per_depth);
+        let (scene, depth, area) = tank::<Vec2>(per_depth);
         let mut world = scene.build()?;
-        let p = profile(&mut world, depth, 2.0)?;
+        let p = profile(&mut world, depth, area, 2.0)?;
         errors.push(((depth / per_depth) as f64, p.mid_depth_error.abs()));
     }
     let orders = crate::plot::observed_orders(&errors);
