@@ -35,11 +35,12 @@ pub fn transmission<V: Vector>(world: &World<V>, height: f32, area: f64) -> f64 
     let m = world.fluid.mass as f64;
     let (x, rho) = (&world.fluid.position, &world.fluid.density);
     // Only particles within h of the plane have partners across it.
-    let near: Vec<usize> = (0..x.len()).filter(|&i| (x[i].up() - height).abs() < h).collect();
+    let (above, below): (Vec<usize>, Vec<usize>) =
+        (0..x.len()).filter(|&i| (x[i].up() - height).abs() < h).partition(|&i| x[i].up() > height);
     let mut sum = 0.0f64;
     eddy::with_kernel_pair!(world.params.kernel, h, V::DIM, |k| {
-        for &i in near.iter().filter(|&&i| x[i].up() > height) {
-            for &j in near.iter().filter(|&&j| x[j].up() <= height) {
+        for &i in &above {
+            for &j in &below {
                 let d = x[i] - x[j];
                 let r = d.length();
                 if r < h {
@@ -74,10 +75,10 @@ pub fn profile<V: Vector>(world: &mut World<V>, depth: f32, area: f64, settle: f
             samples += 1;
         }
         steps += 1;
-        let n = world.fluid.len().max(1) as f64;
-        speed2 += dt * world.fluid.velocity.iter().map(|v| v.length_squared() as f64).sum::<f64>() / n;
-        window += dt;
-        for (x, &p) in world.fluid.position.iter().zip(&world.fluid.pressure) {
+        let mut step_speed2 = 0.0f64;
+        let fluid = &world.fluid;
+        for ((x, &p), v) in fluid.position.iter().zip(&fluid.pressure).zip(&fluid.velocity) {
+            step_speed2 += v.length_squared() as f64;
             let d = depth - x.up();
             let k = (d / dx).floor();
             if k >= 0.0 && (k as usize) < layers {
@@ -90,6 +91,8 @@ pub fn profile<V: Vector>(world: &mut World<V>, depth: f32, area: f64, settle: f
                 mid_count += dt;
             }
         }
+        speed2 += dt * step_speed2 / fluid.len().max(1) as f64;
+        window += dt;
     }
     let scale = rho0 * g * depth as f64;
     let layers = (0..layers)
@@ -117,7 +120,7 @@ pub fn profile<V: Vector>(world: &mut World<V>, depth: f32, area: f64, settle: f
 
 /// The tank of `V`'s dimension: 2D 1 × 1.4 m with 1 m of water, 3D 0.5 × 0.7 × 0.5 m with 0.5 m.
 /// Returns the scene, the depth and the horizontal cross-section (m², a width in 2D).
-fn tank<V: Vector>(per_depth: f32) -> (Scene<V>, f32, f64) {
+pub fn tank<V: Vector>(per_depth: f32) -> (Scene<V>, f32, f64) {
     let (size, depth) = if V::DIM == 2 { ([1.0, 1.4, 0.0], 1.0) } else { ([0.5, 0.7, 0.5], 0.5) };
     let area = (0..V::DIM).filter(|&a| a != 1).map(|a| size[a] as f64).product();
     let hi = V::from_fn(|a| size[a]);

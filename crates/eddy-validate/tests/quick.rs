@@ -52,13 +52,9 @@ fn without_particle_shifting_the_taylor_green_vortex_falls_apart() {
     assert!((plain / exact - 1.0).abs() > 0.4, "without shifting E/E0 = {plain}, exact {exact}");
 }
 
-/// The 3D tank of the hydrostatic case, `per_depth` particles over its 0.5 m of water.
+/// The 3D tank of the hydrostatic case, `per_depth` particles over its depth, built.
 fn tank_3d(per_depth: f32, dfsph: bool) -> eddy::World<eddy::glam::Vec3A> {
-    use eddy::glam::Vec3A;
-    let depth = 0.5;
-    let fluid = (Vec3A::ZERO, Vec3A::new(0.5, depth, 0.5));
-    let mut scene = eddy::Scene::new(Vec3A::ZERO, Vec3A::new(0.5, 0.7, 0.5), depth / per_depth, fluid);
-    scene.gravity_ramp = 0.5;
+    let (mut scene, _, _) = eddy_validate::hydrostatic::tank::<eddy::glam::Vec3A>(per_depth);
     if dfsph {
         scene.method = eddy::Method::Dfsph(Default::default());
     }
