@@ -295,8 +295,18 @@ fn validate(args: ValidateArgs) -> anyhow::Result<()> {
     for case in cases {
         eprintln!("{}: {} ({})", case.name, case.description, if settings.quick { "quick" } else { "full" });
         let start = std::time::Instant::now();
-        let outcome =
-            pool.install(|| (case.run)(&settings)).with_context(|| format!("validation case {}", case.name))?;
+        // A case whose simulation stops (a blow-up) is a miss like any other: say why and go on.
+        let outcome = match pool.install(|| (case.run)(&settings)) {
+            Ok(outcome) => outcome,
+            Err(error) => {
+                let line = format!("{:<24} MISS  the run stopped: {error:#}", case.name);
+                println!("{line}");
+                eprintln!("    ({:.0} s)", start.elapsed().as_secs_f64());
+                missed.push(case.name);
+                lines.push(line);
+                continue;
+            }
+        };
         let line = outcome.line();
         println!("{line}");
         for file in &outcome.files {

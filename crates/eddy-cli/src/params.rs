@@ -154,6 +154,12 @@ fn rows<V: Vector>(loaded: &LoadedScene) -> anyhow::Result<Vec<Row>> {
             "carry ρ by the continuity equation from ρ0 instead of the kernel sum: surface rows then resist \
              compression (a droplet under surface tension keeps its area; the kernel sum let it shrink 1.7 %)",
         ));
+        rows.push(row(
+            "wall_hydrostatic",
+            format!("{}", dfsph.wall_hydrostatic),
+            "the walls' pressure is the particle's plus the hydrostatic difference, p_b = p_i + ρ0 g·(x_b − x_i): the \
+             walls carry their share of a resting column (without it a 3D tank's pressure read 4 % high)",
+        ));
     } else {
         let reference = (2.0 * scene.gravity.length() * scene.fluid_height().max(params.spacing)).sqrt();
         let c_rule = if file.solver.stiffness.is_some() {

@@ -28,8 +28,11 @@ pub struct Profile {
 /// How much of a uniform pressure p the pair forces of the arrangement carry across the plane
 /// y = `height`: Σ over pairs i above, j below of m² (p/ρ_i² + p/ρ_j²)(−∂W/∂y)(x_i − x_j),
 /// over p times the plane's area `area`. It is 1 in the continuum; a lattice and a
-/// disordered set fall short of it, and a fluid at rest then needs a pressure 1/T times its
-/// weight per area to hold that weight: the SPH gradient's first-order consistency error.
+/// disordered set fall short of it, and so do the columns next to a side wall, whose partners
+/// beyond the wall are wall particles. Where the walls carry no share of the weight (the
+/// Müller solver's mirrored wall pressure, p_b = p_i) a fluid at rest then needs a pressure
+/// 1/T times its weight per area to hold that weight; DFSPH's walls, with the hydrostatic
+/// part of their pressure, carry the wall columns' share.
 pub fn transmission<V: Vector>(world: &World<V>, height: f32, area: f64) -> f64 {
     let h = world.params.support_radius;
     let m = world.fluid.mass as f64;
@@ -197,12 +200,15 @@ fn tank_case<V: Vector>(settings: &Settings, name: &'static str, dfsph: bool) ->
                 value: format!("{:.2} spacings", profile.surface_spread / world.params.spacing as f64),
             },
             Figure { name: "mid-plane transmission T".into(), value: format!("{:.4}", profile.transmission) },
-            Figure {
-                name: "error × T (the gradient's consistency taken out)".into(),
-                value: format!("{:+.2} %", ((1.0 + profile.mid_depth_error) * profile.transmission - 1.0) * 100.0),
-            },
-            Figure { name: "rms speed".into(), value: format!("{:.2e} m/s", profile.rms_speed) },
-        ],
+        ]
+        .into_iter()
+        // With walls that carry no weight the fluid's pairs hold it all: p·T is the weight.
+        .chain((!dfsph).then(|| Figure {
+            name: "error × T (the gradient's consistency taken out)".into(),
+            value: format!("{:+.2} %", ((1.0 + profile.mid_depth_error) * profile.transmission - 1.0) * 100.0),
+        }))
+        .chain([Figure { name: "rms speed".into(), value: format!("{:.2e} m/s", profile.rms_speed) }])
+        .collect(),
         passed: profile.mid_depth_error.abs() <= tank_tolerance,
         files: vec![path],
     })

@@ -52,11 +52,12 @@ fn without_particle_shifting_the_taylor_green_vortex_falls_apart() {
     assert!((plain / exact - 1.0).abs() > 0.4, "without shifting E/E0 = {plain}, exact {exact}");
 }
 
-/// The 3D tank of the hydrostatic case, `per_depth` particles over its depth, built.
-fn tank_3d(per_depth: f32, dfsph: bool) -> eddy::World<eddy::glam::Vec3A> {
+/// The 3D tank of the hydrostatic case, `per_depth` particles over its depth, built, with
+/// the DFSPH options `dfsph` (the Müller solver without).
+fn tank_3d(per_depth: f32, dfsph: Option<eddy::solver::DfsphOptions>) -> eddy::World<eddy::glam::Vec3A> {
     let (mut scene, _, _) = eddy_validate::hydrostatic::tank::<eddy::glam::Vec3A>(per_depth);
-    if dfsph {
-        scene.method = eddy::Method::Dfsph(Default::default());
+    if let Some(options) = dfsph {
+        scene.method = eddy::Method::Dfsph(options);
     }
     scene.build().unwrap()
 }
@@ -66,24 +67,28 @@ fn the_initial_lattice_transmits_nearly_all_of_a_uniform_pressure() {
     use eddy_validate::hydrostatic::transmission;
     // A cubic lattice at its rest density: the continuum's 1 up to the lattice sums and the
     // columns next to the side walls, whose partners beyond the wall are wall particles.
-    let world = tank_3d(20.0, false);
+    let world = tank_3d(20.0, None);
     let t = transmission(&world, 0.25, 0.25);
     assert!(t > 0.98 && t < 1.0, "T = {t}");
     // It counts the pair forces: twice the density, a quarter of the force per pressure.
-    let mut dense = tank_3d(20.0, false);
+    let mut dense = tank_3d(20.0, None);
     dense.fluid.density.iter_mut().for_each(|rho| *rho *= 2.0);
     assert!((transmission(&dense, 0.25, 0.25) / t - 0.25).abs() < 1e-6);
 }
 
 #[test]
-fn the_3d_dfsph_tank_holds_its_weight_through_the_transmitted_pressure() {
+fn the_walls_hydrostatic_pressure_is_what_the_3d_dfsph_tank_lacked() {
+    use eddy::solver::DfsphOptions;
     use eddy_validate::hydrostatic::profile;
-    // A fluid at rest holds the weight above the mid-plane, ρ0·g·H/2 per area, by the pair
-    // forces across it: T·p. The settled tank's mid-depth pressure is several percent above
-    // ρ0·g·H/2 (+4.9 % measured, T = 0.954): the excess is the SPH gradient's, not the
-    // pressure solve's, and p·T is the weight.
-    let mut world = tank_3d(20.0, true);
-    let p = profile(&mut world, 0.5, 0.25, 1.5).unwrap();
-    let balanced = (1.0 + p.mid_depth_error) * p.transmission - 1.0;
-    assert!(balanced.abs() < 0.01, "p·T/(ρ0 g H/2) − 1 = {balanced}");
+    // With the walls' pressure mirrored (p_b = p_i) the walls carry none of the column's weight
+    // and the fluid next to them, short of partners, holds it with pairs alone: the settled
+    // tank's mid-depth pressure reads high (+4.9 % measured). With p_b = p_i + ρ0 g·(x_b − x_i)
+    // the walls carry their share (−0.4 % measured).
+    let error = |wall_hydrostatic: bool| {
+        let mut world = tank_3d(20.0, Some(DfsphOptions { wall_hydrostatic, ..Default::default() }));
+        profile(&mut world, 0.5, 0.25, 1.5).unwrap().mid_depth_error
+    };
+    let (mirrored, hydrostatic) = (error(false), error(true));
+    assert!(mirrored > 0.03, "mirrored walls: mid-depth error {mirrored}");
+    assert!(hydrostatic.abs() < 0.02, "hydrostatic walls: mid-depth error {hydrostatic}");
 }

@@ -477,10 +477,17 @@ impl<V: Vector> World<V> {
         self.solver.density(&mut self.fluid, &self.boundary, &mut self.neighborhoods, search, &self.images);
         let mut solver_report = None;
         let solve_start = Instant::now();
+        let gravity = self.current_gravity();
         if let Some(dfsph) = &mut self.dfsph {
             // The end of the last step: its velocities made divergence-free at these positions.
-            let (iterations, error, converged) =
-                dfsph.divergence(&mut self.fluid, &self.boundary, &self.neighborhoods, &self.images, self.last_dt);
+            let (iterations, error, converged) = dfsph.divergence(
+                &mut self.fluid,
+                &self.boundary,
+                &self.neighborhoods,
+                &self.images,
+                gravity,
+                self.last_dt,
+            );
             solver_report = Some(SolverReport {
                 divergence_iterations: iterations,
                 divergence_error: error,
@@ -490,8 +497,13 @@ impl<V: Vector> World<V> {
         }
         let densities = Instant::now();
         let divergence_time = densities - solve_start;
-        let gravity = self.current_gravity();
         self.solver.forces(&mut self.fluid, &self.boundary, &self.neighborhoods, gravity, &mut self.xsph, &self.images);
+        if let Some(dfsph) = &self.dfsph {
+            // The walls' hydrostatic push belongs with gravity, before the density solve.
+            if dfsph.options.wall_hydrostatic {
+                self.fluid.acceleration.par_iter_mut().zip(&dfsph.wall_push).for_each(|(a, &push)| *a += push);
+            }
+        }
         if let Some(tension) = &mut self.surface_tension {
             let (h, rest) = (self.params.support_radius, self.params.rest_density);
             let (fluid, boundary, lists, images) = (&mut self.fluid, &self.boundary, &self.neighborhoods, &self.images);

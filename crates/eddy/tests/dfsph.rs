@@ -46,9 +46,9 @@ fn hydrostatic_tank_holds_with_steps_twenty_times_longer() {
     let wcsph_dt = tank(Method::Muller2003).build().unwrap().step().unwrap().dt;
     // The adaptive rule keeps the iterations near 30–60 (steps of ~3 ms here); fixed at 20×
     // the Müller solver's step, the Jacobi iterations must carry the pressure through 40
-    // particles of depth and take up to ~150 (with the default limit of 100, a tenth of the
-    // steps stop short of the tolerance).
-    let options = DfsphOptions { max_iterations: 300, ..Default::default() };
+    // particles of depth and take up to ~150 (with a limit of 100, a tenth of the steps
+    // stopped short of the tolerance; the default is 300).
+    let options = DfsphOptions::default();
     let mut scene = tank(Method::Dfsph(options));
     scene.time_step = Some(TimeStep::Fixed(20.0 * wcsph_dt));
     let mut world = scene.build().unwrap();

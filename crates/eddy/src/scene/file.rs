@@ -306,7 +306,7 @@ pub struct Solver {
     /// DFSPH: stop the divergence solver at this mean Δt·(Dρ/Dt)/ρ0 (default 0.001).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_divergence_error: Option<f32>,
-    /// DFSPH: the most iterations of either solver in a step (default 100).
+    /// DFSPH: the most iterations of either solver in a step (default 300).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_iterations: Option<u32>,
     /// DFSPH: run the divergence-free solver (default true).
@@ -326,6 +326,10 @@ pub struct Solver {
     /// (default false; keeps free-surface rows from packing under surface tension).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub continuity_density: Option<bool>,
+    /// DFSPH: give the walls' mirrored pressure its hydrostatic part, p_b = p_i + ρ0 g·(x_b − x_i)
+    /// (default true).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wall_hydrostatic: Option<bool>,
     /// `"cubic-spline"` (default), `"muller2003"` (poly6 + spiky) or `"wendland-c2"`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kernel: Option<KernelName>,
@@ -1217,6 +1221,7 @@ impl SceneFile {
             ("negative_pressure", solver.negative_pressure.is_some()),
             ("relaxation", solver.relaxation.is_some()),
             ("continuity_density", solver.continuity_density.is_some()),
+            ("wall_hydrostatic", solver.wall_hydrostatic.is_some()),
         ];
         if solver.method == Method::Muller2003 {
             if let Some((name, _)) = dfsph_fields.iter().find(|(_, set)| *set) {
@@ -1259,6 +1264,7 @@ impl SceneFile {
             negative_pressure: solver.negative_pressure.unwrap_or(defaults.negative_pressure),
             relaxation: solver.relaxation.unwrap_or(defaults.relaxation),
             continuity_density: solver.continuity_density.unwrap_or(defaults.continuity_density),
+            wall_hydrostatic: solver.wall_hydrostatic.unwrap_or(defaults.wall_hydrostatic),
         };
         if !(options.relaxation > 0.0 && options.relaxation <= 1.0) {
             return Err(field_error(
@@ -1278,7 +1284,7 @@ impl SceneFile {
         if !(1..=10_000).contains(&options.max_iterations) {
             return Err(field_error(
                 "solver.max_iterations",
-                format!("{} is not allowed: 1 to 10000 (default 100)", options.max_iterations),
+                format!("{} is not allowed: 1 to 10000 (default 300)", options.max_iterations),
             ));
         }
         Ok(crate::scene::Method::Dfsph(options))
@@ -1374,6 +1380,7 @@ max = [1.0, 0.5]
                 "solver.negative_pressure=true".into(),
                 "solver.relaxation=0.25".into(),
                 "solver.continuity_density=true".into(),
+                "solver.wall_hydrostatic=false".into(),
             ],
         )
         .unwrap();
@@ -1383,6 +1390,7 @@ max = [1.0, 0.5]
                 assert!(!o.warm_start && o.divergence_solver && o.negative_pressure);
                 assert_eq!(o.relaxation, 0.25);
                 assert!(o.continuity_density);
+                assert!(!o.wall_hydrostatic);
             }
             other => panic!("{other:?}"),
         }

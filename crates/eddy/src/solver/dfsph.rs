@@ -12,25 +12,33 @@
 //! (the boundary mirrors the particle's own pressure and density, p_b = p_i, ρ_b = ρ_i, as the
 //! Müller solver's walls do; with the factor 1 of a single-layer Akinci boundary a fluid
 //! particle's own pressure cannot hold it against a thick wall, and the rows next to a floor
-//! decouple into two sub-lattices of which one falls freely — measured), and the density
-//! changes at the rate Dρ_i/Dt = Σ_j (v_i − v_j)·g_ij + Σ_b (v_i − v_b)·g_ib.
+//! decouple into two sub-lattices of which one falls freely — measured). The density changes
+//! at the rate Dρ_i/Dt = Σ_j (v_i − v_j)·g_ij + Σ_b (v_i − v_b)·g_ib, but the rate the solvers
+//! hold at zero counts each boundary particle twice, as the mirror image's own constraint
+//! would, D̃ρ_i/Dt = Σ_j (v_i − v_j)·g_ij + 2 Σ_b (v_i − v_b)·g_ib: then the wall force is the
+//! gradient of the constraint the solvers hold, and it does no work on the fluid. With the wall
+//! counted once in the rate and twice in the force, a tank at rest gained energy (3D: 306.6 →
+//! 323.1 J in 1.5 s without XSPH) and a 2D tank boiled at 0.26 m/s rms (0.09 m/s and falling
+//! with the consistent rate, 40 particles deep, no XSPH; measured). The walls' pressure also
+//! carries its hydrostatic part (`wall_hydrostatic`, below).
 //!
 //! Per step (Bender & Koschier 2017, Algorithm 1, with the density pass of the step first so
 //! both solvers share its neighbour lists):
 //!
 //! 1. densities ρ_i (the Müller solver's summation, boundary included), the pair gradients g
 //!    (kept for the step: the solvers iterate over them many times) and the factors
-//!    α_i = 1 / (S'_i·S_i + Σ_j |g_ij|²), S_i = Σ_j g_ij + Σ_b g_ib, S'_i = Σ_j g_ij + 2 Σ_b g_ib,
-//!    the inverse of the diagonal of the pressure system;
+//!    α_i = 1 / (|S_i|² + Σ_j |g_ij|²), S_i = Σ_j g_ij + 2 Σ_b g_ib, the inverse of the diagonal
+//!    of the pressure system;
 //! 2. the **divergence-free solver** on the velocities the last step ended with: find π^v ≥ 0
-//!    so that v + Δt a(π^v) has Dρ/Dt ≤ 0 everywhere, by Jacobi iteration
-//!    π^v_i += α_i max(Dρ*_i/Dt, 0)/Δt, until the mean of Δt·max(Dρ*/Dt, 0)/ρ0 is below
+//!    so that v + Δt a(π^v) has D̃ρ/Dt ≤ 0 everywhere, by Jacobi iteration
+//!    π^v_i += α_i max(D̃ρ*_i/Dt, 0)/Δt, until the mean of Δt·max(D̃ρ*/Dt, 0)/ρ0 is below
 //!    `max_divergence_error`; particles with few neighbours (fewer than 7 in 2D, 20 in 3D:
 //!    splashes) are left out, as in SPlisHSPlasH;
-//! 3. the non-pressure accelerations (gravity, viscosity), the CFL-limited Δt, v* = v + Δt a;
-//! 4. the **constant-density solver**: ρ^adv_i = max(ρ_i + Δt Dρ_i/Dt(v*), ρ0) (a free surface
+//! 3. the non-pressure accelerations (gravity, viscosity, the walls' hydrostatic push), the
+//!    CFL-limited Δt, v* = v + Δt a;
+//! 4. the **constant-density solver**: ρ^adv_i = max(ρ_i + Δt D̃ρ_i/Dt(v*), ρ0) (a free surface
 //!    is not pulled together), then π_i += α_i max(ρ*_i − ρ0, 0)/Δt² with
-//!    ρ*_i = ρ^adv_i + Δt² Σ_j (a_i − a_j)·g_ij + Δt² a_i·Σ_b g_ib, until the mean of
+//!    ρ*_i = ρ^adv_i + Δt² Σ_j (a_i − a_j)·g_ij + 2 Δt² a_i·Σ_b g_ib, until the mean of
 //!    max(ρ* − ρ0, 0)/ρ0 is below `max_density_error` (at least two iterations);
 //!    v = v* + Δt a(π);
 //! 5. x += Δt v.
@@ -79,8 +87,12 @@ pub struct DfsphOptions {
     /// Stop the divergence-free solver when the mean Δt·max(Dρ/Dt, 0)/ρ0 is below this
     /// (default 0.1 %).
     pub max_divergence_error: f32,
-    /// The most iterations of either solver per step (default 100); a step that reaches it is
-    /// reported as not converged.
+    /// The most iterations of either solver per step (default 300); a step that reaches it is
+    /// reported as not converged. A Jacobi sweep carries the pressure about one support radius,
+    /// so a deep column at a long step needs many: with a limit of 100 a 2D tank 80 particles
+    /// deep stopped short every few dozen steps, and each such step's leftover compression,
+    /// removed within the next (halved) step, threw the bottom rows apart (its kinetic energy
+    /// rose tenfold in a step; at 76 and 84 particles deep the run blew up — measured).
     pub max_iterations: u32,
     /// Run the divergence-free solver (default true).
     pub divergence_solver: bool,
@@ -106,6 +118,17 @@ pub struct DfsphOptions {
     /// density starts at ρ0 everywhere and resists that compression like the interior's; it
     /// is not corrected back towards the kernel sum, so long runs can drift.
     pub continuity_density: bool,
+    /// The walls' pressure with its hydrostatic part (default true): a boundary particle b
+    /// next to fluid particle i has p_b = p_i + ρ0 g·(x_b − x_i) instead of the mirrored p_i
+    /// (Akinci et al. 2012's mirroring with the hydrostatic term of Band et al. 2018's
+    /// extrapolation). The extra term does not depend on the solvers' unknowns: it is the
+    /// acceleration −(1/ρ0) Σ_b (g·(x_b − x_i)) g_ib (ρ_b = ρ0), added to gravity before the
+    /// constant-density solve, along the axes that are not periodic, for particles that are
+    /// not sparse. Without it a wall carries no share of the fluid's weight: next
+    /// to a side wall the fluid's pairs alone hold the column, with part of their partners
+    /// missing, and a resting tank's pressure reads high by the strip's share (3 % in a
+    /// 20-particle-wide 3D tank, measured).
+    pub wall_hydrostatic: bool,
 }
 
 impl Default for DfsphOptions {
@@ -114,12 +137,13 @@ impl Default for DfsphOptions {
             max_density_error: 5e-4,
             max_peak_density_error: 1e-2,
             max_divergence_error: 1e-3,
-            max_iterations: 100,
+            max_iterations: 300,
             divergence_solver: true,
             warm_start: true,
             negative_pressure: false,
             relaxation: 1.0,
             continuity_density: false,
+            wall_hydrostatic: true,
         }
     }
 }
@@ -138,6 +162,9 @@ pub struct SolverReport {
     /// Both reached their tolerances within the iteration limit.
     pub converged: bool,
 }
+
+/// A mean error at which an iteration is diverging and stops.
+const DIVERGING: f32 = 1.0;
 
 /// The step cap of the first step (s); [`Dfsph::steer`] grows it from there.
 const FIRST_STEP: f32 = 5e-4;
@@ -183,6 +210,8 @@ pub struct Dfsph<V: Vector> {
     spans: Vec<[u32; 2]>,
     /// Σ_b g_ib per particle.
     wall: Vec<V>,
+    /// The walls' hydrostatic push per particle ([`DfsphOptions::wall_hydrostatic`]).
+    pub(crate) wall_push: Vec<V>,
     /// Σ_b v_b·g_ib per particle (moving walls).
     wall_flux: Vec<f32>,
     /// α_i.
@@ -224,6 +253,7 @@ impl<V: Vector> Dfsph<V> {
             pairs: Vec::new(),
             spans: Vec::new(),
             wall: Vec::new(),
+            wall_push: Vec::new(),
             wall_flux: Vec::new(),
             alpha: Vec::new(),
             sparse: Vec::new(),
@@ -282,13 +312,14 @@ impl<V: Vector> Dfsph<V> {
         boundary: &BoundaryParticles<V>,
         lists: &Neighborhoods,
         images: &Periodicity<V>,
+        gravity: V,
         dt: f32,
     ) -> (u32, f32, bool) {
         crate::with_kernel_pair!(self.kernel, self.support_radius, self.dimension, |k| {
             if images.any() {
-                self.prepare::<_, true>(&k, fluid, boundary, lists, images);
+                self.prepare::<_, true>(&k, fluid, boundary, lists, images, gravity);
             } else {
-                self.prepare::<_, false>(&k, fluid, boundary, lists, images);
+                self.prepare::<_, false>(&k, fluid, boundary, lists, images, gravity);
             }
         });
         let n = fluid.len();
@@ -315,7 +346,7 @@ impl<V: Vector> Dfsph<V> {
         }
         let rest = self.rest_density;
         // Dρ/Dt of the current velocities, compression only, none for sparse particles.
-        self.rate(fluid);
+        self.rate(fluid, WALL);
         let warm_start = self.options.warm_start;
         let two_sided = self.options.negative_pressure;
         let floor = if two_sided { f32::NEG_INFINITY } else { 0.0 };
@@ -349,7 +380,7 @@ impl<V: Vector> Dfsph<V> {
     pub fn density(&mut self, fluid: &mut Fluid<V>, dt: f32) -> (u32, f32, bool) {
         let n = fluid.len();
         let rest = self.rest_density;
-        self.rate(fluid);
+        self.rate(fluid, WALL);
         let warm_start = self.options.warm_start;
         let two_sided = self.options.negative_pressure;
         self.pi.resize(n, 0.0);
@@ -387,7 +418,7 @@ impl<V: Vector> Dfsph<V> {
         }
         if self.options.continuity_density {
             // ρ^{n+1} = ρ^n + Δt Dρ/Dt(v^{n+1}) at these positions: what the solve predicted.
-            self.rate(fluid);
+            self.rate(fluid, 1.0);
             self.continuity.par_iter_mut().zip(&self.source).for_each(|(rho, &rate)| *rho += dt * rate);
         }
         // The step's pressure: the density solve's and the divergence solve's impulse spread
@@ -410,6 +441,7 @@ impl<V: Vector> Dfsph<V> {
         boundary: &BoundaryParticles<V>,
         lists: &Neighborhoods,
         images: &Periodicity<V>,
+        gravity: V,
     ) {
         let n = fluid.len();
         let (x, m) = (&fluid.position, fluid.mass);
@@ -422,18 +454,25 @@ impl<V: Vector> Dfsph<V> {
         self.pairs.truncate(blocks);
         self.spans.resize(n, [0, 0]);
         self.wall.resize(n, V::ZERO);
+        self.wall_push.resize(n, V::ZERO);
         self.wall_flux.resize(n, 0.0);
+        let hydrostatic = self.options.wall_hydrostatic;
+        // A periodic axis has no hydrostatic pressure gradient (the pressure is periodic: a
+        // body force along it, as in a driven channel, is held by the walls' friction).
+        let gravity = V::from_fn(|a| if images.is_periodic(a) { 0.0 } else { gravity.get(a) });
+        let rest = self.rest_density;
         self.alpha.resize(n, 0.0);
         self.sparse.resize(n, false);
         self.pairs
             .par_iter_mut()
             .zip(self.spans.par_chunks_mut(BLOCK))
             .zip(self.wall.par_chunks_mut(BLOCK))
+            .zip(self.wall_push.par_chunks_mut(BLOCK))
             .zip(self.wall_flux.par_chunks_mut(BLOCK))
             .zip(self.alpha.par_chunks_mut(BLOCK))
             .zip(self.sparse.par_chunks_mut(BLOCK))
             .enumerate()
-            .for_each(|(block, (((((pairs, spans), wall), flux), alpha), sparse))| {
+            .for_each(|(block, ((((((pairs, spans), wall), push), flux), alpha), sparse))| {
                 pairs.clear();
                 // The list block bounds the pairs within h, and it changes only at rebuilds:
                 // with room for it (and half again, as the lists keep), steps between rebuilds
@@ -467,6 +506,7 @@ impl<V: Vector> Dfsph<V> {
                     spans[k] = [start, pairs.len() as u32];
                     let mut wall_sum = V::ZERO;
                     let mut wall_flux = 0.0f32;
+                    let mut head = V::ZERO;
                     for &b in lists.boundary.of(i) {
                         let b = b as usize;
                         let d = difference::<V, PERIODIC>(images, xi, bx[b]);
@@ -474,19 +514,26 @@ impl<V: Vector> Dfsph<V> {
                         let g = gradient(kernel, d, tiny) * psi[b];
                         wall_sum += g;
                         wall_flux += bv[b].dot(g);
+                        // g·(x_b − x_i), d = x_i − x_b.
+                        head -= g * gravity.dot(d);
                     }
-                    let total = fluid_sum + wall_sum;
-                    let denominator = (fluid_sum + wall_sum * WALL).dot(total) + squares;
+                    let total = fluid_sum + wall_sum * WALL;
+                    let denominator = total.dot(total) + squares;
                     alpha[k] = if denominator > 1e-30 { 1.0 / denominator } else { 0.0 };
                     wall[k] = wall_sum;
+                    // Over ρ0, not ρ_i: a splash particle's kernel sum is short of ρ0 and 1/ρ_i
+                    // would push it off the wall faster than gravity pulls (a 2D tank's
+                    // surface blew up, measured). A sparse particle is not part of a column.
+                    push[k] = if hydrostatic && count >= needed { head * (-1.0 / rest) } else { V::ZERO };
                     flux[k] = wall_flux;
                     sparse[k] = count < needed;
                 }
             });
     }
 
-    /// Dρ/Dt of the current velocities into `source`.
-    fn rate(&mut self, fluid: &Fluid<V>) {
+    /// Dρ/Dt of the current velocities into `source`, the walls' term weighted by `walls`
+    /// (the solvers' [`WALL`]; 1 for the density's true rate).
+    fn rate(&mut self, fluid: &Fluid<V>, walls: f32) {
         let v = &fluid.velocity;
         let (pairs, spans, wall, flux) = (&self.pairs, &self.spans, &self.wall, &self.wall_flux);
         self.source.resize(fluid.len(), 0.0);
@@ -495,7 +542,7 @@ impl<V: Vector> Dfsph<V> {
             for (k, rate) in out.iter_mut().enumerate() {
                 let i = block * BLOCK + k;
                 let vi = v[i];
-                let mut sum = vi.dot(wall[i]) - flux[i];
+                let mut sum = (vi.dot(wall[i]) - flux[i]) * walls;
                 let [start, end] = spans[i];
                 for p in &pairs[start as usize..end as usize] {
                     sum += (vi - v[p.j as usize]).dot(p.gradient());
@@ -558,7 +605,7 @@ impl<V: Vector> Dfsph<V> {
                     for (k, pi) in pis.iter_mut().enumerate() {
                         let i = chunk * CHUNK + k;
                         let ai = accel[i];
-                        let mut change = ai.dot(wall[i]);
+                        let mut change = ai.dot(wall[i]) * WALL;
                         let [start, end] = spans[i];
                         for p in &pairs[i / BLOCK][start as usize..end as usize] {
                             change += (ai - accel[p.j as usize]).dot(p.gradient());
@@ -575,8 +622,12 @@ impl<V: Vector> Dfsph<V> {
             let mean = (self.partials.iter().map(|s| s.0).sum::<f64>() / n.max(1) as f64) as f32;
             let peak = self.partials.iter().map(|s| s.1).fold(0.0f32, f32::max);
             iterations += 1;
+            // A mean error of 100 % is a diverging iteration (a converging one starts below a
+            // few percent): stop while π is finite, so that the caller can say so (a diverging
+            // 2D block overflowed to NaN within 300 iterations, measured).
             if (mean <= tolerance && peak <= peak_tolerance && iterations >= min_iterations)
                 || iterations >= self.options.max_iterations
+                || !(mean < DIVERGING)
             {
                 return (iterations, mean);
             }
