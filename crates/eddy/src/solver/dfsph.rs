@@ -627,7 +627,8 @@ impl<V: Vector> Dfsph<V> {
             // 2D block overflowed to NaN within 300 iterations, measured).
             if (mean <= tolerance && peak <= peak_tolerance && iterations >= min_iterations)
                 || iterations >= self.options.max_iterations
-                || !(mean < DIVERGING)
+                || mean >= DIVERGING
+                || mean.is_nan()
             {
                 return (iterations, mean);
             }
