@@ -500,9 +500,7 @@ impl<V: Vector> World<V> {
         self.solver.forces(&mut self.fluid, &self.boundary, &self.neighborhoods, gravity, &mut self.xsph, &self.images);
         if let Some(dfsph) = &self.dfsph {
             // The walls' hydrostatic push belongs with gravity, before the density solve.
-            if dfsph.options.wall_hydrostatic {
-                self.fluid.acceleration.par_iter_mut().zip(&dfsph.wall_push).for_each(|(a, &push)| *a += push);
-            }
+            dfsph.add_wall_push(&mut self.fluid.acceleration);
         }
         if let Some(tension) = &mut self.surface_tension {
             let (h, rest) = (self.params.support_radius, self.params.rest_density);

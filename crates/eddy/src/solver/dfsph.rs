@@ -211,7 +211,7 @@ pub struct Dfsph<V: Vector> {
     /// Σ_b g_ib per particle.
     wall: Vec<V>,
     /// The walls' hydrostatic push per particle ([`DfsphOptions::wall_hydrostatic`]).
-    pub(crate) wall_push: Vec<V>,
+    wall_push: Vec<V>,
     /// Σ_b v_b·g_ib per particle (moving walls).
     wall_flux: Vec<f32>,
     /// α_i.
@@ -529,6 +529,14 @@ impl<V: Vector> Dfsph<V> {
                     sparse[k] = count < needed;
                 }
             });
+    }
+
+    /// Adds the walls' hydrostatic push of this step ([`DfsphOptions::wall_hydrostatic`]) to
+    /// the non-pressure accelerations, so that it enters v* with gravity.
+    pub(crate) fn add_wall_push(&self, acceleration: &mut [V]) {
+        if self.options.wall_hydrostatic {
+            acceleration.par_iter_mut().zip(&self.wall_push).for_each(|(a, &push)| *a += push);
+        }
     }
 
     /// Dρ/Dt of the current velocities into `source`, the walls' term weighted by `walls`
