@@ -26,7 +26,9 @@
 //! both solvers share its neighbour lists):
 //!
 //! 1. densities ρ_i (the Müller solver's summation, boundary included), the pair gradients g
-//!    (kept for the step: the solvers iterate over them many times) and the factors
+//!    (kept for the step: the solvers iterate over them many times; each pair once, at its
+//!    smaller index, since g_ji = −g_ij — every pass adds a pair's term to both particles, so
+//!    it reads half the pairs, BENCHMARKS.md) and the factors
 //!    α_i = 1 / (|S_i|² + Σ_j |g_ij|²), S_i = Σ_j g_ij + 2 Σ_b g_ib, the inverse of the diagonal
 //!    of the pressure system;
 //! 2. the **divergence-free solver** on the velocities the last step ended with: find π^v ≥ 0
@@ -173,7 +175,9 @@ const BUSY: u32 = 60;
 /// Fewer than this grow it.
 const IDLE: u32 = 30;
 
-/// A fluid pair of the solvers: the neighbour and g_ij (the first `DIM` components).
+/// A fluid pair i < j of the solvers: the neighbour j and g_ij (the first `DIM` components).
+/// Each pair is kept once, at its smaller index: g_ji = −g_ij, so a pass over the pairs adds
+/// a pair's term to both particles (see [`scatter`]).
 #[derive(Debug, Clone, Copy)]
 struct Pair {
     j: u32,
@@ -184,6 +188,100 @@ impl Pair {
     #[inline(always)]
     fn gradient<V: Vector>(&self) -> V {
         V::from_fn(|a| self.g[a])
+    }
+}
+
+/// The sums over a particle's fluid pairs that α and the sparse test need: Σ_j g_ij,
+/// Σ_j |g_ij|² and the neighbours within h (itself and the walls' included).
+#[derive(Debug, Clone, Copy, Default)]
+struct Moments<V: Vector> {
+    sum: V,
+    squares: f32,
+    count: u32,
+}
+
+impl<V: Vector> std::ops::AddAssign for Moments<V> {
+    fn add_assign(&mut self, other: Self) {
+        self.sum += other.sum;
+        self.squares += other.squares;
+        self.count += other.count;
+    }
+}
+
+/// The fewest particles in a chunk of the pair passes.
+const MIN_CHUNK: usize = 4 * BLOCK;
+
+/// How the pair passes split the particles: chunks of `size` particles (a multiple of
+/// [`BLOCK`], at least as long as the farthest forward reach of a pair, j − i, so that a
+/// chunk's pairs land in it or in the next one) and per chunk the number of particles of the
+/// next chunk its pairs reach.
+#[derive(Debug, Clone, Default)]
+struct Layout {
+    size: usize,
+    reach: Vec<usize>,
+}
+
+impl Layout {
+    /// The chunks for `n` particles whose blocks' pairs reach at most `block_reach[b]` =
+    /// (the largest j, the largest j − i): at least as long as the farthest reach, so that a
+    /// chunk's pairs land in it or the next.
+    fn plan(&mut self, n: usize, block_reach: &[(usize, usize)]) {
+        let lag = block_reach.iter().map(|r| r.1).max().unwrap_or(0);
+        self.size = (lag + 1).max(MIN_CHUNK).div_ceil(BLOCK) * BLOCK;
+        let size = self.size;
+        self.reach.clear();
+        self.reach.extend((0..n.div_ceil(size)).map(|c| {
+            let end = ((c + 1) * size).min(n);
+            let last = block_reach[c * size / BLOCK..end.div_ceil(BLOCK)].iter().map(|r| r.0).max().unwrap_or(0);
+            (last + 1).saturating_sub(end)
+        }));
+    }
+}
+
+/// One pass over the pairs: `body(lo, out, spill)` runs for each chunk of `layout.size`
+/// particles in parallel, with `out` the chunk's part of `out` (particles `lo..`) and `spill`
+/// (zeroed) the part of the next chunk its pairs reach; it adds each pair's term to both
+/// particles ([`deposit`]). Each spill is then added to the chunk after it. The chunks are
+/// fixed by the pairs, not by the threads, and each is summed in order by one thread, so the
+/// sums do not depend on the number of threads.
+fn scatter<T, F>(out: &mut [T], spills: &mut Vec<Vec<T>>, layout: &Layout, body: F)
+where
+    T: Copy + Default + Send + Sync + std::ops::AddAssign,
+    F: Fn(usize, &mut [T], &mut [T]) + Sync,
+{
+    let size = layout.size;
+    spills.resize_with(out.len().div_ceil(size), Vec::new);
+    out.par_chunks_mut(size).zip(spills.par_iter_mut()).zip(layout.reach.par_iter()).enumerate().for_each(
+        |(c, ((out, spill), &reach))| {
+            spill.clear();
+            if spill.capacity() < reach {
+                // Room for the most a chunk can reach: grown once, not at every rebuild.
+                spill.reserve_exact(size);
+            }
+            spill.resize(reach, T::default());
+            body(c * size, out, spill);
+        },
+    );
+    // (Not `skip(1)`: rayon's skip spawns heap jobs, and the step loop does not allocate.)
+    let spills = &*spills;
+    out.par_chunks_mut(size).enumerate().for_each(|(c, out)| {
+        if c > 0 {
+            for (o, &s) in out.iter_mut().zip(&spills[c - 1]) {
+                *o += s;
+            }
+        }
+    });
+}
+
+/// Adds `value` to particle `j` (≥ `lo`) of a chunk's pass: into `out` or, past the chunk's
+/// end, into its `spill`.
+#[inline(always)]
+fn deposit<T: std::ops::AddAssign>(out: &mut [T], spill: &mut [T], lo: usize, j: usize, value: T) {
+    let k = j - lo;
+    if k < out.len() {
+        out[k] += value;
+    } else {
+        spill[k - out.len()] += value;
     }
 }
 
@@ -202,12 +300,25 @@ pub struct Dfsph<V: Vector> {
     dimension: usize,
     support_radius: f32,
     rest_density: f32,
-    /// The fluid pairs closer than the support radius with their g_ij, a vector per block of
-    /// [`BLOCK`] particles (16 bytes a pair, read twice per iteration: the solvers' cost is
-    /// the memory traffic, so the lists' skin pairs, a quarter in 3D, are left out).
+    /// The fluid pairs i < j closer than the support radius with their g_ij, a vector per
+    /// block of [`BLOCK`] particles (16 bytes a pair, read twice per iteration: the solvers'
+    /// cost is the memory traffic, so each pair is kept once and the lists' skin pairs, a
+    /// quarter in 3D, are left out).
     pairs: Vec<Vec<Pair>>,
     /// Where particle i's pairs lie in its block.
     spans: Vec<[u32; 2]>,
+    /// The chunks of the pair passes.
+    layout: Layout,
+    /// Per block: the largest j of its pairs and the largest j − i (scratch of `prepare`).
+    block_reach: Vec<(usize, usize)>,
+    /// The pair sums of `prepare` (scratch).
+    moments: Vec<Moments<V>>,
+    /// The chunks' spills of the pair passes, per kind of value (scratch).
+    spill_moments: Vec<Vec<Moments<V>>>,
+    spill_vectors: Vec<Vec<V>>,
+    spill_scalars: Vec<Vec<f32>>,
+    /// The change the pressure makes to each particle's source (scratch of `solve`).
+    change: Vec<f32>,
     /// Σ_b g_ib per particle.
     wall: Vec<V>,
     /// The walls' hydrostatic push per particle ([`DfsphOptions::wall_hydrostatic`]).
@@ -252,6 +363,13 @@ impl<V: Vector> Dfsph<V> {
             rest_density: params.rest_density,
             pairs: Vec::new(),
             spans: Vec::new(),
+            layout: Layout::default(),
+            block_reach: Vec::new(),
+            moments: Vec::new(),
+            spill_moments: Vec::new(),
+            spill_vectors: Vec::new(),
+            spill_scalars: Vec::new(),
+            change: Vec::new(),
             wall: Vec::new(),
             wall_push: Vec::new(),
             wall_flux: Vec::new(),
@@ -452,7 +570,9 @@ impl<V: Vector> Dfsph<V> {
         let blocks = lists.fluid.block_count();
         self.pairs.resize_with(blocks, Vec::new);
         self.pairs.truncate(blocks);
+        self.block_reach.resize(blocks, (0, 0));
         self.spans.resize(n, [0, 0]);
+        self.moments.resize(n, Moments::default());
         self.wall.resize(n, V::ZERO);
         self.wall_push.resize(n, V::ZERO);
         self.wall_flux.resize(n, 0.0);
@@ -463,40 +583,46 @@ impl<V: Vector> Dfsph<V> {
         let rest = self.rest_density;
         self.alpha.resize(n, 0.0);
         self.sparse.resize(n, false);
+        // The pairs i < j with their i-side sums, and the walls' terms.
         self.pairs
             .par_iter_mut()
+            .zip(self.block_reach.par_iter_mut())
             .zip(self.spans.par_chunks_mut(BLOCK))
+            .zip(self.moments.par_chunks_mut(BLOCK))
             .zip(self.wall.par_chunks_mut(BLOCK))
             .zip(self.wall_push.par_chunks_mut(BLOCK))
             .zip(self.wall_flux.par_chunks_mut(BLOCK))
-            .zip(self.alpha.par_chunks_mut(BLOCK))
-            .zip(self.sparse.par_chunks_mut(BLOCK))
             .enumerate()
-            .for_each(|(block, ((((((pairs, spans), wall), push), flux), alpha), sparse))| {
+            .for_each(|(block, ((((((pairs, reach), spans), moments), wall), push), flux))| {
                 pairs.clear();
-                // The list block bounds the pairs within h, and it changes only at rebuilds:
-                // with room for it (and half again, as the lists keep), steps between rebuilds
-                // do not allocate.
+                // The list block bounds the pairs (about half of it lies within h ahead of
+                // i), and it changes only at rebuilds: with room for all of it (the untouched
+                // part is never paged in), steps between rebuilds do not allocate.
                 let candidates = lists.fluid.block(block).len();
                 if pairs.capacity() < candidates {
-                    pairs.reserve(candidates + candidates / 2);
+                    pairs.reserve(candidates + candidates / 2 - pairs.len());
                 }
+                let (mut last, mut lag) = (0usize, 0usize);
                 for k in 0..wall.len() {
                     let i = block * BLOCK + k;
                     let xi = x[i];
-                    let mut fluid_sum = V::ZERO;
-                    let mut squares = 0.0f32;
-                    let mut count = 0usize;
+                    // Itself is one of its neighbours within h.
+                    let mut sums = Moments { sum: V::ZERO, squares: 0.0, count: 1 };
                     let start = pairs.len() as u32;
                     for &j in lists.fluid.of(i) {
+                        if j as usize <= i {
+                            continue;
+                        }
+                        // The reach of the list, not of the pairs within h: the chunks (and
+                        // their buffers) then change only at rebuilds.
+                        last = last.max(j as usize);
+                        lag = lag.max(j as usize - i);
                         let d = difference::<V, PERIODIC>(images, xi, x[j as usize]);
                         if d.length_squared() >= h2 {
                             continue;
                         }
-                        count += 1;
                         let g = gradient(kernel, d, tiny) * m;
-                        fluid_sum += g;
-                        squares += g.length_squared();
+                        sums += Moments { sum: g, squares: g.length_squared(), count: 1 };
                         let mut packed = [0.0f32; 3];
                         for (a, p) in packed.iter_mut().enumerate().take(V::DIM) {
                             *p = g.get(a);
@@ -510,23 +636,51 @@ impl<V: Vector> Dfsph<V> {
                     for &b in lists.boundary.of(i) {
                         let b = b as usize;
                         let d = difference::<V, PERIODIC>(images, xi, bx[b]);
-                        count += usize::from(d.length_squared() < h2);
+                        sums.count += u32::from(d.length_squared() < h2);
                         let g = gradient(kernel, d, tiny) * psi[b];
                         wall_sum += g;
                         wall_flux += bv[b].dot(g);
                         // g·(x_b − x_i), d = x_i − x_b.
                         head -= g * gravity.dot(d);
                     }
-                    let total = fluid_sum + wall_sum * WALL;
-                    let denominator = total.dot(total) + squares;
-                    alpha[k] = if denominator > 1e-30 { 1.0 / denominator } else { 0.0 };
+                    moments[k] = sums;
                     wall[k] = wall_sum;
                     // Over ρ0, not ρ_i: a splash particle's kernel sum is short of ρ0 and 1/ρ_i
                     // would push it off the wall faster than gravity pulls (a 2D tank's
-                    // surface blew up, measured). A sparse particle is not part of a column.
-                    push[k] = if hydrostatic && count >= needed { head * (-1.0 / rest) } else { V::ZERO };
+                    // surface blew up, measured).
+                    push[k] = if hydrostatic { head * (-1.0 / rest) } else { V::ZERO };
                     flux[k] = wall_flux;
-                    sparse[k] = count < needed;
+                }
+                *reach = (last, lag);
+            });
+        self.layout.plan(n, &self.block_reach);
+        // The j-side sums: g_ji = −g_ij.
+        let (pairs, spans) = (&self.pairs, &self.spans);
+        scatter(&mut self.moments, &mut self.spill_moments, &self.layout, |lo, out, spill| {
+            for i in lo..lo + out.len() {
+                let [start, end] = spans[i];
+                for p in &pairs[i / BLOCK][start as usize..end as usize] {
+                    let g = p.gradient::<V>();
+                    deposit(out, spill, lo, p.j as usize, Moments { sum: -g, squares: g.length_squared(), count: 1 });
+                }
+            }
+        });
+        let wall = &self.wall;
+        self.alpha
+            .par_iter_mut()
+            .zip(self.sparse.par_iter_mut())
+            .zip(self.wall_push.par_iter_mut())
+            .zip(self.moments.par_iter())
+            .zip(wall.par_iter())
+            .with_min_len(1024)
+            .for_each(|((((alpha, sparse), push), sums), &wall)| {
+                let total = sums.sum + wall * WALL;
+                let denominator = total.dot(total) + sums.squares;
+                *alpha = if denominator > 1e-30 { 1.0 / denominator } else { 0.0 };
+                *sparse = (sums.count as usize) < needed;
+                // A sparse particle is not part of a column.
+                if *sparse {
+                    *push = V::ZERO;
                 }
             });
     }
@@ -545,17 +699,24 @@ impl<V: Vector> Dfsph<V> {
         let v = &fluid.velocity;
         let (pairs, spans, wall, flux) = (&self.pairs, &self.spans, &self.wall, &self.wall_flux);
         self.source.resize(fluid.len(), 0.0);
-        self.source.par_chunks_mut(BLOCK).enumerate().for_each(|(block, out)| {
-            let pairs = &pairs[block];
+        scatter(&mut self.source, &mut self.spill_scalars, &self.layout, |lo, out, spill| {
             for (k, rate) in out.iter_mut().enumerate() {
-                let i = block * BLOCK + k;
+                let i = lo + k;
+                *rate = (v[i].dot(wall[i]) - flux[i]) * walls;
+            }
+            for k in 0..out.len() {
+                let i = lo + k;
                 let vi = v[i];
-                let mut sum = (vi.dot(wall[i]) - flux[i]) * walls;
+                let mut sum = 0.0;
                 let [start, end] = spans[i];
-                for p in &pairs[start as usize..end as usize] {
-                    sum += (vi - v[p.j as usize]).dot(p.gradient());
+                for p in &pairs[i / BLOCK][start as usize..end as usize] {
+                    // (v_j − v_i)·g_ji = (v_i − v_j)·g_ij: the same term for both.
+                    let j = p.j as usize;
+                    let term = (vi - v[j]).dot(p.gradient());
+                    sum += term;
+                    deposit(out, spill, lo, j, term);
                 }
-                *rate = sum;
+                out[k] += sum;
             }
         });
     }
@@ -564,17 +725,24 @@ impl<V: Vector> Dfsph<V> {
     fn accelerations(&mut self) {
         let (pairs, spans, wall, pi) = (&self.pairs, &self.spans, &self.wall, &self.pi);
         self.accel.resize(pi.len(), V::ZERO);
-        self.accel.par_chunks_mut(BLOCK).enumerate().for_each(|(block, out)| {
-            let pairs = &pairs[block];
+        scatter(&mut self.accel, &mut self.spill_vectors, &self.layout, |lo, out, spill| {
             for (k, a) in out.iter_mut().enumerate() {
-                let i = block * BLOCK + k;
+                let i = lo + k;
+                *a = wall[i] * (-WALL * pi[i]);
+            }
+            for k in 0..out.len() {
+                let i = lo + k;
                 let own = pi[i];
-                let mut sum = wall[i] * (WALL * own);
+                let mut sum = V::ZERO;
                 let [start, end] = spans[i];
-                for p in &pairs[start as usize..end as usize] {
-                    sum += p.gradient::<V>() * (own + pi[p.j as usize]);
+                for p in &pairs[i / BLOCK][start as usize..end as usize] {
+                    // −(π_j + π_i) g_ji = +(π_i + π_j) g_ij on j.
+                    let j = p.j as usize;
+                    let force = p.gradient::<V>() * (own + pi[j]);
+                    sum += force;
+                    deposit(out, spill, lo, j, force);
                 }
-                *a = -sum;
+                out[k] -= sum;
             }
         });
     }
@@ -602,8 +770,29 @@ impl<V: Vector> Dfsph<V> {
         let mut iterations = 0;
         loop {
             self.accelerations();
-            let (pairs, spans, wall, accel, alpha, source) =
-                (&self.pairs, &self.spans, &self.wall, &self.accel, &self.alpha, &self.source);
+            // c_i/scale = Σ_j (a_i − a_j)·g_ij + 2 a_i·Σ_b g_ib, the same pair term for both.
+            let (pairs, spans, wall, accel) = (&self.pairs, &self.spans, &self.wall, &self.accel);
+            self.change.resize(n, 0.0);
+            scatter(&mut self.change, &mut self.spill_scalars, &self.layout, |lo, out, spill| {
+                for (k, c) in out.iter_mut().enumerate() {
+                    let i = lo + k;
+                    *c = accel[i].dot(wall[i]) * WALL;
+                }
+                for k in 0..out.len() {
+                    let i = lo + k;
+                    let ai = accel[i];
+                    let mut sum = 0.0;
+                    let [start, end] = spans[i];
+                    for p in &pairs[i / BLOCK][start as usize..end as usize] {
+                        let j = p.j as usize;
+                        let term = (ai - accel[j]).dot(p.gradient());
+                        sum += term;
+                        deposit(out, spill, lo, j, term);
+                    }
+                    out[k] += sum;
+                }
+            });
+            let (change, alpha, source) = (&self.change, &self.alpha, &self.source);
             // Chunks of CHUNK (a multiple of BLOCK) particles: a fixed summation order.
             self.partials.resize(n.div_ceil(CHUNK), (0.0, 0.0));
             self.pi.par_chunks_mut(CHUNK).zip(self.partials.par_iter_mut()).enumerate().for_each(
@@ -612,13 +801,7 @@ impl<V: Vector> Dfsph<V> {
                     let mut peak = 0.0f32;
                     for (k, pi) in pis.iter_mut().enumerate() {
                         let i = chunk * CHUNK + k;
-                        let ai = accel[i];
-                        let mut change = ai.dot(wall[i]) * WALL;
-                        let [start, end] = spans[i];
-                        for p in &pairs[i / BLOCK][start as usize..end as usize] {
-                            change += (ai - accel[p.j as usize]).dot(p.gradient());
-                        }
-                        let e = error(scale * change, source[i]);
+                        let e = error(scale * change[i], source[i]);
                         *pi += alpha[i] * e * gain;
                         let e = e.abs();
                         sum += e as f64;
@@ -665,4 +848,74 @@ pub(crate) fn difference<V: Vector, const PERIODIC: bool>(images: &Periodicity<V
 fn gradient<V: Vector, K: KernelPair>(kernel: &K, d: V, tiny: f32) -> V {
     let r = d.length();
     d * kernel.gradient_factor(r, 1.0 / r.max(tiny))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Pairs i < j reaching up to `lag` ahead, in blocks, with their spans.
+    fn synthetic_pairs(n: usize, lag: usize) -> (Vec<Vec<Pair>>, Vec<[u32; 2]>, Vec<(usize, usize)>) {
+        let mut blocks = vec![Vec::new(); n.div_ceil(BLOCK)];
+        let mut spans = vec![[0, 0]; n];
+        let mut reach = vec![(0, 0); blocks.len()];
+        for i in 0..n {
+            let block = &mut blocks[i / BLOCK];
+            let start = block.len() as u32;
+            for m in 1..=6 {
+                let j = i + 1 + (i * 7 + m * 131) % lag;
+                if j < n {
+                    let g = [(i as f32 * 0.37).sin(), (j as f32 * 0.11).cos(), 0.5];
+                    block.push(Pair { j: j as u32, g });
+                    let r = &mut reach[i / BLOCK];
+                    *r = (r.0.max(j), r.1.max(j - i));
+                }
+            }
+            spans[i] = [start, block.len() as u32];
+        }
+        (blocks, spans, reach)
+    }
+
+    /// The pair passes' scatter adds each pair's term to both particles, also across the
+    /// chunks' ends, and its sums are the same with any number of threads.
+    #[test]
+    fn scatter_adds_each_pair_to_both_particles_whatever_the_threads() {
+        let n = 3 * MIN_CHUNK + 37;
+        let (pairs, spans, reach) = synthetic_pairs(n, 3 * BLOCK + 5);
+        let mut layout = Layout::default();
+        layout.plan(n, &reach);
+        assert!(layout.size >= 3 * BLOCK + 5 && n.div_ceil(layout.size) >= 2, "{}", layout.size);
+        assert!(layout.reach.iter().any(|&r| r > 0), "some pairs cross a chunk's end");
+        let term = |i: usize, p: &Pair| p.g[0] * (i as f32 + 1.0) + p.g[1] * p.j as f32;
+        let mut expected = vec![0.0f64; n];
+        for i in 0..n {
+            for p in &pairs[i / BLOCK][spans[i][0] as usize..spans[i][1] as usize] {
+                expected[i] += term(i, p) as f64;
+                expected[p.j as usize] += term(i, p) as f64;
+            }
+        }
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let mut out = vec![0.0f32; n];
+                let mut spills = Vec::new();
+                scatter(&mut out, &mut spills, &layout, |lo, out, spill| {
+                    for k in 0..out.len() {
+                        let i = lo + k;
+                        for p in &pairs[i / BLOCK][spans[i][0] as usize..spans[i][1] as usize] {
+                            out[k] += term(i, p);
+                            deposit(out, spill, lo, p.j as usize, term(i, p));
+                        }
+                    }
+                });
+                out
+            })
+        };
+        let one = run(1);
+        for (i, (&got, &want)) in one.iter().zip(&expected).enumerate() {
+            assert!((got as f64 - want).abs() <= 1e-4 * (1.0 + want.abs()), "particle {i}: {got} against {want}");
+        }
+        assert_eq!(one, run(2));
+        assert_eq!(one, run(3));
+    }
 }
