@@ -172,12 +172,8 @@ const DIVERGING: f32 = 1.0;
 const FIRST_STEP: f32 = 5e-4;
 /// More solver iterations than this in a step shrink the step cap.
 const BUSY: u32 = 60;
-/// Fewer than this grow it by 10 %.
+/// Fewer than this grow it.
 const IDLE: u32 = 30;
-/// Fewer than this grow it by half: the solvers have room to spare (the first steps of a
-/// column at rest need two or three iterations each; growing by 10 % from [`FIRST_STEP`] to
-/// 5 ms took a 3D dam break 24 steps, 11 more than growing by half — measured).
-const VERY_IDLE: u32 = 10;
 
 /// A fluid pair i < j of the solvers: the neighbour j and g_ij (the first `DIM` components).
 /// Each pair is kept once, at its smaller index: g_ji = −g_ij, so a pass over the pairs adds
@@ -215,37 +211,77 @@ impl<V: Vector> std::ops::AddAssign for Moments<V> {
 /// The fewest particles in a chunk of the pair passes.
 const MIN_CHUNK: usize = 4 * BLOCK;
 
-/// The particles per chunk of the pair passes for pairs that reach at most `lag` ahead
-/// (j − i ≤ `lag`): a multiple of [`BLOCK`], at least `lag`, so that a chunk's pairs land in
-/// it or in the next chunk ([`scatter`]).
-fn chunk_size(lag: usize) -> usize {
-    (lag + 1).max(MIN_CHUNK).div_ceil(BLOCK) * BLOCK
+/// How the pair passes split the particles: chunks of `size` particles (a multiple of
+/// [`BLOCK`], at least as long as the farthest forward reach of a pair, j − i, so that a
+/// chunk's pairs land in it or in the next one) and per chunk the number of particles of the
+/// next chunk its pairs reach.
+#[derive(Debug, Clone, Default)]
+struct Layout {
+    size: usize,
+    reach: Vec<usize>,
 }
 
-/// One pass over the pairs, chunks of `size` particles at a time: `body(lo, len, region)`
-/// adds the pairs of particles `lo..lo + len` (one chunk) to both of their particles in
-/// `region`, the part of `out` from `lo` that holds the chunk and the next one (particle j
-/// is `region[j − lo]`). First every even chunk, in parallel, after `init` has set its
-/// region; then every odd one: regions of one phase do not overlap, so no chunk waits and
-/// nothing is added twice. The chunks are fixed by the pairs, not by the threads, and each
-/// is summed in order by one thread, so the sums do not depend on the number of threads.
-fn scatter<T, I, F>(out: &mut [T], size: usize, init: I, body: F)
+impl Layout {
+    /// The chunks for `n` particles whose blocks' pairs reach at most `block_reach[b]` =
+    /// (the largest j, the largest j − i): at least as long as the farthest reach, so that a
+    /// chunk's pairs land in it or the next.
+    fn plan(&mut self, n: usize, block_reach: &[(usize, usize)]) {
+        let lag = block_reach.iter().map(|r| r.1).max().unwrap_or(0);
+        self.size = (lag + 1).max(MIN_CHUNK).div_ceil(BLOCK) * BLOCK;
+        let size = self.size;
+        self.reach.clear();
+        self.reach.extend((0..n.div_ceil(size)).map(|c| {
+            let end = ((c + 1) * size).min(n);
+            let last = block_reach[c * size / BLOCK..end.div_ceil(BLOCK)].iter().map(|r| r.0).max().unwrap_or(0);
+            (last + 1).saturating_sub(end)
+        }));
+    }
+}
+
+/// One pass over the pairs: `body(lo, out, spill)` runs for each chunk of `layout.size`
+/// particles in parallel, with `out` the chunk's part of `out` (particles `lo..`) and `spill`
+/// (zeroed) the part of the next chunk its pairs reach; it adds each pair's term to both
+/// particles ([`deposit`]). Each spill is then added to the chunk after it. The chunks are
+/// fixed by the pairs, not by the threads, and each is summed in order by one thread, so the
+/// sums do not depend on the number of threads.
+fn scatter<T, F>(out: &mut [T], spills: &mut Vec<Vec<T>>, layout: &Layout, body: F)
 where
-    T: Send,
-    I: Fn(usize, &mut T) + Sync,
-    F: Fn(usize, usize, &mut [T]) + Sync,
+    T: Copy + Default + Send + Sync + std::ops::AddAssign,
+    F: Fn(usize, &mut [T], &mut [T]) + Sync,
 {
-    out.par_chunks_mut(2 * size).enumerate().for_each(|(r, region)| {
-        let lo = 2 * r * size;
-        for (k, o) in region.iter_mut().enumerate() {
-            init(lo + k, o);
+    let size = layout.size;
+    spills.resize_with(out.len().div_ceil(size), Vec::new);
+    out.par_chunks_mut(size).zip(spills.par_iter_mut()).zip(layout.reach.par_iter()).enumerate().for_each(
+        |(c, ((out, spill), &reach))| {
+            spill.clear();
+            if spill.capacity() < reach {
+                // Room for the most a chunk can reach: grown once, not at every rebuild.
+                spill.reserve_exact(size);
+            }
+            spill.resize(reach, T::default());
+            body(c * size, out, spill);
+        },
+    );
+    // (Not `skip(1)`: rayon's skip spawns heap jobs, and the step loop does not allocate.)
+    let spills = &*spills;
+    out.par_chunks_mut(size).enumerate().for_each(|(c, out)| {
+        if c > 0 {
+            for (o, &s) in out.iter_mut().zip(&spills[c - 1]) {
+                *o += s;
+            }
         }
-        body(lo, size.min(region.len()), region);
     });
-    if out.len() > size {
-        out[size..].par_chunks_mut(2 * size).enumerate().for_each(|(r, region)| {
-            body((2 * r + 1) * size, size.min(region.len()), region);
-        });
+}
+
+/// Adds `value` to particle `j` (≥ `lo`) of a chunk's pass: into `out` or, past the chunk's
+/// end, into its `spill`.
+#[inline(always)]
+fn deposit<T: std::ops::AddAssign>(out: &mut [T], spill: &mut [T], lo: usize, j: usize, value: T) {
+    let k = j - lo;
+    if k < out.len() {
+        out[k] += value;
+    } else {
+        spill[k - out.len()] += value;
     }
 }
 
@@ -271,12 +307,16 @@ pub struct Dfsph<V: Vector> {
     pairs: Vec<Vec<Pair>>,
     /// Where particle i's pairs lie in its block.
     spans: Vec<[u32; 2]>,
-    /// The particles per chunk of the pair passes ([`scatter`]).
-    chunk: usize,
-    /// Per block: the largest j − i of its list (scratch of `prepare`).
-    block_reach: Vec<usize>,
+    /// The chunks of the pair passes.
+    layout: Layout,
+    /// Per block: the largest j of its pairs and the largest j − i (scratch of `prepare`).
+    block_reach: Vec<(usize, usize)>,
     /// The pair sums of `prepare` (scratch).
     moments: Vec<Moments<V>>,
+    /// The chunks' spills of the pair passes, per kind of value (scratch).
+    spill_moments: Vec<Vec<Moments<V>>>,
+    spill_vectors: Vec<Vec<V>>,
+    spill_scalars: Vec<Vec<f32>>,
     /// The change the pressure makes to each particle's source (scratch of `solve`).
     change: Vec<f32>,
     /// Σ_b g_ib per particle.
@@ -323,9 +363,12 @@ impl<V: Vector> Dfsph<V> {
             rest_density: params.rest_density,
             pairs: Vec::new(),
             spans: Vec::new(),
-            chunk: MIN_CHUNK,
+            layout: Layout::default(),
             block_reach: Vec::new(),
             moments: Vec::new(),
+            spill_moments: Vec::new(),
+            spill_vectors: Vec::new(),
+            spill_scalars: Vec::new(),
             change: Vec::new(),
             wall: Vec::new(),
             wall_push: Vec::new(),
@@ -348,10 +391,12 @@ impl<V: Vector> Dfsph<V> {
     /// Steers the step cap by the solvers' work (SPlisHSPlasH's "CFL with iterations" rule in
     /// spirit): a step that did not converge halves it, one that needed more than
     /// [`BUSY`] iterations shrinks it by 10 %, one that needed fewer than [`IDLE`] grows it by
-    /// 10 % (by half below [`VERY_IDLE`]), up to `max`. The pressure information of a Jacobi sweep travels about one support
+    /// 10 %, up to `max`. The pressure information of a Jacobi sweep travels about one support
     /// radius, so a deep column at a long step needs more iterations than the limit: without
     /// this the bottom of a 160-particle column compressed by 40 % in its first ten 5 ms steps
-    /// (measured) and burst.
+    /// (measured) and burst. Growing faster while the solvers are idle (by half below 10
+    /// iterations) saved a 3D dam break 11 of its 68 steps (6 % of its wall time), but the full
+    /// 2D DFSPH tank then blew up at t = 1.47 s (measured): the growth stays at 10 %.
     pub(crate) fn steer(&mut self, report: &SolverReport, dt: f32, max: f32) {
         let busiest = report.density_iterations.max(report.divergence_iterations);
         // Shrink from the step actually taken when the CFL rule held it below the cap (but by
@@ -361,8 +406,6 @@ impl<V: Vector> Dfsph<V> {
             0.5 * cap
         } else if busiest > BUSY {
             0.9 * cap
-        } else if busiest < VERY_IDLE {
-            (1.5 * self.step_cap).min(max)
         } else if busiest < IDLE {
             (1.1 * self.step_cap).min(max)
         } else {
@@ -529,7 +572,7 @@ impl<V: Vector> Dfsph<V> {
         let blocks = lists.fluid.block_count();
         self.pairs.resize_with(blocks, Vec::new);
         self.pairs.truncate(blocks);
-        self.block_reach.resize(blocks, 0);
+        self.block_reach.resize(blocks, (0, 0));
         self.spans.resize(n, [0, 0]);
         self.moments.resize(n, Moments::default());
         self.wall.resize(n, V::ZERO);
@@ -561,7 +604,7 @@ impl<V: Vector> Dfsph<V> {
                 if pairs.capacity() < candidates {
                     pairs.reserve(candidates + candidates / 2 - pairs.len());
                 }
-                let mut lag = 0usize;
+                let (mut last, mut lag) = (0usize, 0usize);
                 for k in 0..wall.len() {
                     let i = block * BLOCK + k;
                     let xi = x[i];
@@ -572,8 +615,9 @@ impl<V: Vector> Dfsph<V> {
                         if j as usize <= i {
                             continue;
                         }
-                        // The reach of the list, not of the pairs within h: the chunks then
-                        // change only at rebuilds.
+                        // The reach of the list, not of the pairs within h: the chunks (and
+                        // their buffers) then change only at rebuilds.
+                        last = last.max(j as usize);
                         lag = lag.max(j as usize - i);
                         let d = difference::<V, PERIODIC>(images, xi, x[j as usize]);
                         if d.length_squared() >= h2 {
@@ -609,25 +653,20 @@ impl<V: Vector> Dfsph<V> {
                     push[k] = if hydrostatic { head * (-1.0 / rest) } else { V::ZERO };
                     flux[k] = wall_flux;
                 }
-                *reach = lag;
+                *reach = (last, lag);
             });
-        self.chunk = chunk_size(self.block_reach.iter().copied().max().unwrap_or(0));
+        self.layout.plan(n, &self.block_reach);
         // The j-side sums: g_ji = −g_ij.
         let (pairs, spans) = (&self.pairs, &self.spans);
-        scatter(
-            &mut self.moments,
-            self.chunk,
-            |_, _| {},
-            |lo, len, region| {
-                for i in lo..lo + len {
-                    let [start, end] = spans[i];
-                    for p in &pairs[i / BLOCK][start as usize..end as usize] {
-                        let g = p.gradient::<V>();
-                        region[p.j as usize - lo] += Moments { sum: -g, squares: g.length_squared(), count: 1 };
-                    }
+        scatter(&mut self.moments, &mut self.spill_moments, &self.layout, |lo, out, spill| {
+            for i in lo..lo + out.len() {
+                let [start, end] = spans[i];
+                for p in &pairs[i / BLOCK][start as usize..end as usize] {
+                    let g = p.gradient::<V>();
+                    deposit(out, spill, lo, p.j as usize, Moments { sum: -g, squares: g.length_squared(), count: 1 });
                 }
-            },
-        );
+            }
+        });
         let wall = &self.wall;
         self.alpha
             .par_iter_mut()
@@ -662,9 +701,12 @@ impl<V: Vector> Dfsph<V> {
         let v = &fluid.velocity;
         let (pairs, spans, wall, flux) = (&self.pairs, &self.spans, &self.wall, &self.wall_flux);
         self.source.resize(fluid.len(), 0.0);
-        let init = |i: usize, rate: &mut f32| *rate = (v[i].dot(wall[i]) - flux[i]) * walls;
-        scatter(&mut self.source, self.chunk, init, |lo, len, region| {
-            for k in 0..len {
+        scatter(&mut self.source, &mut self.spill_scalars, &self.layout, |lo, out, spill| {
+            for (k, rate) in out.iter_mut().enumerate() {
+                let i = lo + k;
+                *rate = (v[i].dot(wall[i]) - flux[i]) * walls;
+            }
+            for k in 0..out.len() {
                 let i = lo + k;
                 let vi = v[i];
                 let mut sum = 0.0;
@@ -674,9 +716,9 @@ impl<V: Vector> Dfsph<V> {
                     let j = p.j as usize;
                     let term = (vi - v[j]).dot(p.gradient());
                     sum += term;
-                    region[j - lo] += term;
+                    deposit(out, spill, lo, j, term);
                 }
-                region[k] += sum;
+                out[k] += sum;
             }
         });
     }
@@ -685,9 +727,12 @@ impl<V: Vector> Dfsph<V> {
     fn accelerations(&mut self) {
         let (pairs, spans, wall, pi) = (&self.pairs, &self.spans, &self.wall, &self.pi);
         self.accel.resize(pi.len(), V::ZERO);
-        let init = |i: usize, a: &mut V| *a = wall[i] * (-WALL * pi[i]);
-        scatter(&mut self.accel, self.chunk, init, |lo, len, region| {
-            for k in 0..len {
+        scatter(&mut self.accel, &mut self.spill_vectors, &self.layout, |lo, out, spill| {
+            for (k, a) in out.iter_mut().enumerate() {
+                let i = lo + k;
+                *a = wall[i] * (-WALL * pi[i]);
+            }
+            for k in 0..out.len() {
                 let i = lo + k;
                 let own = pi[i];
                 let mut sum = V::ZERO;
@@ -697,9 +742,9 @@ impl<V: Vector> Dfsph<V> {
                     let j = p.j as usize;
                     let force = p.gradient::<V>() * (own + pi[j]);
                     sum += force;
-                    region[j - lo] += force;
+                    deposit(out, spill, lo, j, force);
                 }
-                region[k] -= sum;
+                out[k] -= sum;
             }
         });
     }
@@ -730,9 +775,12 @@ impl<V: Vector> Dfsph<V> {
             // c_i/scale = Σ_j (a_i − a_j)·g_ij + 2 a_i·Σ_b g_ib, the same pair term for both.
             let (pairs, spans, wall, accel) = (&self.pairs, &self.spans, &self.wall, &self.accel);
             self.change.resize(n, 0.0);
-            let init = |i: usize, c: &mut f32| *c = accel[i].dot(wall[i]) * WALL;
-            scatter(&mut self.change, self.chunk, init, |lo, len, region| {
-                for k in 0..len {
+            scatter(&mut self.change, &mut self.spill_scalars, &self.layout, |lo, out, spill| {
+                for (k, c) in out.iter_mut().enumerate() {
+                    let i = lo + k;
+                    *c = accel[i].dot(wall[i]) * WALL;
+                }
+                for k in 0..out.len() {
                     let i = lo + k;
                     let ai = accel[i];
                     let mut sum = 0.0;
@@ -741,9 +789,9 @@ impl<V: Vector> Dfsph<V> {
                         let j = p.j as usize;
                         let term = (ai - accel[j]).dot(p.gradient());
                         sum += term;
-                        region[j - lo] += term;
+                        deposit(out, spill, lo, j, term);
                     }
-                    region[k] += sum;
+                    out[k] += sum;
                 }
             });
             let (change, alpha, source) = (&self.change, &self.alpha, &self.source);
@@ -809,9 +857,10 @@ mod tests {
     use super::*;
 
     /// Pairs i < j reaching up to `lag` ahead, in blocks, with their spans.
-    fn synthetic_pairs(n: usize, lag: usize) -> (Vec<Vec<Pair>>, Vec<[u32; 2]>) {
+    fn synthetic_pairs(n: usize, lag: usize) -> (Vec<Vec<Pair>>, Vec<[u32; 2]>, Vec<(usize, usize)>) {
         let mut blocks = vec![Vec::new(); n.div_ceil(BLOCK)];
         let mut spans = vec![[0, 0]; n];
+        let mut reach = vec![(0, 0); blocks.len()];
         for i in 0..n {
             let block = &mut blocks[i / BLOCK];
             let start = block.len() as u32;
@@ -820,25 +869,27 @@ mod tests {
                 if j < n {
                     let g = [(i as f32 * 0.37).sin(), (j as f32 * 0.11).cos(), 0.5];
                     block.push(Pair { j: j as u32, g });
+                    let r = &mut reach[i / BLOCK];
+                    *r = (r.0.max(j), r.1.max(j - i));
                 }
             }
             spans[i] = [start, block.len() as u32];
         }
-        (blocks, spans)
+        (blocks, spans, reach)
     }
 
     /// The pair passes' scatter adds each pair's term to both particles, also across the
     /// chunks' ends, and its sums are the same with any number of threads.
     #[test]
     fn scatter_adds_each_pair_to_both_particles_whatever_the_threads() {
-        let lag = 3 * BLOCK + 5;
-        let n = 5 * chunk_size(lag) + 37;
-        let (pairs, spans) = synthetic_pairs(n, lag);
-        let size = chunk_size(lag);
-        assert!(size >= lag && size % BLOCK == 0, "{size}");
+        let n = 3 * MIN_CHUNK + 37;
+        let (pairs, spans, reach) = synthetic_pairs(n, 3 * BLOCK + 5);
+        let mut layout = Layout::default();
+        layout.plan(n, &reach);
+        assert!(layout.size >= 3 * BLOCK + 5 && n.div_ceil(layout.size) >= 2, "{}", layout.size);
+        assert!(layout.reach.iter().any(|&r| r > 0), "some pairs cross a chunk's end");
         let term = |i: usize, p: &Pair| p.g[0] * (i % 17) as f32 + p.g[1] * (p.j % 13) as f32;
-        let own = |i: usize| (i as f32 * 0.01).cos();
-        let mut expected: Vec<f64> = (0..n).map(|i| own(i) as f64).collect();
+        let mut expected = vec![0.0f64; n];
         for i in 0..n {
             for p in &pairs[i / BLOCK][spans[i][0] as usize..spans[i][1] as usize] {
                 expected[i] += term(i, p) as f64;
@@ -848,21 +899,17 @@ mod tests {
         let run = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             pool.install(|| {
-                let mut out = vec![f32::NAN; n];
-                scatter(
-                    &mut out,
-                    size,
-                    |i, o| *o = own(i),
-                    |lo, len, region| {
-                        for k in 0..len {
-                            let i = lo + k;
-                            for p in &pairs[i / BLOCK][spans[i][0] as usize..spans[i][1] as usize] {
-                                region[k] += term(i, p);
-                                region[p.j as usize - lo] += term(i, p);
-                            }
+                let mut out = vec![0.0f32; n];
+                let mut spills = Vec::new();
+                scatter(&mut out, &mut spills, &layout, |lo, out, spill| {
+                    for k in 0..out.len() {
+                        let i = lo + k;
+                        for p in &pairs[i / BLOCK][spans[i][0] as usize..spans[i][1] as usize] {
+                            out[k] += term(i, p);
+                            deposit(out, spill, lo, p.j as usize, term(i, p));
                         }
-                    },
-                );
+                    }
+                });
                 out
             })
         };
