@@ -273,6 +273,38 @@ where
     });
 }
 
+/// `out_i` = `own(i)` + Σ_j (u_i − u_j)·g_ij over the pairs: the density rate of a velocity
+/// (or acceleration) field u. The pair term is the same for both particles,
+/// (u_j − u_i)·g_ji = (u_i − u_j)·g_ij.
+fn pair_divergence<V: Vector>(
+    pairs: &[Vec<Pair>],
+    spans: &[[u32; 2]],
+    layout: &Layout,
+    u: &[V],
+    own: impl Fn(usize) -> f32 + Sync,
+    out: &mut [f32],
+    spills: &mut Vec<Vec<f32>>,
+) {
+    scatter(out, spills, layout, |lo, out, spill| {
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = own(lo + k);
+        }
+        for k in 0..out.len() {
+            let i = lo + k;
+            let ui = u[i];
+            let mut sum = 0.0;
+            let [start, end] = spans[i];
+            for p in &pairs[i / BLOCK][start as usize..end as usize] {
+                let j = p.j as usize;
+                let term = (ui - u[j]).dot(p.gradient());
+                sum += term;
+                deposit(out, spill, lo, j, term);
+            }
+            out[k] += sum;
+        }
+    });
+}
+
 /// Adds `value` to particle `j` (≥ `lo`) of a chunk's pass: into `out` or, past the chunk's
 /// end, into its `spill`.
 #[inline(always)]
@@ -701,26 +733,8 @@ impl<V: Vector> Dfsph<V> {
         let v = &fluid.velocity;
         let (pairs, spans, wall, flux) = (&self.pairs, &self.spans, &self.wall, &self.wall_flux);
         self.source.resize(fluid.len(), 0.0);
-        scatter(&mut self.source, &mut self.spill_scalars, &self.layout, |lo, out, spill| {
-            for (k, rate) in out.iter_mut().enumerate() {
-                let i = lo + k;
-                *rate = (v[i].dot(wall[i]) - flux[i]) * walls;
-            }
-            for k in 0..out.len() {
-                let i = lo + k;
-                let vi = v[i];
-                let mut sum = 0.0;
-                let [start, end] = spans[i];
-                for p in &pairs[i / BLOCK][start as usize..end as usize] {
-                    // (v_j − v_i)·g_ji = (v_i − v_j)·g_ij: the same term for both.
-                    let j = p.j as usize;
-                    let term = (vi - v[j]).dot(p.gradient());
-                    sum += term;
-                    deposit(out, spill, lo, j, term);
-                }
-                out[k] += sum;
-            }
-        });
+        let own = |i: usize| (v[i].dot(wall[i]) - flux[i]) * walls;
+        pair_divergence(pairs, spans, &self.layout, v, own, &mut self.source, &mut self.spill_scalars);
     }
 
     /// a(π) into `accel`.
@@ -775,25 +789,8 @@ impl<V: Vector> Dfsph<V> {
             // c_i/scale = Σ_j (a_i − a_j)·g_ij + 2 a_i·Σ_b g_ib, the same pair term for both.
             let (pairs, spans, wall, accel) = (&self.pairs, &self.spans, &self.wall, &self.accel);
             self.change.resize(n, 0.0);
-            scatter(&mut self.change, &mut self.spill_scalars, &self.layout, |lo, out, spill| {
-                for (k, c) in out.iter_mut().enumerate() {
-                    let i = lo + k;
-                    *c = accel[i].dot(wall[i]) * WALL;
-                }
-                for k in 0..out.len() {
-                    let i = lo + k;
-                    let ai = accel[i];
-                    let mut sum = 0.0;
-                    let [start, end] = spans[i];
-                    for p in &pairs[i / BLOCK][start as usize..end as usize] {
-                        let j = p.j as usize;
-                        let term = (ai - accel[j]).dot(p.gradient());
-                        sum += term;
-                        deposit(out, spill, lo, j, term);
-                    }
-                    out[k] += sum;
-                }
-            });
+            let own = |i: usize| accel[i].dot(wall[i]) * WALL;
+            pair_divergence(pairs, spans, &self.layout, accel, own, &mut self.change, &mut self.spill_scalars);
             let (change, alpha, source) = (&self.change, &self.alpha, &self.source);
             // Chunks of CHUNK (a multiple of BLOCK) particles: a fixed summation order.
             self.partials.resize(n.div_ceil(CHUNK), (0.0, 0.0));
