@@ -333,9 +333,10 @@ pub struct Dfsph<V: Vector> {
     support_radius: f32,
     rest_density: f32,
     /// The fluid pairs i < j closer than the support radius with their g_ij, a vector per
-    /// block of [`BLOCK`] particles (16 bytes a pair, read twice per iteration: the solvers'
-    /// cost is the memory traffic, so each pair is kept once and the lists' skin pairs, a
-    /// quarter in 3D, are left out).
+    /// block of [`BLOCK`] particles (16 bytes a pair, read twice per iteration). The solvers'
+    /// cost is the gathers and adds per pair, not the memory bandwidth (the same per pair from
+    /// 25k to 200k particles, BENCHMARKS.md), so each pair is kept once and the lists' skin
+    /// pairs, a quarter in 3D, are left out.
     pairs: Vec<Vec<Pair>>,
     /// Where particle i's pairs lie in its block.
     spans: Vec<[u32; 2]>,
@@ -630,11 +631,12 @@ impl<V: Vector> Dfsph<V> {
             .for_each(|(block, ((((((pairs, reach), spans), moments), wall), push), flux))| {
                 pairs.clear();
                 // The list block bounds the pairs (about half of it lies within h ahead of
-                // i), and it changes only at rebuilds: with room for all of it (the untouched
-                // part is never paged in), steps between rebuilds do not allocate.
+                // i), and it changes only at rebuilds: with room for all of it and half again,
+                // as the lists keep (the untouched part is never paged in), steps between
+                // rebuilds do not allocate.
                 let candidates = lists.fluid.block(block).len();
                 if pairs.capacity() < candidates {
-                    pairs.reserve(candidates + candidates / 2 - pairs.len());
+                    pairs.reserve(candidates + candidates / 2);
                 }
                 let (mut last, mut lag) = (0usize, 0usize);
                 for k in 0..wall.len() {
