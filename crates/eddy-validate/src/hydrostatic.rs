@@ -23,6 +23,13 @@ pub struct Profile {
     /// Root-mean-square particle speed over the averaging window (m/s): a tank at rest
     /// should have none.
     pub rms_speed: f64,
+    /// The standard deviation of the mid-depth error's means over 0.1 s blocks of the window:
+    /// how much a tank that is not quite at rest moves the pressure on that scale (the mean
+    /// over the window is uncertain by about this over √(window/0.1 s), if the blocks are
+    /// independent).
+    pub mid_depth_fluctuation: f64,
+    /// The averaging window (s).
+    pub window: f64,
 }
 
 /// How much of a uniform pressure p the pair forces of the arrangement carry across the plane
@@ -60,6 +67,17 @@ pub fn transmission<V: Vector>(world: &World<V>, height: f32, area: f64) -> f64 
 /// Runs a tank of fluid depth `depth` and horizontal cross-section `area` (m², a width in 2D)
 /// to `settle` s, then averages the pressure over 0.5 s.
 pub fn profile<V: Vector>(world: &mut World<V>, depth: f32, area: f64, settle: f64) -> Result<Profile, ValidateError> {
+    profile_over(world, depth, area, settle, 0.5)
+}
+
+/// [`profile`] with the pressure averaged over `window` s.
+pub fn profile_over<V: Vector>(
+    world: &mut World<V>,
+    depth: f32,
+    area: f64,
+    settle: f64,
+    window_length: f64,
+) -> Result<Profile, ValidateError> {
     let rho0 = world.params.rest_density as f64;
     let g = world.gravity.length() as f64;
     let dx = world.params.spacing;
@@ -71,7 +89,9 @@ pub fn profile<V: Vector>(world: &mut World<V>, depth: f32, area: f64, settle: f
     let (mut speed2, mut window) = (0.0f64, 0.0f64);
     let (mut transmitted, mut samples) = (0.0f64, 0usize);
     let mut steps = 0usize;
-    while world.time < settle + 0.5 {
+    // Per 0.1 s block: (Σ Δt p, Σ Δt) at mid-depth.
+    let mut blocks: Vec<(f64, f64)> = Vec::new();
+    while world.time < settle + window_length {
         let dt = world.step()?.dt as f64;
         if steps % 10 == 0 {
             transmitted += transmission(world, 0.5 * depth, area);
@@ -92,6 +112,12 @@ pub fn profile<V: Vector>(world: &mut World<V>, depth: f32, area: f64, settle: f
             if (x.up() - 0.5 * depth).abs() < dx {
                 mid_sum += dt * p as f64;
                 mid_count += dt;
+                let block = (((world.time - settle) / 0.1).floor().max(0.0) as usize).min(blocks.len());
+                if block == blocks.len() {
+                    blocks.push((0.0, 0.0));
+                }
+                blocks[block].0 += dt * p as f64;
+                blocks[block].1 += dt;
             }
         }
         speed2 += dt * step_speed2 / fluid.len().max(1) as f64;
@@ -103,6 +129,13 @@ pub fn profile<V: Vector>(world: &mut World<V>, depth: f32, area: f64, settle: f
         .map(|k| (((k as f64 + 0.5) * dx as f64) / depth as f64, sums[k] / weights[k] / scale))
         .collect();
     let mid_depth_error = (mid_sum / mid_count.max(1e-30)) / (0.5 * scale) - 1.0;
+    // Whole blocks only (the last one may be a sliver).
+    let block_errors: Vec<f64> =
+        blocks.iter().filter(|b| b.1 > 0.0).map(|b| (b.0 / b.1) / (0.5 * scale) - 1.0).collect();
+    let whole = &block_errors[..block_errors.len().min((window_length / 0.1).round() as usize)];
+    let mean = whole.iter().sum::<f64>() / whole.len().max(1) as f64;
+    let fluctuation =
+        (whole.iter().map(|e| (e - mean) * (e - mean)).sum::<f64>() / (whole.len().max(2) - 1) as f64).sqrt();
     let width = world.fluid.position.iter().map(|p| p.get(0)).fold(0.0f32, f32::max);
     let bins = ((width / (2.0 * dx)).floor() as usize).max(1);
     let mut top = vec![f32::NEG_INFINITY; bins];
@@ -118,6 +151,8 @@ pub fn profile<V: Vector>(world: &mut World<V>, depth: f32, area: f64, settle: f
         surface_spread: spread as f64,
         transmission: transmitted / samples.max(1) as f64,
         rms_speed: (speed2 / window.max(1e-30)).sqrt(),
+        mid_depth_fluctuation: fluctuation,
+        window: window_length,
     })
 }
 
@@ -136,6 +171,8 @@ pub fn tank<V: Vector>(per_depth: f32) -> (Scene<V>, f32, f64) {
 
 /// The tolerance on the full runs: mid-depth pressure within 2 %.
 const TOLERANCE: f64 = 0.02;
+/// The averaging window of the full 2D DFSPH tank (s).
+const DFSPH_2D_WINDOW: f64 = 2.0;
 /// The DFSPH issue's: within 3 %.
 const DFSPH_TOLERANCE: f64 = 0.03;
 /// The quick runs are coarse (20 particles over the depth): 5 %, the engine test's bound, which
@@ -164,7 +201,11 @@ fn tank_case<V: Vector>(settings: &Settings, name: &'static str, dfsph: bool) ->
     let mut world = scene.build()?;
     let n = world.fluid.len();
     let settle = if V::DIM == 2 { 2.0 } else { 1.5 };
-    let profile = profile(&mut world, depth, area, settle)?;
+    // DFSPH's 2D tank is not at rest: its mid-depth pressure's 0.1 s means swing by ±10 %
+    // and more (measured), and a 0.5 s mean moved from −2 % to +4 % with the summation
+    // order alone: its full run averages over 2 s.
+    let window = if dfsph && V::DIM == 2 && !settings.quick { DFSPH_2D_WINDOW } else { 0.5 };
+    let profile = profile_over(&mut world, depth, area, settle, window)?;
     let tank_tolerance = if dfsph && !settings.quick { DFSPH_TOLERANCE } else { tolerance(settings) };
     let path = output(settings, &format!("{name}.png"))?;
     Plot {
@@ -178,7 +219,7 @@ fn tank_case<V: Vector>(settings: &Settings, name: &'static str, dfsph: bool) ->
         y_label: "p / (ρ0 g H)".into(),
         series: vec![
             Series::new("ρ0 g d (exact)", vec![(0.0, 0.0), (1.0, 1.0)], Style::Line),
-            Series::new("eddy, mean over 0.5 s", profile.layers.clone(), Style::Markers),
+            Series::new(format!("eddy, mean over {} s", profile.window), profile.layers.clone(), Style::Markers),
         ],
         log_log: false,
     }
@@ -207,7 +248,14 @@ fn tank_case<V: Vector>(settings: &Settings, name: &'static str, dfsph: bool) ->
             name: "error × T (the gradient's consistency taken out)".into(),
             value: format!("{:+.2} %", ((1.0 + profile.mid_depth_error) * profile.transmission - 1.0) * 100.0),
         }))
-        .chain([Figure { name: "rms speed".into(), value: format!("{:.2e} m/s", profile.rms_speed) }])
+        .chain([
+            Figure { name: "rms speed".into(), value: format!("{:.2e} m/s", profile.rms_speed) },
+            Figure { name: "averaged over".into(), value: format!("{} s", profile.window) },
+            Figure {
+                name: "std of its 0.1 s means".into(),
+                value: format!("{:.2} %", profile.mid_depth_fluctuation * 100.0),
+            },
+        ])
         .collect(),
         passed: profile.mid_depth_error.abs() <= tank_tolerance,
         files: vec![path],

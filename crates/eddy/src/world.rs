@@ -97,8 +97,9 @@ pub struct WorldState<V: Vector> {
     pub id: Vec<u32>,
     /// Positions at the last neighbour-list build (`None` before the first step).
     pub reference: Option<Vec<V>>,
-    /// The solver's own state: empty for the Müller solver; for DFSPH the last step's Δt, then
-    /// the warm-start stiffnesses (two per particle, in the current order).
+    /// The solver's own state: empty for the Müller solver; for DFSPH the last step's Δt, the
+    /// step cap, then the warm starts (π and π^v Δt per particle, in the current order) and,
+    /// with the continuity density, the densities.
     pub solver_state: Vec<f32>,
 }
 
@@ -497,7 +498,20 @@ impl<V: Vector> World<V> {
         }
         let densities = Instant::now();
         let divergence_time = densities - solve_start;
-        self.solver.forces(&mut self.fluid, &self.boundary, &self.neighborhoods, gravity, &mut self.xsph, &self.images);
+        if let Some(dfsph) = &mut self.dfsph {
+            // The same forces over the solver's pairs (each once).
+            let (fluid, boundary, lists, images) = (&mut self.fluid, &self.boundary, &self.neighborhoods, &self.images);
+            dfsph.viscous_forces(&self.solver, fluid, boundary, lists, images, gravity, &mut self.xsph);
+        } else {
+            self.solver.forces(
+                &mut self.fluid,
+                &self.boundary,
+                &self.neighborhoods,
+                gravity,
+                &mut self.xsph,
+                &self.images,
+            );
+        }
         if let Some(dfsph) = &self.dfsph {
             // The walls' hydrostatic push belongs with gravity, before the density solve.
             dfsph.add_wall_push(&mut self.fluid.acceleration);
@@ -762,6 +776,70 @@ mod tests {
     use super::*;
 
     fn is_send_sync<T: Send + Sync>() {}
+
+    /// DFSPH's viscous pass over its pairs (each once) gives the Müller force pass's
+    /// accelerations and XSPH corrections (each pair from both sides) up to rounding, for both
+    /// viscosity models, on a moving 2D and 3D dam break (with walls).
+    #[test]
+    fn dfsph_pair_forces_match_the_two_sided_force_pass() {
+        fn check<V: Vector>(mut scene: crate::Scene<V>, morris: bool) {
+            use crate::solver::ViscosityModel;
+            scene.method = crate::Method::Dfsph(Default::default());
+            let mut world = scene.build().unwrap();
+            world.solver.options.viscosity = 0.05;
+            if morris {
+                world.solver.options.viscosity_model = ViscosityModel::Morris1997;
+            }
+            assert!(world.solver.options.xsph > 0.0);
+            for _ in 0..20 {
+                world.step().unwrap();
+            }
+            // The first part of a step: fresh lists, densities and the solver's pairs.
+            world.sort_fluid();
+            let search = NeighborSearch {
+                fluid: &world.grid,
+                boundary: &world.boundary_grid,
+                radius: world.params.support_radius * (1.0 + world.skin),
+            };
+            world.solver.density(
+                &mut world.fluid,
+                &world.boundary,
+                &mut world.neighborhoods,
+                Some(search),
+                &world.images,
+            );
+            let gravity = world.current_gravity();
+            let dfsph = world.dfsph.as_mut().unwrap();
+            let (fluid, boundary, lists, images) =
+                (&mut world.fluid, &world.boundary, &world.neighborhoods, &world.images);
+            dfsph.divergence(fluid, boundary, lists, images, gravity, world.last_dt);
+            world.solver.forces(fluid, boundary, lists, gravity, &mut world.xsph, images);
+            let (two_sided, smooth) = (fluid.acceleration.clone(), world.xsph.clone());
+            fluid.acceleration.fill(V::ZERO);
+            dfsph.viscous_forces(&world.solver, fluid, boundary, lists, images, gravity, &mut world.xsph);
+            let scale = two_sided.iter().map(|a| (*a - gravity).length()).fold(0.0f32, f32::max);
+            let smooth_scale = smooth.iter().map(|a| a.length()).fold(0.0f32, f32::max);
+            assert!(scale > 1e-3 && smooth_scale > 1e-4, "{scale} {smooth_scale}");
+            for (i, (a, b)) in two_sided.iter().zip(&fluid.acceleration).enumerate() {
+                assert!(
+                    (*a - *b).length() <= 1e-4 * scale,
+                    "{}D morris {morris}, particle {i}: {a:?} against {b:?}",
+                    V::DIM
+                );
+            }
+            for (i, (a, b)) in smooth.iter().zip(&world.xsph).enumerate() {
+                assert!(
+                    (*a - *b).length() <= 1e-4 * smooth_scale,
+                    "{}D XSPH, particle {i}: {a:?} against {b:?}",
+                    V::DIM
+                );
+            }
+        }
+        for morris in [false, true] {
+            check(crate::Scene::<glam::Vec2>::dam_break(1500), morris);
+            check(crate::Scene::<glam::Vec3A>::dam_break(3000), morris);
+        }
+    }
 
     #[test]
     fn world_is_send_and_sync() {

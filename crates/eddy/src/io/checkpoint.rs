@@ -5,7 +5,9 @@
 //! Layout (version 2): `EDDY-CHECKPOINT\0`, u32 version, u32 dimension, u64 particle count n,
 //! u64 step, f64 time, u64 rebuilds, u8 has-reference, n·D f32 positions, n·D f32 velocities,
 //! n u32 ids, [n·D f32 reference positions], u64 solver-state length s, s f32 solver state,
-//! u64 extra length, extra bytes, u32 CRC-32. Version 1 (no solver state) is still read.
+//! u64 extra length, extra bytes, u32 CRC-32 (version 3: the same layout). Versions 1 (no
+//! solver state) and 2 (DFSPH's density warm start stored as π Δt_last², converted to π on
+//! reading) are still read.
 
 use crate::vector::Vector;
 use crate::world::WorldState;
@@ -13,7 +15,7 @@ use crate::world::WorldState;
 const MAGIC: &[u8; 16] = b"EDDY-CHECKPOINT\0";
 
 /// The format version written and read.
-pub const VERSION: u32 = 2;
+pub const VERSION: u32 = 3;
 
 /// A checkpoint that cannot be read.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -160,6 +162,16 @@ pub fn decode<V: Vector>(bytes: &[u8]) -> Result<(WorldState<V>, Vec<u8>), Check
             solver_state.push(r.f32()?);
         }
     }
+    // Version 2's DFSPH state, [Δt_last, step cap, (π Δt_last², π^v Δt) per particle, the
+    // continuity densities if any]: the density solver's warm start is now π itself.
+    if version == 2 && (solver_state.len() == 2 + 2 * n || solver_state.len() == 2 + 3 * n) {
+        let last = solver_state[0];
+        if last > 0.0 {
+            for k in 0..n {
+                solver_state[2 + 2 * k] /= last * last;
+            }
+        }
+    }
     let extra_len = r.u64()? as usize;
     let extra = r.take(extra_len)?.to_vec();
     if r.at != body.len() {
@@ -200,6 +212,25 @@ mod tests {
         v1.extend_from_slice(&crc.to_le_bytes());
         let (back, extra) = decode::<Vec2>(&v1).unwrap();
         assert_eq!((back, extra), (old_state, b"extra".to_vec()));
+    }
+
+    #[test]
+    fn version_2_warm_starts_are_converted() {
+        // Two particles: [Δt_last, step cap, (π Δt², π^v Δt) × 2].
+        let mut old_state = state();
+        old_state.solver_state = vec![0.01, 0.005, 2e-4, 3.0, -1e-4, 4.0];
+        let mut v2 = encode(&old_state, b"");
+        v2.truncate(v2.len() - 4);
+        v2[16..20].copy_from_slice(&2u32.to_le_bytes());
+        let crc = crc32fast::hash(&v2);
+        v2.extend_from_slice(&crc.to_le_bytes());
+        let (back, _) = decode::<Vec2>(&v2).unwrap();
+        let expected = [0.01, 0.005, 2.0, 3.0, -1.0, 4.0];
+        for (got, want) in back.solver_state.iter().zip(expected) {
+            assert!((got - want).abs() <= 1e-5 * want.abs().max(1.0), "{:?}", back.solver_state);
+        }
+        // Version 3 keeps the values as they are.
+        assert_eq!(decode::<Vec2>(&encode(&old_state, b"")).unwrap().0, old_state);
     }
 
     #[test]

@@ -59,9 +59,14 @@
 //! particle's kernel sum is short of ρ0, so with it the one-sided solver lets surface rows pack
 //! (a droplet under surface tension lost 1.7 % of its area, measured).
 //!
-//! Warm start (as SPlisHSPlasH does): each solver starts from half the last step's π (stored
-//! as π Δt² and π^v Δt so that it carries across step-size changes), where the particle is
-//! compressed now, and from 0 elsewhere. The pressure the outputs show is p_i = π_i ρ_i².
+//! Warm start (as SPlisHSPlasH does): each solver starts from half the last step's π where
+//! the particle is compressed now, and from 0 elsewhere. The density solver's π is carried as
+//! it is: the pressure that holds a column's weight does not depend on the step. (Carried as
+//! π Δt², SPlisHSPlasH's κ, it is multiplied by (Δt_last/Δt)² when the step changes: the
+//! step halved after an unconverged one then started from twice the last pressure, and a 2D
+//! tank 80 particles deep gained 15× its kinetic energy in that one step — measured.) The
+//! divergence solver's is carried as its impulse π^v Δt. The pressure the outputs show is
+//! p_i = π_i ρ_i².
 //! Sums over particles are taken in fixed chunks, so the iteration counts and the results do
 //! not depend on the number of threads.
 
@@ -72,7 +77,7 @@ use crate::fluid::Fluid;
 use crate::kernel::{KernelChoice, KernelPair};
 use crate::neighbors::{Periodicity, BLOCK};
 use crate::params::Parameters;
-use crate::solver::muller2003::Neighborhoods;
+use crate::solver::muller2003::{Muller2003, Neighborhoods, ViscosityModel, WallPoint};
 use crate::vector::Vector;
 
 /// The choices of DFSPH.
@@ -205,6 +210,20 @@ impl<V: Vector> std::ops::AddAssign for Moments<V> {
         self.sum += other.sum;
         self.squares += other.squares;
         self.count += other.count;
+    }
+}
+
+/// A pair's viscous terms: the viscosity's acceleration and the XSPH velocity correction.
+#[derive(Debug, Clone, Copy, Default)]
+struct Viscous<V: Vector> {
+    accel: V,
+    smooth: V,
+}
+
+impl<V: Vector> std::ops::AddAssign for Viscous<V> {
+    fn add_assign(&mut self, other: Self) {
+        self.accel += other.accel;
+        self.smooth += other.smooth;
     }
 }
 
@@ -350,6 +369,9 @@ pub struct Dfsph<V: Vector> {
     spill_moments: Vec<Vec<Moments<V>>>,
     spill_vectors: Vec<Vec<V>>,
     spill_scalars: Vec<Vec<f32>>,
+    spill_viscous: Vec<Vec<Viscous<V>>>,
+    /// The pairs' viscous sums (scratch of `viscous_forces`).
+    viscous: Vec<Viscous<V>>,
     /// The change the pressure makes to each particle's source (scratch of `solve`).
     change: Vec<f32>,
     /// Σ_b g_ib per particle.
@@ -368,7 +390,7 @@ pub struct Dfsph<V: Vector> {
     accel: Vec<V>,
     /// ρ^adv (density solver) or Dρ^adv/Dt (divergence solver).
     source: Vec<f32>,
-    /// Warm start: [π Δt², π^v Δt] of the last step, per particle in the current order.
+    /// Warm start: [π, π^v Δt] of the last step, per particle in the current order.
     pub(crate) warm: Vec<[f32; 2]>,
     /// The other buffer of `warm` when the fluid is re-sorted.
     warm_scratch: Vec<[f32; 2]>,
@@ -402,6 +424,8 @@ impl<V: Vector> Dfsph<V> {
             spill_moments: Vec::new(),
             spill_vectors: Vec::new(),
             spill_scalars: Vec::new(),
+            spill_viscous: Vec::new(),
+            viscous: Vec::new(),
             change: Vec::new(),
             wall: Vec::new(),
             wall_push: Vec::new(),
@@ -540,7 +564,7 @@ impl<V: Vector> Dfsph<V> {
         self.source.par_iter_mut().zip(&mut self.pi).zip(&fluid.density).zip(&self.warm).for_each(
             |(((s, pi), &rho), w)| {
                 let advected = rho + dt * *s;
-                *pi = if warm_start && (two_sided || advected > rest) { 0.5 * w[0] / (dt * dt) } else { 0.0 };
+                *pi = if warm_start && (two_sided || advected > rest) { 0.5 * w[0] } else { 0.0 };
                 *s = advected;
             },
         );
@@ -567,7 +591,7 @@ impl<V: Vector> Dfsph<V> {
         );
         self.apply(fluid, dt);
         for (w, &pi) in self.warm.iter_mut().zip(&self.pi) {
-            w[0] = if warm_start { pi * dt2 } else { 0.0 };
+            w[0] = if warm_start { pi } else { 0.0 };
         }
         if self.options.continuity_density {
             // ρ^{n+1} = ρ^n + Δt Dρ/Dt(v^{n+1}) at these positions: what the solve predicted.
@@ -719,6 +743,124 @@ impl<V: Vector> Dfsph<V> {
                     *push = V::ZERO;
                 }
             });
+    }
+
+    /// The non-pressure accelerations (viscosity and gravity) and the XSPH velocity
+    /// corrections of the Müller solver's force pass ([`Muller2003::forces`]: its pressure,
+    /// its equation of state's, is zero under DFSPH, and so is its artificial viscosity),
+    /// over this step's pairs (after [`Dfsph::divergence`], at the same positions): each pair
+    /// once, its terms added to both particles. Per pair, with V_j = m/ρ_j and r = |x_i − x_j|:
+    /// the viscosity μ (V_j/ρ_i) L(r) (v_j − v_i) on i and its opposite on j (L the viscosity
+    /// kernel's Laplacian, or Morris's −2 (x_ij·∇W)/(r² + η²)), and XSPH's V_j W (v_j − v_i)
+    /// on i, V_i W (v_i − v_j) on j; the walls' no-slip term (Morris only) per particle.
+    /// The same sums as the two-sided lists' (a fluid pair farther than h adds nothing),
+    /// in another order.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn viscous_forces(
+        &mut self,
+        muller: &Muller2003,
+        fluid: &mut Fluid<V>,
+        boundary: &BoundaryParticles<V>,
+        lists: &Neighborhoods,
+        images: &Periodicity<V>,
+        gravity: V,
+        xsph: &mut Vec<V>,
+    ) {
+        let morris = muller.options.viscosity_model == ViscosityModel::Morris1997;
+        let smooth = muller.options.xsph != 0.0;
+        macro_rules! dispatch {
+            ($k:expr, $($p:literal, $m:literal, $s:literal;)*) => {
+                match (images.any(), morris, smooth) {
+                    $(($p, $m, $s) => self.viscous_with::<_, $p, $m, $s>($k, muller, fluid, boundary, lists, images, gravity, xsph),)*
+                }
+            };
+        }
+        crate::with_kernel_pair!(self.kernel, self.support_radius, self.dimension, |k| {
+            dispatch!(&k,
+                false, false, false; false, false, true; false, true, false; false, true, true;
+                true, false, false; true, false, true; true, true, false; true, true, true;
+            )
+        });
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn viscous_with<K: KernelPair, const PERIODIC: bool, const MORRIS: bool, const SMOOTH: bool>(
+        &mut self,
+        kernel: &K,
+        muller: &Muller2003,
+        fluid: &mut Fluid<V>,
+        boundary: &BoundaryParticles<V>,
+        lists: &Neighborhoods,
+        images: &Periodicity<V>,
+        gravity: V,
+        xsph: &mut Vec<V>,
+    ) {
+        let n = fluid.len();
+        let (x, v, m) = (&fluid.position, &fluid.velocity, fluid.mass);
+        // [ρ, p, p/ρ², m/ρ] of the density pass: the Müller pass's densities.
+        let factors = &lists.factors;
+        let no_slip = muller.no_slip();
+        let mu = no_slip.mu;
+        let laplacian = muller.viscosity_kernel();
+        let inv_m = 1.0 / m;
+        let (pairs, spans) = (&self.pairs, &self.spans);
+        self.viscous.resize(n, Viscous::default());
+        scatter(&mut self.viscous, &mut self.spill_viscous, &self.layout, |lo, out, spill| {
+            out.fill(Viscous::default());
+            for k in 0..out.len() {
+                let i = lo + k;
+                let (xi, vi) = (x[i], v[i]);
+                let [rho_i, _, _, volume_i] = factors[i];
+                let inv_rho_i = 1.0 / rho_i;
+                let mut sum = Viscous::default();
+                let [start, end] = spans[i];
+                for p in &pairs[i / BLOCK][start as usize..end as usize] {
+                    let j = p.j as usize;
+                    let d = difference::<V, PERIODIC>(images, xi, x[j]);
+                    let r2 = d.length_squared();
+                    let dv = v[j] - vi;
+                    let [_, _, _, volume_j] = factors[j];
+                    // L(r); Morris: −2 F r²/(r² + η²) with g_ij = m F (x_i − x_j).
+                    let weight = if MORRIS {
+                        -2.0 * p.gradient::<V>().dot(d) * inv_m / (r2 + no_slip.eta2)
+                    } else {
+                        laplacian.laplacian(r2.sqrt())
+                    };
+                    // μ V_j L/ρ_i = μ m L/(ρ_i ρ_j): the same for both particles.
+                    let accel = dv * (mu * inv_rho_i * volume_j * weight);
+                    let w = if SMOOTH { kernel.value(r2.sqrt()) } else { 0.0 };
+                    sum += Viscous { accel, smooth: dv * (volume_j * w) };
+                    deposit(out, spill, lo, j, Viscous { accel: -accel, smooth: dv * -(volume_i * w) });
+                }
+                out[k] += sum;
+            }
+        });
+        xsph.resize(n, V::ZERO);
+        let (bx, psi) = (&boundary.position, &boundary.psi);
+        let (normal, depth, wall_velocity) = (&boundary.normal, &boundary.depth, &boundary.velocity);
+        let tiny = 1e-9 * self.support_radius;
+        let viscous = &self.viscous;
+        fluid.acceleration.par_iter_mut().zip(xsph.par_iter_mut()).enumerate().with_min_len(256).for_each(
+            |(i, (acc, smooth))| {
+                let mut wall = V::ZERO;
+                if MORRIS {
+                    let (xi, vi) = (x[i], v[i]);
+                    let inv_rho = 1.0 / factors[i][0];
+                    for &b in lists.boundary.of(i) {
+                        let b = b as usize;
+                        let d = difference::<V, PERIODIC>(images, xi, bx[b]);
+                        let r2 = d.length_squared();
+                        let r = r2.sqrt();
+                        let factor = kernel.gradient_factor(r, 1.0 / r.max(tiny));
+                        let point =
+                            WallPoint { normal: normal[b], depth: depth[b], velocity: wall_velocity[b], psi: psi[b] };
+                        wall += no_slip.wall(d, r2, factor, point, vi, inv_rho);
+                    }
+                }
+                *acc = viscous[i].accel + wall + gravity;
+                *smooth = viscous[i].smooth;
+            },
+        );
     }
 
     /// Adds the walls' hydrostatic push of this step ([`DfsphOptions::wall_hydrostatic`]) to

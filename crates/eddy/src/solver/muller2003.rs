@@ -200,7 +200,7 @@ pub struct Neighborhoods {
     pub boundary: NeighborList,
     boundary_density: Vec<f32>,
     /// Per fluid particle [ρ, p, p/ρ², m/ρ], packed so the force pass loads them at once.
-    factors: Vec<[f32; 4]>,
+    pub(crate) factors: Vec<[f32; 4]>,
 }
 
 /// Σ_j W_ij and Σ_b ψ_b W_ib over the stored neighbour lists (into `fluid.density` and the
@@ -402,6 +402,17 @@ impl Muller2003 {
         });
     }
 
+    /// The no-slip wall term's constants.
+    pub(crate) fn no_slip(&self) -> NoSlip {
+        let smoothing = 0.5 * self.support_radius;
+        NoSlip { mu: self.options.viscosity, near_wall: 0.05 * self.support_radius, eta2: 0.01 * smoothing * smoothing }
+    }
+
+    /// The viscosity kernel (its Laplacian is the Müller viscosity's weight).
+    pub(crate) fn viscosity_kernel(&self) -> Viscosity {
+        self.viscosity_kernel
+    }
+
     /// Accelerations of every fluid particle (and the XSPH correction of its velocity),
     /// from the densities, pressures and neighbour lists of [`Muller2003::density`].
     pub fn forces<V: Vector>(
@@ -476,7 +487,7 @@ impl Muller2003 {
         let factors = &scratch.factors;
         let (bx, psi) = (&boundary.position, &boundary.psi);
         let (normal, depth, wall_velocity) = (&boundary.normal, &boundary.depth, &boundary.velocity);
-        let near_wall = 0.05 * self.support_radius;
+        let no_slip = self.no_slip();
         fluid.acceleration.par_iter_mut().zip(xsph.par_iter_mut()).enumerate().with_min_len(256).for_each(
             |(i, (acc, smooth))| {
                 let (xi, vi, rhoi, pi) = (x[i], v[i], rho[i], p[i]);
@@ -547,11 +558,9 @@ impl Muller2003 {
                     let mu_ib = smoothing * vi.dot(d).min(0.0) / (r2 + eta2);
                     wall += d * (factor * psi[b] * (wall_pressure + alpha_c0 * mu_ib * inv_rho));
                     if MORRIS {
-                        // No slip on the wall surface: v_ib = β v_i (Morris et al. 1997).
-                        let in_front = (d.dot(normal[b]) - depth[b]).max(near_wall);
-                        let beta = (1.0 + depth[b] / in_front).min(1.5);
-                        let relative = vi - wall_velocity[b];
-                        wall += relative * (beta * 2.0 * mu * psi[b] * inv_rho * inv_rho * factor * r2 / (r2 + eta2));
+                        let point =
+                            WallPoint { normal: normal[b], depth: depth[b], velocity: wall_velocity[b], psi: psi[b] };
+                        wall += no_slip.wall(d, r2, factor, point, vi, inv_rho);
                     }
                 }
                 let total = |sum: &[[f32; LANES]; 3]| V::from_fn(|a| sum[a].iter().sum());
@@ -559,5 +568,38 @@ impl Muller2003 {
                 *smooth = total(&smooth_sum);
             },
         );
+    }
+}
+
+/// A boundary particle as Morris's no-slip term sees it: its wall normal, its depth behind
+/// the wall surface, its velocity and ψ_b.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct WallPoint<V: Vector> {
+    pub normal: V,
+    pub depth: f32,
+    pub velocity: V,
+    pub psi: f32,
+}
+
+/// Morris et al. 1997's no-slip wall viscosity: μ, the nearest distance in front of the wall
+/// counted and η².
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct NoSlip {
+    pub mu: f32,
+    pub near_wall: f32,
+    pub eta2: f32,
+}
+
+impl NoSlip {
+    /// The viscous acceleration of fluid particle i (velocity `vi`, 1/ρ_i = `inv_rho`) from
+    /// boundary particle b at separation d = x_i − x_b (r² = `r2`, the kernel's gradient
+    /// factor `factor`): no slip on the wall surface, the wall's velocity extrapolated to
+    /// v_ib = β (v_i − v_b) with β = 1 + depth/(distance in front of the wall) ≤ 1.5.
+    #[inline(always)]
+    pub(crate) fn wall<V: Vector>(&self, d: V, r2: f32, factor: f32, b: WallPoint<V>, vi: V, inv_rho: f32) -> V {
+        let in_front = (d.dot(b.normal) - b.depth).max(self.near_wall);
+        let beta = (1.0 + b.depth / in_front).min(1.5);
+        let relative = vi - b.velocity;
+        relative * (beta * 2.0 * self.mu * b.psi * inv_rho * inv_rho * factor * r2 / (r2 + self.eta2))
     }
 }
