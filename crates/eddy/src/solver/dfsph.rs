@@ -374,6 +374,8 @@ pub struct Dfsph<V: Vector> {
     viscous: Vec<Viscous<V>>,
     /// The change the pressure makes to each particle's source (scratch of `solve`).
     change: Vec<f32>,
+    /// Each particle's error in an iteration (scratch of `solve`).
+    errors: Vec<f32>,
     /// Σ_b g_ib per particle.
     wall: Vec<V>,
     /// The walls' hydrostatic push per particle ([`DfsphOptions::wall_hydrostatic`]).
@@ -427,6 +429,7 @@ impl<V: Vector> Dfsph<V> {
             spill_viscous: Vec::new(),
             viscous: Vec::new(),
             change: Vec::new(),
+            errors: Vec::new(),
             wall: Vec::new(),
             wall_push: Vec::new(),
             wall_flux: Vec::new(),
@@ -909,9 +912,17 @@ impl<V: Vector> Dfsph<V> {
 
     /// Jacobi iterations on π: each computes a(π), the change it makes to the source over the
     /// step, c_i = `scale`·(Σ_j (a_i − a_j)·g_ij + a_i·Σ_b g_ib) (`scale` = Δt for the
-    /// divergence solver, Δt² for the density solver), the dimensionless error
-    /// e_i = `error`(c_i, source_i) and π_i += α_i e_i ρ0/Δt², until the mean error is below
-    /// `tolerance` and the largest below `peak_tolerance`, after at least `min_iterations`.
+    /// divergence solver, Δt² for the density solver) and the dimensionless error
+    /// e_i = `error`(c_i, source_i); it stops when the mean error is below `tolerance` and the
+    /// largest below `peak_tolerance`, after at least `min_iterations`, and otherwise moves
+    /// π_i += α_i e_i ρ0/Δt². So the π it ends with is the one whose error was measured, and
+    /// `accel` holds its a(π) for [`Dfsph::apply`] (no pass to recompute it). Applying one
+    /// more, unmeasured update at the end, as this solver did before, pushed every compressed
+    /// particle a little further each step (the one-sided error only raises π): the 2D tank 80
+    /// particles deep then rocked at 3.6 cm/s rms, its mid-depth pressure's 0.1 s means
+    /// spreading by 3.3 %; without it 1.2 cm/s and 0.4 % (measured). With the continuity
+    /// density the final update stays (and a(π) is recomputed): without it the carried
+    /// density drifted and the square droplet blew apart within 8 s (measured, not understood).
     /// Returns (iterations, mean error).
     #[allow(clippy::too_many_arguments)]
     fn solve(
@@ -938,14 +949,15 @@ impl<V: Vector> Dfsph<V> {
             let (change, alpha, source) = (&self.change, &self.alpha, &self.source);
             // Chunks of CHUNK (a multiple of BLOCK) particles: a fixed summation order.
             self.partials.resize(n.div_ceil(CHUNK), (0.0, 0.0));
-            self.pi.par_chunks_mut(CHUNK).zip(self.partials.par_iter_mut()).enumerate().for_each(
-                |(chunk, (pis, partial))| {
+            self.errors.resize(n, 0.0);
+            self.errors.par_chunks_mut(CHUNK).zip(self.partials.par_iter_mut()).enumerate().for_each(
+                |(chunk, (errors, partial))| {
                     let mut sum = 0.0f64;
                     let mut peak = 0.0f32;
-                    for (k, pi) in pis.iter_mut().enumerate() {
+                    for (k, out) in errors.iter_mut().enumerate() {
                         let i = chunk * CHUNK + k;
                         let e = error(scale * change[i], source[i]);
-                        *pi += alpha[i] * e * gain;
+                        *out = e;
                         let e = e.abs();
                         sum += e as f64;
                         peak = peak.max(e);
@@ -959,19 +971,30 @@ impl<V: Vector> Dfsph<V> {
             // A mean error of 100 % is a diverging iteration (a converging one starts below a
             // few percent): stop while π is finite, so that the caller can say so (a diverging
             // 2D block overflowed to NaN within 300 iterations, measured).
-            if (mean <= tolerance && peak <= peak_tolerance && iterations >= min_iterations)
+            let stop = (mean <= tolerance && peak <= peak_tolerance && iterations >= min_iterations)
                 || iterations >= self.options.max_iterations
                 || mean >= DIVERGING
-                || mean.is_nan()
-            {
+                || mean.is_nan();
+            if stop && !self.options.continuity_density {
+                return (iterations, mean);
+            }
+            let errors = &self.errors;
+            self.pi
+                .par_iter_mut()
+                .zip(errors.par_iter())
+                .zip(alpha.par_iter())
+                .with_min_len(1024)
+                .for_each(|((pi, &e), &alpha)| *pi += alpha * e * gain);
+            if stop {
+                // The continuity density keeps the last update (see the doc above).
+                self.accelerations();
                 return (iterations, mean);
             }
         }
     }
 
-    /// v += Δt a(π).
+    /// v += Δt a(π), with the a(π) of the solve's last iteration.
     fn apply(&mut self, fluid: &mut Fluid<V>, dt: f32) {
-        self.accelerations();
         fluid.velocity.par_iter_mut().zip(&self.accel).for_each(|(v, &a)| *v += a * dt);
     }
 }
