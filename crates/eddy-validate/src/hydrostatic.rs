@@ -85,7 +85,6 @@ pub fn profile_over<V: Vector>(
     world.run_until(settle)?;
     let (mut sums, mut counts, mut weights) = (vec![0.0f64; layers], vec![0usize; layers], vec![0.0f64; layers]);
     // Time averages: each step weighted by its Δt (DFSPH's steps vary in length).
-    let (mut mid_sum, mut mid_count) = (0.0f64, 0.0f64);
     let (mut speed2, mut window) = (0.0f64, 0.0f64);
     let (mut transmitted, mut samples) = (0.0f64, 0usize);
     let mut steps = 0usize;
@@ -93,6 +92,10 @@ pub fn profile_over<V: Vector>(
     let mut blocks: Vec<(f64, f64)> = Vec::new();
     while world.time < settle + window_length {
         let dt = world.step()?.dt as f64;
+        let block = ((world.time - settle) / 0.1).floor().max(0.0) as usize;
+        if block >= blocks.len() {
+            blocks.resize(block + 1, (0.0, 0.0));
+        }
         if steps % 10 == 0 {
             transmitted += transmission(world, 0.5 * depth, area);
             samples += 1;
@@ -110,12 +113,6 @@ pub fn profile_over<V: Vector>(
                 weights[k as usize] += dt;
             }
             if (x.up() - 0.5 * depth).abs() < dx {
-                mid_sum += dt * p as f64;
-                mid_count += dt;
-                let block = (((world.time - settle) / 0.1).floor().max(0.0) as usize).min(blocks.len());
-                if block == blocks.len() {
-                    blocks.push((0.0, 0.0));
-                }
                 blocks[block].0 += dt * p as f64;
                 blocks[block].1 += dt;
             }
@@ -128,6 +125,7 @@ pub fn profile_over<V: Vector>(
         .filter(|&k| counts[k] > 0)
         .map(|k| (((k as f64 + 0.5) * dx as f64) / depth as f64, sums[k] / weights[k] / scale))
         .collect();
+    let (mid_sum, mid_count) = blocks.iter().fold((0.0, 0.0), |(s, w), b| (s + b.0, w + b.1));
     let mid_depth_error = (mid_sum / mid_count.max(1e-30)) / (0.5 * scale) - 1.0;
     // Whole blocks only (the last one may be a sliver).
     let block_errors: Vec<f64> =

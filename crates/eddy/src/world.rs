@@ -499,7 +499,7 @@ impl<V: Vector> World<V> {
         let densities = Instant::now();
         let divergence_time = densities - solve_start;
         if let Some(dfsph) = &mut self.dfsph {
-            // The same forces over the solver's pairs (each once).
+            // The same forces over the solver's pairs (each once), and the walls' push.
             let (fluid, boundary, lists, images) = (&mut self.fluid, &self.boundary, &self.neighborhoods, &self.images);
             dfsph.viscous_forces(&self.solver, fluid, boundary, lists, images, gravity, &mut self.xsph);
         } else {
@@ -511,10 +511,6 @@ impl<V: Vector> World<V> {
                 &mut self.xsph,
                 &self.images,
             );
-        }
-        if let Some(dfsph) = &self.dfsph {
-            // The walls' hydrostatic push belongs with gravity, before the density solve.
-            dfsph.add_wall_push(&mut self.fluid.acceleration);
         }
         if let Some(tension) = &mut self.surface_tension {
             let (h, rest) = (self.params.support_radius, self.params.rest_density);

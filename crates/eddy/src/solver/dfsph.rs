@@ -755,7 +755,8 @@ impl<V: Vector> Dfsph<V> {
     /// once, its terms added to both particles. Per pair, with V_j = m/ρ_j and r = |x_i − x_j|:
     /// the viscosity μ (V_j/ρ_i) L(r) (v_j − v_i) on i and its opposite on j (L the viscosity
     /// kernel's Laplacian, or Morris's −2 (x_ij·∇W)/(r² + η²)), and XSPH's V_j W (v_j − v_i)
-    /// on i, V_i W (v_i − v_j) on j; the walls' no-slip term (Morris only) per particle.
+    /// on i, V_i W (v_i − v_j) on j; the walls' no-slip term (Morris only) and their
+    /// hydrostatic push ([`DfsphOptions::wall_hydrostatic`]) per particle.
     /// The same sums as the two-sided lists' (a fluid pair farther than h adds nothing),
     /// in another order.
     #[allow(clippy::too_many_arguments)]
@@ -821,17 +822,18 @@ impl<V: Vector> Dfsph<V> {
                     let j = p.j as usize;
                     let d = difference::<V, PERIODIC>(images, xi, x[j]);
                     let r2 = d.length_squared();
+                    let r = r2.sqrt();
                     let dv = v[j] - vi;
                     let [_, _, _, volume_j] = factors[j];
                     // L(r); Morris: −2 F r²/(r² + η²) with g_ij = m F (x_i − x_j).
                     let weight = if MORRIS {
                         -2.0 * p.gradient::<V>().dot(d) * inv_m / (r2 + no_slip.eta2)
                     } else {
-                        laplacian.laplacian(r2.sqrt())
+                        laplacian.laplacian(r)
                     };
                     // μ V_j L/ρ_i = μ m L/(ρ_i ρ_j): the same for both particles.
                     let accel = dv * (mu * inv_rho_i * volume_j * weight);
-                    let w = if SMOOTH { kernel.value(r2.sqrt()) } else { 0.0 };
+                    let w = if SMOOTH { kernel.value(r) } else { 0.0 };
                     sum += Viscous { accel, smooth: dv * (volume_j * w) };
                     deposit(out, spill, lo, j, Viscous { accel: -accel, smooth: dv * -(volume_i * w) });
                 }
@@ -842,7 +844,7 @@ impl<V: Vector> Dfsph<V> {
         let (bx, psi) = (&boundary.position, &boundary.psi);
         let (normal, depth, wall_velocity) = (&boundary.normal, &boundary.depth, &boundary.velocity);
         let tiny = 1e-9 * self.support_radius;
-        let viscous = &self.viscous;
+        let (viscous, push, hydrostatic) = (&self.viscous, &self.wall_push, self.options.wall_hydrostatic);
         fluid.acceleration.par_iter_mut().zip(xsph.par_iter_mut()).enumerate().with_min_len(256).for_each(
             |(i, (acc, smooth))| {
                 let mut wall = V::ZERO;
@@ -861,17 +863,13 @@ impl<V: Vector> Dfsph<V> {
                     }
                 }
                 *acc = viscous[i].accel + wall + gravity;
+                // The walls' hydrostatic push belongs with gravity, before the density solve.
+                if hydrostatic {
+                    *acc += push[i];
+                }
                 *smooth = viscous[i].smooth;
             },
         );
-    }
-
-    /// Adds the walls' hydrostatic push of this step ([`DfsphOptions::wall_hydrostatic`]) to
-    /// the non-pressure accelerations, so that it enters v* with gravity.
-    pub(crate) fn add_wall_push(&self, acceleration: &mut [V]) {
-        if self.options.wall_hydrostatic {
-            acceleration.par_iter_mut().zip(&self.wall_push).for_each(|(a, &push)| *a += push);
-        }
     }
 
     /// Dρ/Dt of the current velocities into `source`, the walls' term weighted by `walls`

@@ -479,7 +479,8 @@ impl Muller2003 {
         let mu = self.options.viscosity;
         let alpha_c0 = self.options.artificial_viscosity * self.sound_speed();
         let smoothing = 0.5 * self.support_radius;
-        let eta2 = 0.01 * smoothing * smoothing;
+        let no_slip = self.no_slip();
+        let eta2 = no_slip.eta2;
         let tiny = 1e-9 * self.support_radius;
         let visc = self.viscosity_kernel;
 
@@ -487,7 +488,6 @@ impl Muller2003 {
         let factors = &scratch.factors;
         let (bx, psi) = (&boundary.position, &boundary.psi);
         let (normal, depth, wall_velocity) = (&boundary.normal, &boundary.depth, &boundary.velocity);
-        let no_slip = self.no_slip();
         fluid.acceleration.par_iter_mut().zip(xsph.par_iter_mut()).enumerate().with_min_len(256).for_each(
             |(i, (acc, smooth))| {
                 let (xi, vi, rhoi, pi) = (x[i], v[i], rho[i], p[i]);
