@@ -780,7 +780,10 @@ mod tests {
     fn dfsph_pair_forces_match_the_two_sided_force_pass() {
         fn check<V: Vector>(mut scene: crate::Scene<V>, morris: bool) {
             use crate::solver::ViscosityModel;
-            scene.method = crate::Method::Dfsph(Default::default());
+            // Without the walls' hydrostatic push, which the viscous pass also adds (the
+            // Müller pass has none; the tank cases check the push).
+            let options = crate::solver::DfsphOptions { wall_hydrostatic: false, ..Default::default() };
+            scene.method = crate::Method::Dfsph(options);
             let mut world = scene.build().unwrap();
             world.solver.options.viscosity = 0.05;
             if morris {
