@@ -56,6 +56,26 @@ fn a_cube_rounds_to_a_sphere_with_csf() {
     assert!(end < 1.1, "the cube did not round: spread {end}");
 }
 
+/// The cube's interior keeps the rest density while it rounds: the divergence-free solver lets
+/// under-dense fluid compress back to ρ0. (Before, it held every expansion for good: the
+/// interior of this cube sat at 0.83 ρ0 at 0.3 s, and at 20³ a droplet came apart.)
+#[test]
+fn a_rounding_cube_keeps_its_interior_at_the_rest_density() {
+    let mut world = droplet::<Vec3>(12, SurfaceTensionModel::Csf, 1.0).build().unwrap();
+    let radius = (3.0 * 0.05f32.powi(3) / (4.0 * std::f32::consts::PI)).cbrt();
+    world.run_until(0.3).unwrap();
+    let x = &world.fluid.position;
+    let c = x.iter().fold(Vec3::ZERO, |a, &p| a + p) / x.len() as f32;
+    let (sum, count) = x
+        .iter()
+        .zip(&world.fluid.density)
+        .filter(|(p, _)| (**p - c).length() < 0.5 * radius)
+        .fold((0.0f32, 0usize), |(s, n), (_, &rho)| (s + rho, n + 1));
+    let interior = sum / count as f32;
+    println!("cube 12³ at 0.3 s: interior density {interior:.1} kg/m³ ({count} particles)");
+    assert!(count > 20 && interior > 970.0, "the interior expanded: {interior} kg/m³");
+}
+
 /// The square droplet's area after 1 s at 30 × 30 (outline: the hull grown by dx/2), with the
 /// kernel-sum density and with the continuity density.
 #[test]

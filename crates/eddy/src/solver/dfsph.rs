@@ -35,7 +35,10 @@
 //!    so that v + Δt a(π^v) has D̃ρ/Dt ≤ 0 everywhere, by Jacobi iteration
 //!    π^v_i += α_i max(D̃ρ*_i/Dt, 0)/Δt, until the mean of Δt·max(D̃ρ*/Dt, 0)/ρ0 is below
 //!    `max_divergence_error`; particles with few neighbours (fewer than 7 in 2D, 20 in 3D:
-//!    splashes) are left out, as in SPlisHSPlasH;
+//!    splashes) are left out, as in SPlisHSPlasH; an under-dense particle (ρ_i < ρ0) may
+//!    compress by up to (ρ0 − ρ_i)/Δt (its source is D̃ρ_i/Dt − (ρ0 − ρ_i)/Δt), so that
+//!    fluid the one-sided solvers let expand can come back to ρ0 — leaving this out of the
+//!    paper's step held every expansion for good (a 3D droplet's interior at 0.83 ρ0, measured);
 //! 3. the non-pressure accelerations (gravity, viscosity, the walls' hydrostatic push), the
 //!    CFL-limited Δt, v* = v + Δt a;
 //! 4. the **constant-density solver**: ρ^adv_i = max(ρ_i + Δt D̃ρ_i/Dt(v*), ρ0) (a free surface
@@ -525,15 +528,23 @@ impl<V: Vector> Dfsph<V> {
             return (0, 0.0, true);
         }
         let rest = self.rest_density;
-        // Dρ/Dt of the current velocities, compression only, none for sparse particles.
+        // Dρ/Dt of the current velocities, compression only, none for sparse particles, less
+        // the compression an under-dense particle may take to reach ρ0 within the step.
         self.rate(fluid, WALL);
         let warm_start = self.options.warm_start;
         let two_sided = self.options.negative_pressure;
         let floor = if two_sided { f32::NEG_INFINITY } else { 0.0 };
         self.pi.resize(n, 0.0);
-        self.source.par_iter_mut().zip(&mut self.pi).zip(&self.sparse).zip(&self.warm).for_each(
-            |(((s, pi), &sparse), w)| {
+        self.source.par_iter_mut().zip(&mut self.pi).zip(&self.sparse).zip(&self.warm).zip(&fluid.density).for_each(
+            |((((s, pi), &sparse), w), &rho)| {
                 *s = if sparse { 0.0 } else { s.max(floor) };
+                if !two_sided && !sparse {
+                    // The one-sided density solver lets fluid expand; without this allowance the
+                    // divergence solver then held every expansion for good (it stops any
+                    // compression): a 3D droplet under surface tension went on expanding
+                    // inside (0.83 ρ0 at 12³) and at 20³ came apart (VALIDATION.md).
+                    *s -= (rest - rho).max(0.0) / dt;
+                }
                 *pi = if warm_start && (two_sided || *s > 0.0) { 0.5 * w[1] / dt } else { 0.0 };
             },
         );
