@@ -35,8 +35,9 @@
 //!    so that v + Δt a(π^v) has D̃ρ/Dt ≤ 0 everywhere, by Jacobi iteration
 //!    π^v_i += α_i max(D̃ρ*_i/Dt, 0)/Δt, until the mean of Δt·max(D̃ρ*/Dt, 0)/ρ0 is below
 //!    `max_divergence_error`; particles with few neighbours (fewer than 7 in 2D, 20 in 3D:
-//!    splashes) are left out, as in SPlisHSPlasH; an under-dense particle (ρ_i < ρ0) may
-//!    compress by up to (ρ0 − ρ_i)/Δt (its source is D̃ρ_i/Dt − (ρ0 − ρ_i)/Δt), so that
+//!    splashes) are left out, as in SPlisHSPlasH; an under-dense particle (ρ_i < ρ0) with a
+//!    full neighbourhood may compress by up to (ρ0 − ρ_i)/Δt (its source is
+//!    D̃ρ_i/Dt − (ρ0 − ρ_i)/Δt), so that
 //!    fluid the one-sided solvers let expand can come back to ρ0 — leaving this out of the
 //!    paper's step held every expansion for good (a 3D droplet's interior at 0.83 ρ0, measured);
 //! 3. the non-pressure accelerations (gravity, viscosity, the walls' hydrostatic push), the
@@ -95,7 +96,8 @@ pub struct DfsphOptions {
     /// burst — measured).
     pub max_peak_density_error: f32,
     /// Stop the divergence-free solver when the mean Δt·max(Dρ/Dt, 0)/ρ0 is below this
-    /// (default 0.1 %).
+    /// (default 0.1 %; for an under-dense particle the compression beyond what brings it
+    /// to ρ0 within the step).
     pub max_divergence_error: f32,
     /// The most iterations of either solver per step (default 300); a step that reaches it is
     /// reported as not converged. A Jacobi sweep carries the pressure about one support radius,
@@ -342,6 +344,9 @@ fn deposit<T: std::ops::AddAssign>(out: &mut [T], spill: &mut [T], lo: usize, j:
 /// Particles per chunk of the deterministic sums.
 pub(crate) const CHUNK: usize = 1024;
 
+/// The share of a lattice's neighbour count within h from which a neighbourhood is full.
+const FULL: f32 = 0.8;
+
 /// The boundary's weight in the pressure force: p_b = p_i, ρ_b = ρ_i.
 const WALL: f32 = 2.0;
 
@@ -353,6 +358,7 @@ pub struct Dfsph<V: Vector> {
     kernel: KernelChoice,
     dimension: usize,
     support_radius: f32,
+    spacing: f32,
     rest_density: f32,
     /// The fluid pairs i < j closer than the support radius with their g_ij, a vector per
     /// block of [`BLOCK`] particles (16 bytes a pair, read twice per iteration). The solvers'
@@ -389,6 +395,9 @@ pub struct Dfsph<V: Vector> {
     alpha: Vec<f32>,
     /// Fewer neighbours than the divergence solver needs.
     sparse: Vec<bool>,
+    /// A full neighbourhood (at least [`FULL`] of a lattice's count within h, walls included):
+    /// a density short of ρ0 there is an expansion, not a free surface's missing neighbours.
+    full: Vec<bool>,
     /// π of the solver at work.
     pi: Vec<f32>,
     /// Pressure accelerations a(π) (scratch).
@@ -420,6 +429,7 @@ impl<V: Vector> Dfsph<V> {
             kernel: params.kernel,
             dimension: params.dimension,
             support_radius: params.support_radius,
+            spacing: params.spacing,
             rest_density: params.rest_density,
             pairs: Vec::new(),
             spans: Vec::new(),
@@ -438,6 +448,7 @@ impl<V: Vector> Dfsph<V> {
             wall_flux: Vec::new(),
             alpha: Vec::new(),
             sparse: Vec::new(),
+            full: Vec::new(),
             pi: Vec::new(),
             accel: Vec::new(),
             source: Vec::new(),
@@ -535,19 +546,28 @@ impl<V: Vector> Dfsph<V> {
         let two_sided = self.options.negative_pressure;
         let floor = if two_sided { f32::NEG_INFINITY } else { 0.0 };
         self.pi.resize(n, 0.0);
-        self.source.par_iter_mut().zip(&mut self.pi).zip(&self.sparse).zip(&self.warm).zip(&fluid.density).for_each(
-            |((((s, pi), &sparse), w), &rho)| {
+        let full = &self.full;
+        self.source
+            .par_iter_mut()
+            .zip(&mut self.pi)
+            .zip(&self.sparse)
+            .zip(&self.warm)
+            .zip(&fluid.density)
+            .zip(full)
+            .for_each(|(((((s, pi), &sparse), w), &rho), &full)| {
                 *s = if sparse { 0.0 } else { s.max(floor) };
-                if !two_sided && !sparse {
+                if !two_sided && full {
                     // The one-sided density solver lets fluid expand; without this allowance the
                     // divergence solver then held every expansion for good (it stops any
                     // compression): a 3D droplet under surface tension went on expanding
-                    // inside (0.83 ρ0 at 12³) and at 20³ came apart (VALIDATION.md).
+                    // inside (0.83 ρ0 at 12³) and at 20³ came apart (VALIDATION.md). Only
+                    // with a full neighbourhood: at a free surface the short density is the
+                    // missing neighbours', and the allowance let a block drawn onto a wall
+                    // by adhesion run into it (measured).
                     *s -= (rest - rho).max(0.0) / dt;
                 }
                 *pi = if warm_start && (two_sided || *s > 0.0) { 0.5 * w[1] / dt } else { 0.0 };
-            },
-        );
+            });
         let tolerance = self.options.max_divergence_error;
         let (iterations, error) = self.solve(
             fluid,
@@ -656,6 +676,14 @@ impl<V: Vector> Dfsph<V> {
         let rest = self.rest_density;
         self.alpha.resize(n, 0.0);
         self.sparse.resize(n, false);
+        self.full.resize(n, false);
+        let ratio = self.support_radius / self.spacing;
+        let lattice = if self.dimension == 2 {
+            std::f32::consts::PI * ratio * ratio
+        } else {
+            4.0 / 3.0 * std::f32::consts::PI * ratio.powi(3)
+        };
+        let full_count = FULL * lattice;
         // The pairs i < j with their i-side sums, and the walls' terms.
         self.pairs
             .par_iter_mut()
@@ -743,15 +771,17 @@ impl<V: Vector> Dfsph<V> {
         self.alpha
             .par_iter_mut()
             .zip(self.sparse.par_iter_mut())
+            .zip(self.full.par_iter_mut())
             .zip(self.wall_push.par_iter_mut())
             .zip(self.moments.par_iter())
             .zip(wall.par_iter())
             .with_min_len(1024)
-            .for_each(|((((alpha, sparse), push), sums), &wall)| {
+            .for_each(|(((((alpha, sparse), full), push), sums), &wall)| {
                 let total = sums.sum + wall * WALL;
                 let denominator = total.dot(total) + sums.squares;
                 *alpha = if denominator > 1e-30 { 1.0 / denominator } else { 0.0 };
                 *sparse = (sums.count as usize) < needed;
+                *full = sums.count as f32 >= full_count;
                 // A sparse particle is not part of a column.
                 if *sparse {
                     *push = V::ZERO;
