@@ -358,7 +358,9 @@ pub struct Dfsph<V: Vector> {
     kernel: KernelChoice,
     dimension: usize,
     support_radius: f32,
-    spacing: f32,
+    /// The neighbours within h (walls included) of a full neighbourhood: [`FULL`] of a
+    /// lattice's count.
+    full_count: f32,
     rest_density: f32,
     /// The fluid pairs i < j closer than the support radius with their g_ij, a vector per
     /// block of [`BLOCK`] particles (16 bytes a pair, read twice per iteration). The solvers'
@@ -429,7 +431,15 @@ impl<V: Vector> Dfsph<V> {
             kernel: params.kernel,
             dimension: params.dimension,
             support_radius: params.support_radius,
-            spacing: params.spacing,
+            full_count: {
+                let ratio = params.support_radius / params.spacing;
+                let lattice = if params.dimension == 2 {
+                    std::f32::consts::PI * ratio * ratio
+                } else {
+                    4.0 / 3.0 * std::f32::consts::PI * ratio.powi(3)
+                };
+                FULL * lattice
+            },
             rest_density: params.rest_density,
             pairs: Vec::new(),
             spans: Vec::new(),
@@ -677,13 +687,7 @@ impl<V: Vector> Dfsph<V> {
         self.alpha.resize(n, 0.0);
         self.sparse.resize(n, false);
         self.full.resize(n, false);
-        let ratio = self.support_radius / self.spacing;
-        let lattice = if self.dimension == 2 {
-            std::f32::consts::PI * ratio * ratio
-        } else {
-            4.0 / 3.0 * std::f32::consts::PI * ratio.powi(3)
-        };
-        let full_count = FULL * lattice;
+        let full_count = self.full_count;
         // The pairs i < j with their i-side sums, and the walls' terms.
         self.pairs
             .par_iter_mut()
