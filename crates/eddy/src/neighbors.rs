@@ -593,7 +593,6 @@ impl NeighborList {
     ) {
         let n = queries.len();
         let r2max = radius * radius;
-        let [xs, ys, zs] = &grid.coordinates;
         self.ranges.resize(n, [0, 0]);
         self.blocks.resize_with(n.div_ceil(BLOCK), Vec::new);
         // Each block of queries appends its hits to its own buffer and records each query's
@@ -607,45 +606,10 @@ impl NeighborList {
                 slots.clear();
                 for ((range, sum), &q) in ends.iter_mut().zip(block_sums.iter_mut()).zip(block) {
                     let first = slots.len() as u32;
-                    let (qx, qy, qz) = (q.get(0), q.get(1), if V::DIM == 3 { q.get(2) } else { 0.0 });
                     let mut total = 0.0f32;
-                    grid.for_each_run(q, |run, offset| {
-                        // Distances to the images x + offset: move the query instead.
-                        let qz = if V::DIM == 3 { qz - offset.get(2) } else { qz };
-                        let (qx, qy) = (qx - offset.get(0), qy - offset.get(1));
-                        let mut start = run.start;
-                        while start < run.end {
-                            // A whole chunk is read (the arrays are padded) and the lanes past
-                            // the run are masked off: fixed trip counts vectorise fully.
-                            let len = (run.end - start).min(CHUNK);
-                            let mut r2 = [0.0f32; CHUNK];
-                            let (cx, cy) = (&xs[start..start + CHUNK], &ys[start..start + CHUNK]);
-                            for t in 0..CHUNK {
-                                let (dx, dy) = (qx - cx[t], qy - cy[t]);
-                                r2[t] = dx * dx + dy * dy;
-                            }
-                            if V::DIM == 3 {
-                                let cz = &zs[start..start + CHUNK];
-                                for t in 0..CHUNK {
-                                    let dz = qz - cz[t];
-                                    r2[t] += dz * dz;
-                                }
-                            }
-                            // A bit mask of the hits (usually a few of the chunk), then one
-                            // append per hit.
-                            let mut mask = 0u32;
-                            for (t, &d) in r2.iter().enumerate() {
-                                mask |= u32::from(d < r2max) << t;
-                            }
-                            mask &= u32::MAX >> (u32::BITS as usize - len);
-                            while mask != 0 {
-                                let t = mask.trailing_zeros() as usize;
-                                slots.push((start + t) as u32);
-                                total += weight(start + t, r2[t]);
-                                mask &= mask - 1;
-                            }
-                            start += len;
-                        }
+                    grid.hits_chunked::<CHUNK>(q, r2max, None, |j, r2| {
+                        slots.push(j as u32);
+                        total += weight(j, r2);
                     });
                     *range = [first, slots.len() as u32];
                     *sum = total;
@@ -659,6 +623,118 @@ impl NeighborList {
                 }
             });
         self.pairs = self.blocks.iter().map(Vec::len).sum();
+    }
+}
+
+impl<V: Vector> Grid<V> {
+    /// Calls `f(j, r²)` for each point `j` bound to the grid with r² = |q − x_j|² < `r2max`
+    /// (nearest image across periodic faces), in the order of [`Grid::for_each_run`]: the
+    /// scan [`NeighborList::build`] does, for passes that use the pairs at once instead of
+    /// storing them. Candidates are tested in chunks of coordinates that the compiler
+    /// vectorises into a bit mask of hits.
+    #[inline(always)]
+    pub fn for_each_hit(&self, q: V, r2max: f32, f: impl FnMut(usize, f32)) {
+        if V::DIM == 2 {
+            self.hits_chunked::<12>(q, r2max, None, f)
+        } else {
+            self.hits_chunked::<24>(q, r2max, None, f)
+        }
+    }
+
+    /// Whether [`Grid::for_each_hit_ahead`] can be used: a linear cell order without
+    /// periodic axes, where the stencil's rows ahead of a cell hold only later slots.
+    pub fn scans_ahead(&self) -> bool {
+        self.order_kind == CellOrder::Linear && !self.periodicity.any()
+    }
+
+    /// [`Grid::for_each_hit`] for the point in slot `i` (at `q`), over the slots j > i only:
+    /// the stencil's rows ahead of i's row (farther along z, or along y in the same z) and
+    /// the part of i's own row's run after i. Each pair of points closer than √`r2max` is
+    /// found once, from its smaller slot, at half the candidates of the full scan. Only for
+    /// grids that [`Grid::scans_ahead`].
+    #[inline(always)]
+    pub fn for_each_hit_ahead(&self, i: usize, q: V, r2max: f32, f: impl FnMut(usize, f32)) {
+        debug_assert!(self.scans_ahead());
+        if V::DIM == 2 {
+            self.hits_chunked::<12>(q, r2max, Some(i), f)
+        } else {
+            self.hits_chunked::<24>(q, r2max, Some(i), f)
+        }
+    }
+
+    /// The runs of [`Grid::for_each_run`] that lie ahead of slot `i` (see
+    /// [`Grid::for_each_hit_ahead`]; linear order, no periodic axis).
+    #[inline(always)]
+    fn for_each_run_ahead(&self, i: usize, p: V, mut f: impl FnMut(Range<usize>)) {
+        let (c, _) = self.cell_of(p);
+        let (zs, nz) = self.rows_along(2, c[2]);
+        let (ys, ny) = self.rows_along(1, c[1]);
+        let (xs, _) = self.x_segments(c[0]);
+        let (x0, x1, _) = xs[0];
+        for &(z, _) in &zs[..nz] {
+            if z < c[2] {
+                continue;
+            }
+            for &(y, _) in &ys[..ny] {
+                if z == c[2] && y < c[1] {
+                    continue;
+                }
+                let mut start = self.cell_start[self.linear([x0, y, z])] as usize;
+                let end = self.cell_start[self.linear([x1, y, z]) + 1] as usize;
+                if z == c[2] && y == c[1] {
+                    start = start.max(i + 1);
+                }
+                if start < end {
+                    f(start..end);
+                }
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn hits_chunked<const CHUNK: usize>(&self, q: V, r2max: f32, ahead: Option<usize>, mut f: impl FnMut(usize, f32)) {
+        let [xs, ys, zs] = &self.coordinates;
+        let (qx, qy, qz) = (q.get(0), q.get(1), if V::DIM == 3 { q.get(2) } else { 0.0 });
+        let mut scan = |run: Range<usize>, offset: V| {
+            // Distances to the images x + offset: move the query instead.
+            let qz = if V::DIM == 3 { qz - offset.get(2) } else { qz };
+            let (qx, qy) = (qx - offset.get(0), qy - offset.get(1));
+            let mut start = run.start;
+            while start < run.end {
+                // A whole chunk is read (the arrays are padded) and the lanes past the run are
+                // masked off: fixed trip counts vectorise fully.
+                let len = (run.end - start).min(CHUNK);
+                let mut r2 = [0.0f32; CHUNK];
+                let (cx, cy) = (&xs[start..start + CHUNK], &ys[start..start + CHUNK]);
+                for t in 0..CHUNK {
+                    let (dx, dy) = (qx - cx[t], qy - cy[t]);
+                    r2[t] = dx * dx + dy * dy;
+                }
+                if V::DIM == 3 {
+                    let cz = &zs[start..start + CHUNK];
+                    for t in 0..CHUNK {
+                        let dz = qz - cz[t];
+                        r2[t] += dz * dz;
+                    }
+                }
+                // A bit mask of the hits (usually a few of the chunk), then one call per hit.
+                let mut mask = 0u32;
+                for (t, &d) in r2.iter().enumerate() {
+                    mask |= u32::from(d < r2max) << t;
+                }
+                mask &= u32::MAX >> (u32::BITS as usize - len);
+                while mask != 0 {
+                    let t = mask.trailing_zeros() as usize;
+                    f(start + t, r2[t]);
+                    mask &= mask - 1;
+                }
+                start += len;
+            }
+        };
+        match ahead {
+            Some(i) => self.for_each_run_ahead(i, q, |run| scan(run, V::ZERO)),
+            None => self.for_each_run(q, scan),
+        }
     }
 }
 
@@ -721,6 +797,16 @@ mod tests {
             total += expected.len();
         }
         assert_eq!(list.pair_count(), total);
+        if grid.scans_ahead() {
+            // The scan ahead finds exactly the list's neighbours in later slots, in its order.
+            let r2 = radius * radius;
+            for (k, &original) in order.iter().enumerate() {
+                let mut ahead = Vec::new();
+                grid.for_each_hit_ahead(k, points[original as usize], r2, |j, _| ahead.push(j as u32));
+                let later: Vec<u32> = list.of(k).iter().copied().filter(|&j| j as usize > k).collect();
+                assert_eq!(ahead, later, "neighbours ahead of slot {k}");
+            }
+        }
     }
 
     /// Points snapped to multiples of `radius / 4` lie exactly on cell faces and at radius.

@@ -29,7 +29,8 @@ pub const MAX_DISPLACEMENT: f32 = 0.5;
 pub struct PhaseTimes {
     /// Grid sort and reordering of the particle arrays.
     pub neighbor_search: Duration,
-    /// Density and pressure (with the neighbour lists).
+    /// Density and pressure (with the neighbour lists), and under DFSPH the pairs' gradients
+    /// and the solvers' factors ([`Dfsph::prepare`]).
     pub density: Duration,
     /// Forces and accelerations.
     pub forces: Duration,
@@ -475,20 +476,31 @@ impl<V: Vector> World<V> {
             boundary: &self.boundary_grid,
             radius: self.params.support_radius * (1.0 + self.skin),
         });
-        self.solver.density(&mut self.fluid, &self.boundary, &mut self.neighborhoods, search, &self.images);
+        let gravity = self.current_gravity();
+        let (fluid, boundary, lists, images) = (&mut self.fluid, &self.boundary, &mut self.neighborhoods, &self.images);
+        match &mut self.dfsph {
+            Some(dfsph)
+                if self.skin == 0.0
+                    && self.surface_tension.is_none()
+                    && self.solver.options.particle_shifting <= 0.0 =>
+            {
+                // Nothing needs the fluid's lists: the solvers' pairs and the fluid's kernel
+                // sums come from the grid's scan at once (the lists are rebuilt every step).
+                self.solver.sums(fluid, boundary, lists, search, images, false);
+                dfsph.prepare(fluid, boundary, lists, Some(&self.grid), images, gravity);
+                self.solver.finish_density(fluid, lists);
+            }
+            Some(dfsph) => {
+                self.solver.density(fluid, boundary, lists, search, images);
+                dfsph.prepare(fluid, boundary, lists, None, images, gravity);
+            }
+            None => self.solver.density(fluid, boundary, lists, search, images),
+        }
         let mut solver_report = None;
         let solve_start = Instant::now();
-        let gravity = self.current_gravity();
         if let Some(dfsph) = &mut self.dfsph {
             // The end of the last step: its velocities made divergence-free at these positions.
-            let (iterations, error, converged) = dfsph.divergence(
-                &mut self.fluid,
-                &self.boundary,
-                &self.neighborhoods,
-                &self.images,
-                gravity,
-                self.last_dt,
-            );
+            let (iterations, error, converged) = dfsph.divergence(&mut self.fluid, self.last_dt);
             solver_report = Some(SolverReport {
                 divergence_iterations: iterations,
                 divergence_error: error,
@@ -735,7 +747,11 @@ impl<V: Vector> World<V> {
             max_density_error: (max_rho - rest) / rest,
             mean_density_error: (sum_excess / n as f64 / rest as f64) as f32,
             wall_contacts: result.contacts,
-            fluid_pairs: self.neighborhoods.fluid.pair_count(),
+            fluid_pairs: match &self.dfsph {
+                // Without fluid lists: the solvers' pairs within h, both ways, and the self pairs.
+                Some(dfsph) if self.neighborhoods.fluid.is_empty() => 2 * dfsph.pair_count() + self.fluid.len(),
+                _ => self.neighborhoods.fluid.pair_count(),
+            },
             boundary_pairs: self.neighborhoods.boundary.pair_count(),
             outside_grid: self.grid.outside(),
             rebuilt: false,
@@ -811,7 +827,8 @@ mod tests {
             let dfsph = world.dfsph.as_mut().unwrap();
             let (fluid, boundary, lists, images) =
                 (&mut world.fluid, &world.boundary, &world.neighborhoods, &world.images);
-            dfsph.divergence(fluid, boundary, lists, images, gravity, world.last_dt);
+            dfsph.prepare(fluid, boundary, lists, None, images, gravity);
+            dfsph.divergence(fluid, world.last_dt);
             world.solver.forces(fluid, boundary, lists, gravity, &mut world.xsph, images);
             let (two_sided, smooth) = (fluid.acceleration.clone(), world.xsph.clone());
             fluid.acceleration.fill(V::ZERO);
@@ -819,9 +836,11 @@ mod tests {
             let scale = two_sided.iter().map(|a| (*a - gravity).length()).fold(0.0f32, f32::max);
             let smooth_scale = smooth.iter().map(|a| a.length()).fold(0.0f32, f32::max);
             assert!(scale > 1e-3 && smooth_scale > 1e-4, "{scale} {smooth_scale}");
+            // Up to the rounding of the sums and of gravity's share.
+            let rounding = 4.0 * f32::EPSILON * gravity.length();
             for (i, (a, b)) in two_sided.iter().zip(&fluid.acceleration).enumerate() {
                 assert!(
-                    (*a - *b).length() <= 1e-4 * scale,
+                    (*a - *b).length() <= 1e-4 * scale + rounding,
                     "{}D morris {morris}, particle {i}: {a:?} against {b:?}",
                     V::DIM
                 );
@@ -838,6 +857,57 @@ mod tests {
             check(crate::Scene::<glam::Vec2>::dam_break(1500), morris);
             check(crate::Scene::<glam::Vec3A>::dam_break(3000), morris);
         }
+    }
+
+    #[test]
+    fn dfsph_pairs_from_the_grid_match_the_pairs_from_the_lists() {
+        // Without a skin, DFSPH takes its pairs and the fluid's kernel sums from the grid's
+        // scan ahead (each pair once, from its smaller slot) instead of the fluid lists: the
+        // same pairs in the same order, and the same densities and factors up to rounding.
+        fn check<V: Vector>(mut scene: crate::Scene<V>) {
+            scene.method = crate::Method::Dfsph(crate::solver::DfsphOptions::default());
+            scene.neighbor_skin = 0.0;
+            let mut world = scene.build().unwrap();
+            for _ in 0..30 {
+                world.step().unwrap();
+            }
+            assert!(world.neighborhoods.fluid.is_empty(), "the fast path builds no fluid lists");
+            world.sort_fluid();
+            let search = || NeighborSearch {
+                fluid: &world.grid,
+                boundary: &world.boundary_grid,
+                radius: world.params.support_radius,
+            };
+            let gravity = world.current_gravity();
+            let mut lists = Neighborhoods::default();
+            let mut fluid = world.fluid.clone();
+            world.solver.density(&mut fluid, &world.boundary, &mut lists, Some(search()), &world.images);
+            let mut dfsph = world.dfsph.clone().unwrap();
+            dfsph.prepare(&mut fluid, &world.boundary, &lists, None, &world.images, gravity);
+            let (expected, alpha) = dfsph.pairs_and_alpha();
+            let mut direct = world.fluid.clone();
+            world.solver.sums(&mut direct, &world.boundary, &mut lists, Some(search()), &world.images, false);
+            dfsph.prepare(&mut direct, &world.boundary, &lists, Some(&world.grid), &world.images, gravity);
+            world.solver.finish_density(&mut direct, &mut lists);
+            let (pairs, direct_alpha) = dfsph.pairs_and_alpha();
+            assert!(expected.len() > 3 * world.fluid.len(), "{} pairs", expected.len());
+            assert_eq!(pairs.len(), expected.len());
+            let close = |a: f32, b: f32, scale: f32| (a - b).abs() <= 1e-5 * scale;
+            let g_scale = expected.iter().flat_map(|p| p.2).fold(0.0f32, |m, g| m.max(g.abs()));
+            for (p, q) in pairs.iter().zip(&expected) {
+                assert_eq!((p.0, p.1), (q.0, q.1), "{}D: the pairs' order", V::DIM);
+                assert!((0..3).all(|a| close(p.2[a], q.2[a], g_scale)), "{}D pair {p:?} against {q:?}", V::DIM);
+            }
+            let rest = world.params.rest_density;
+            for (i, (a, b)) in direct.density.iter().zip(&fluid.density).enumerate() {
+                assert!(close(*a, *b, rest), "{}D particle {i}: density {a} against {b}", V::DIM);
+            }
+            for (i, (a, b)) in direct_alpha.iter().zip(&alpha).enumerate() {
+                assert!(close(*a, *b, b.abs()), "{}D particle {i}: α {a} against {b}", V::DIM);
+            }
+        }
+        check(crate::Scene::<glam::Vec2>::dam_break(1500));
+        check(crate::Scene::<glam::Vec3A>::dam_break(4000));
     }
 
     #[test]

@@ -79,7 +79,7 @@ use rayon::prelude::*;
 use crate::boundary::BoundaryParticles;
 use crate::fluid::Fluid;
 use crate::kernel::{KernelChoice, KernelPair};
-use crate::neighbors::{Periodicity, BLOCK};
+use crate::neighbors::{Grid, Periodicity, BLOCK};
 use crate::params::Parameters;
 use crate::solver::muller2003::{Muller2003, Neighborhoods, ViscosityModel, WallPoint};
 use crate::vector::Vector;
@@ -202,12 +202,14 @@ impl Pair {
 }
 
 /// The sums over a particle's fluid pairs that α and the sparse test need: Σ_j g_ij,
-/// Σ_j |g_ij|² and the neighbours within h (itself and the walls' included).
+/// Σ_j |g_ij|² and the neighbours within h (itself and the walls' included); and, when the
+/// pairs come from the grid's scan ahead, the kernel sum Σ_j W_ij (itself included).
 #[derive(Debug, Clone, Copy, Default)]
 struct Moments<V: Vector> {
     sum: V,
     squares: f32,
     count: u32,
+    density: f32,
 }
 
 impl<V: Vector> std::ops::AddAssign for Moments<V> {
@@ -215,6 +217,7 @@ impl<V: Vector> std::ops::AddAssign for Moments<V> {
         self.sum += other.sum;
         self.squares += other.squares;
         self.count += other.count;
+        self.density += other.density;
     }
 }
 
@@ -370,6 +373,9 @@ pub struct Dfsph<V: Vector> {
     pairs: Vec<Vec<Pair>>,
     /// Where particle i's pairs lie in its block.
     spans: Vec<[u32; 2]>,
+    /// W_ij of each pair, laid out as `pairs`, while the j-side sums of a scan ahead are
+    /// taken (scratch of `prepare`).
+    weights: Vec<Vec<f32>>,
     /// The chunks of the pair passes.
     layout: Layout,
     /// Per block: the largest j of its pairs and the largest j − i (scratch of `prepare`).
@@ -443,6 +449,7 @@ impl<V: Vector> Dfsph<V> {
             rest_density: params.rest_density,
             pairs: Vec::new(),
             spans: Vec::new(),
+            weights: Vec::new(),
             layout: Layout::default(),
             block_reach: Vec::new(),
             moments: Vec::new(),
@@ -507,25 +514,53 @@ impl<V: Vector> Dfsph<V> {
         }
     }
 
-    /// After the density pass: the pair gradients and factors of this step, then the
-    /// divergence-free solver on the current velocities with the last step's Δt (`dt`; 0 on
-    /// the first step, which skips it). Returns (iterations, error, converged).
-    pub fn divergence(
+    /// The pair gradients, Σ_b g_ib, Σ_b v_b·g_ib, α_i and the sparse and full flags of this
+    /// step, from the boundary lists and either the fluid lists (`grid` = `None`) or, with the
+    /// fluid's `grid` (the fluid sorted by it and bound to it this step), straight from the
+    /// grid's candidate scan: then the pairs within h are found, used and kept in one pass,
+    /// and the same pass sets `fluid.density` to the fluid's kernel sums Σ_j W_ij for
+    /// [`Muller2003::finish_density`] (no fluid lists are built: the solvers need only their
+    /// pairs). Before [`Dfsph::divergence`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn prepare(
         &mut self,
         fluid: &mut Fluid<V>,
         boundary: &BoundaryParticles<V>,
         lists: &Neighborhoods,
+        grid: Option<&Grid<V>>,
         images: &Periodicity<V>,
         gravity: V,
-        dt: f32,
-    ) -> (u32, f32, bool) {
+    ) {
         crate::with_kernel_pair!(self.kernel, self.support_radius, self.dimension, |k| {
             if images.any() {
-                self.prepare::<_, true>(&k, fluid, boundary, lists, images, gravity);
+                self.prepare_with::<_, true>(&k, fluid, boundary, lists, grid, images, gravity);
             } else {
-                self.prepare::<_, false>(&k, fluid, boundary, lists, images, gravity);
+                self.prepare_with::<_, false>(&k, fluid, boundary, lists, grid, images, gravity);
             }
         });
+    }
+
+    /// The number of fluid pairs i < j closer than h of this step.
+    pub fn pair_count(&self) -> usize {
+        self.pairs.iter().map(Vec::len).sum()
+    }
+
+    /// This step's pairs (i, j, g_ij) in order, and α.
+    #[cfg(test)]
+    pub(crate) fn pairs_and_alpha(&self) -> (Vec<(usize, u32, [f32; 3])>, Vec<f32>) {
+        let mut out = Vec::new();
+        for (i, &[start, end]) in self.spans.iter().enumerate() {
+            for p in &self.pairs[i / BLOCK][start as usize..end as usize] {
+                out.push((i, p.j, p.g));
+            }
+        }
+        (out, self.alpha.clone())
+    }
+
+    /// After [`Dfsph::prepare`] and the densities: the divergence-free solver on the current
+    /// velocities with the last step's Δt (`dt`; 0 on the first step, which skips it).
+    /// Returns (iterations, error, converged).
+    pub fn divergence(&mut self, fluid: &mut Fluid<V>, dt: f32) -> (u32, f32, bool) {
         let n = fluid.len();
         if self.warm.len() != n {
             self.warm.clear();
@@ -654,25 +689,33 @@ impl<V: Vector> Dfsph<V> {
         (iterations, error, error <= tolerance)
     }
 
-    /// The pair gradients, Σ_b g_ib, Σ_b v_b·g_ib, α_i and the sparse flags of this step.
-    fn prepare<K: KernelPair, const PERIODIC: bool>(
+    #[allow(clippy::too_many_arguments)]
+    fn prepare_with<K: KernelPair, const PERIODIC: bool>(
         &mut self,
         kernel: &K,
-        fluid: &Fluid<V>,
+        fluid: &mut Fluid<V>,
         boundary: &BoundaryParticles<V>,
         lists: &Neighborhoods,
+        grid: Option<&Grid<V>>,
         images: &Periodicity<V>,
         gravity: V,
     ) {
         let n = fluid.len();
         let (x, m) = (&fluid.position, fluid.mass);
+        fluid.density.resize(n, 0.0);
+        let density = &mut fluid.density;
         let (bx, psi, bv) = (&boundary.position, &boundary.psi, &boundary.velocity);
         let h2 = self.support_radius * self.support_radius;
         let tiny = 1e-9 * self.support_radius;
         let needed = if self.dimension == 2 { 7 } else { 20 };
-        let blocks = lists.fluid.block_count();
+        let blocks = n.div_ceil(BLOCK);
         self.pairs.resize_with(blocks, Vec::new);
         self.pairs.truncate(blocks);
+        // The grid's scan ahead finds each pair once, from i < j: half the candidates of a
+        // full scan; the j-side kernel sums then go with the pairs' other j-side terms.
+        let ahead = grid.is_some_and(|g| g.scans_ahead());
+        self.weights.resize_with(blocks, Vec::new);
+        self.weights.truncate(blocks);
         self.block_reach.resize(blocks, (0, 0));
         self.spans.resize(n, [0, 0]);
         self.moments.resize(n, Moments::default());
@@ -697,43 +740,89 @@ impl<V: Vector> Dfsph<V> {
             .zip(self.wall.par_chunks_mut(BLOCK))
             .zip(self.wall_push.par_chunks_mut(BLOCK))
             .zip(self.wall_flux.par_chunks_mut(BLOCK))
+            .zip(density.par_chunks_mut(BLOCK))
+            .zip(self.weights.par_iter_mut())
             .enumerate()
-            .for_each(|(block, ((((((pairs, reach), spans), moments), wall), push), flux))| {
+            .for_each(|(block, ((((((((pairs, reach), spans), moments), wall), push), flux), density), weights))| {
+                // With lists, the list block bounds the pairs (about half of it lies within h
+                // ahead of i), and it changes only at rebuilds: with room for all of it and
+                // half again, as the lists keep (the untouched part is never paged in), steps
+                // between rebuilds do not allocate. From the grid, room for the last step's
+                // pairs and half again.
+                let candidates = if grid.is_some() { pairs.len() } else { lists.fluid.block(block).len() };
                 pairs.clear();
-                // The list block bounds the pairs (about half of it lies within h ahead of
-                // i), and it changes only at rebuilds: with room for all of it and half again,
-                // as the lists keep (the untouched part is never paged in), steps between
-                // rebuilds do not allocate.
-                let candidates = lists.fluid.block(block).len();
                 if pairs.capacity() < candidates {
                     pairs.reserve(candidates + candidates / 2);
+                }
+                weights.clear();
+                if ahead && weights.capacity() < candidates {
+                    weights.reserve(candidates + candidates / 2);
                 }
                 let (mut last, mut lag) = (0usize, 0usize);
                 for k in 0..wall.len() {
                     let i = block * BLOCK + k;
                     let xi = x[i];
                     // Itself is one of its neighbours within h.
-                    let mut sums = Moments { sum: V::ZERO, squares: 0.0, count: 1 };
+                    let mut sums = Moments { sum: V::ZERO, squares: 0.0, count: 1, density: 0.0 };
                     let start = pairs.len() as u32;
-                    for &j in lists.fluid.of(i) {
-                        if j as usize <= i {
-                            continue;
-                        }
-                        // The reach of the list, not of the pairs within h: the chunks (and
-                        // their buffers) then change only at rebuilds.
-                        last = last.max(j as usize);
-                        lag = lag.max(j as usize - i);
-                        let d = difference::<V, PERIODIC>(images, xi, x[j as usize]);
+                    let mut pair = |j: usize| {
+                        // The reach of the candidates (with lists, the list's, not the pairs'
+                        // within h: the chunks and their buffers then change only at rebuilds).
+                        last = last.max(j);
+                        lag = lag.max(j - i);
+                        let d = difference::<V, PERIODIC>(images, xi, x[j]);
                         if d.length_squared() >= h2 {
-                            continue;
+                            return;
                         }
                         let g = gradient(kernel, d, tiny) * m;
-                        sums += Moments { sum: g, squares: g.length_squared(), count: 1 };
+                        sums += Moments { sum: g, squares: g.length_squared(), count: 1, density: 0.0 };
                         let mut packed = [0.0f32; 3];
                         for (a, p) in packed.iter_mut().enumerate().take(V::DIM) {
                             *p = g.get(a);
                         }
-                        pairs.push(Pair { j, g: packed });
+                        pairs.push(Pair { j: j as u32, g: packed });
+                    };
+                    match grid {
+                        Some(grid) if ahead => {
+                            // One root per pair, for W and ∇W both.
+                            let mut total = kernel.value(0.0);
+                            grid.for_each_hit_ahead(i, xi, h2, |j, r2| {
+                                let r = r2.sqrt();
+                                let w = kernel.value(r);
+                                total += w;
+                                last = last.max(j);
+                                lag = lag.max(j - i);
+                                let d = xi - x[j];
+                                let g = d * (kernel.gradient_factor(r, 1.0 / r.max(tiny)) * m);
+                                sums += Moments { sum: g, squares: g.length_squared(), count: 1, density: 0.0 };
+                                let mut packed = [0.0f32; 3];
+                                for (a, p) in packed.iter_mut().enumerate().take(V::DIM) {
+                                    *p = g.get(a);
+                                }
+                                pairs.push(Pair { j: j as u32, g: packed });
+                                weights.push(w);
+                            });
+                            sums.density = total;
+                        }
+                        Some(grid) => {
+                            // Every hit within h for the density (itself included), the ones
+                            // ahead of i for the pairs.
+                            let mut total = 0.0f32;
+                            grid.for_each_hit(xi, h2, |j, r2| {
+                                total += kernel.density(r2);
+                                if j > i {
+                                    pair(j);
+                                }
+                            });
+                            density[k] = total;
+                        }
+                        None => {
+                            for &j in lists.fluid.of(i) {
+                                if j as usize > i {
+                                    pair(j as usize);
+                                }
+                            }
+                        }
                     }
                     spans[k] = [start, pairs.len() as u32];
                     let mut wall_sum = V::ZERO;
@@ -760,17 +849,31 @@ impl<V: Vector> Dfsph<V> {
                 *reach = (last, lag);
             });
         self.layout.plan(n, &self.block_reach);
-        // The j-side sums: g_ji = −g_ij.
-        let (pairs, spans) = (&self.pairs, &self.spans);
+        // The j-side sums: g_ji = −g_ij, W_ji = W_ij.
+        let (pairs, spans, weights) = (&self.pairs, &self.spans, &self.weights);
         scatter(&mut self.moments, &mut self.spill_moments, &self.layout, |lo, out, spill| {
             for i in lo..lo + out.len() {
                 let [start, end] = spans[i];
-                for p in &pairs[i / BLOCK][start as usize..end as usize] {
+                let (start, end) = (start as usize, end as usize);
+                let pairs = &pairs[i / BLOCK][start..end];
+                let term = |p: &Pair, density: f32| {
                     let g = p.gradient::<V>();
-                    deposit(out, spill, lo, p.j as usize, Moments { sum: -g, squares: g.length_squared(), count: 1 });
+                    Moments { sum: -g, squares: g.length_squared(), count: 1, density }
+                };
+                if ahead {
+                    for (p, &w) in pairs.iter().zip(&weights[i / BLOCK][start..end]) {
+                        deposit(out, spill, lo, p.j as usize, term(p, w));
+                    }
+                } else {
+                    for p in pairs {
+                        deposit(out, spill, lo, p.j as usize, term(p, 0.0));
+                    }
                 }
             }
         });
+        if ahead {
+            fluid.density.par_iter_mut().zip(&self.moments).for_each(|(rho, sums)| *rho = sums.density);
+        }
         let wall = &self.wall;
         self.alpha
             .par_iter_mut()

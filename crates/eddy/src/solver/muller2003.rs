@@ -281,12 +281,32 @@ impl Muller2003 {
         search: Option<NeighborSearch<'_, V>>,
         images: &Periodicity<V>,
     ) {
+        self.sums(fluid, boundary, scratch, search, images, true);
+        self.finish_density(fluid, scratch);
+    }
+
+    /// The kernel sums of [`Muller2003::density`], Σ_j W_ij into `fluid.density` and
+    /// Σ_b ψ_b W_ib into the scratch, before [`Muller2003::finish_density`] turns them into
+    /// densities and pressures. Without `fluid_pairs` (and with `search`) only the boundary's
+    /// lists and sums: the fluid's sums are then the caller's (DFSPH's pass that takes its
+    /// pairs from the grid, [`crate::solver::Dfsph::prepare`]) and the fluid lists are left
+    /// empty.
+    pub fn sums<V: Vector>(
+        &self,
+        fluid: &mut Fluid<V>,
+        boundary: &BoundaryParticles<V>,
+        scratch: &mut Neighborhoods,
+        search: Option<NeighborSearch<'_, V>>,
+        images: &Periodicity<V>,
+        fluid_pairs: bool,
+    ) {
         crate::with_kernel_pair!(self.kernel, self.support_radius, self.dimension, |k| {
-            self.density_with(&k, fluid, boundary, scratch, search, images)
+            self.sums_with(&k, fluid, boundary, scratch, search, images, fluid_pairs)
         })
     }
 
-    fn density_with<V: Vector, K: KernelPair>(
+    #[allow(clippy::too_many_arguments)]
+    fn sums_with<V: Vector, K: KernelPair>(
         &self,
         kernel: &K,
         fluid: &mut Fluid<V>,
@@ -294,6 +314,7 @@ impl Muller2003 {
         scratch: &mut Neighborhoods,
         search: Option<NeighborSearch<'_, V>>,
         images: &Periodicity<V>,
+        fluid_pairs: bool,
     ) {
         let n = fluid.len();
         scratch.boundary_density.resize(n, 0.0);
@@ -302,7 +323,11 @@ impl Muller2003 {
             // The kernel is evaluated for the hits of the candidate scan only (the 3^D cells
             // hold ~6× more candidates than neighbours in 3D).
             let r = search.radius;
-            scratch.fluid.build(search.fluid, &fluid.position, r, &mut fluid.density, |_, r2| kernel.density(r2));
+            if fluid_pairs {
+                scratch.fluid.build(search.fluid, &fluid.position, r, &mut fluid.density, |_, r2| kernel.density(r2));
+            } else {
+                scratch.fluid = NeighborList::new();
+            }
             scratch.boundary.build(search.boundary, &fluid.position, r, &mut scratch.boundary_density, |b, r2| {
                 psi[b] * kernel.density(r2)
             });
@@ -314,6 +339,12 @@ impl Muller2003 {
                 list_sums::<V, K, false>(kernel, fluid, boundary, scratch, images);
             }
         }
+    }
+
+    /// Densities ρ_i = m Σ_j W_ij + Σ_b ψ_b W_ib from [`Muller2003::sums`], the equation of
+    /// state's pressures and the force pass's per-particle factors.
+    pub fn finish_density<V: Vector>(&self, fluid: &mut Fluid<V>, scratch: &mut Neighborhoods) {
+        let n = fluid.len();
         let mass = fluid.mass;
         let rest = self.rest_density;
         let eos = self.options.equation_of_state;
