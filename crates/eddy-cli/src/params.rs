@@ -281,7 +281,7 @@ fn rows<V: Vector>(loaded: &LoadedScene) -> anyhow::Result<Vec<Row>> {
             ));
         }
     }
-    rows.push(row("neighbor_skin", format!("{}", world.skin()), "Verlet skin of the neighbour lists, fraction of h (0: rebuilt every step; DFSPH then takes its pairs straight from the grid, faster)"));
+    rows.push(row("neighbor_skin", format!("{}", world.skin()), "Verlet skin of the neighbour lists, fraction of h (default 0.1; 0 under DFSPH, which then takes its pairs straight from the grid every step)"));
     // Stability limits.
     let cfl_number = match world.time_step {
         TimeStep::Adaptive { cfl, .. } => cfl,

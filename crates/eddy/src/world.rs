@@ -866,7 +866,7 @@ mod tests {
         // same pairs in the same order, and the same densities and factors up to rounding.
         fn check<V: Vector>(mut scene: crate::Scene<V>) {
             scene.method = crate::Method::Dfsph(crate::solver::DfsphOptions::default());
-            scene.neighbor_skin = 0.0;
+            scene.neighbor_skin = Some(0.0);
             let mut world = scene.build().unwrap();
             for _ in 0..30 {
                 world.step().unwrap();

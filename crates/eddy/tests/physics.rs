@@ -400,7 +400,7 @@ fn verlet_skin_lists_match_rebuilding_every_step() {
     // steps, where they stay far below what one missed neighbour would cause.
     let run = |skin: f32| {
         let mut scene = Scene::<Vec2>::dam_break(2000);
-        scene.neighbor_skin = skin;
+        scene.neighbor_skin = Some(skin);
         let mut world = scene.build().unwrap();
         let mut snapshots = Vec::new();
         for step in 1..=1000 {

@@ -1158,7 +1158,7 @@ impl SceneFile {
                     format!("{skin} is not allowed: a fraction of the support radius between 0 and 1"),
                 ));
             }
-            scene.neighbor_skin = skin;
+            scene.neighbor_skin = Some(skin);
         }
         let output = &self.output;
         let interval = self.frame_interval();

@@ -104,8 +104,11 @@ pub struct Scene<V: Vector> {
     /// Seconds over which gravity is ramped up (0 = at once); see [`World::gravity_ramp`].
     pub gravity_ramp: f64,
     /// Verlet skin of the neighbour lists (fraction of the support radius); see
-    /// [`World::with_skin`].
-    pub neighbor_skin: f32,
+    /// [`World::with_skin`]. `None`: the method's default, [`crate::world::DEFAULT_SKIN`] for
+    /// the Müller solver and 0 for DFSPH, whose long steps outrun a skin (the 3D dam break
+    /// rebuilt its lists in 51 of its 67 steps with 0.1·h) and which without one takes its
+    /// pairs straight from the grid ([`crate::solver::Dfsph::prepare`]; 11 % faster there).
+    pub neighbor_skin: Option<f32>,
     /// Periodic axes (x, y, z): no walls on those faces, and what leaves through one face comes
     /// back through the other ([`World::with_periodic`]). The domain's length along a periodic
     /// axis must be a whole number of spacings.
@@ -140,7 +143,7 @@ impl<V: Vector> Scene<V> {
             time_step: None,
             restitution: 0.0,
             gravity_ramp: 0.0,
-            neighbor_skin: crate::world::DEFAULT_SKIN,
+            neighbor_skin: None,
             periodic: [false; 3],
             moving_walls: Vec::new(),
         }
@@ -390,8 +393,12 @@ impl<V: Vector> Scene<V> {
         if self.periodic.iter().take(V::DIM).any(|&p| p) {
             world = world.with_periodic(self.periodic, self.domain_lo, self.domain_hi)?;
         }
-        if self.neighbor_skin != world.skin() {
-            world = world.with_skin(self.neighbor_skin)?;
+        let skin = self.neighbor_skin.unwrap_or(match self.method {
+            Method::Dfsph(_) => 0.0,
+            _ => crate::world::DEFAULT_SKIN,
+        });
+        if skin != world.skin() {
+            world = world.with_skin(skin)?;
         }
         Ok(world)
     }
