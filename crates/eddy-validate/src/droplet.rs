@@ -19,7 +19,7 @@
 //! Laplace jump (2.6 Pa) is far below a weakly compressible solver's pressure noise, and with
 //! no gravity its sound speed rule has no height to scale with.
 
-use eddy::glam::Vec2;
+use eddy::glam::{Vec2, Vec3A};
 use eddy::io::particles::ParticleFrame;
 use eddy::measure::outline_2d;
 use eddy::solver::{DfsphOptions, Muller2003Options, SurfaceTensionModel, SurfaceTensionOptions};
@@ -219,5 +219,184 @@ pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
         ],
         passed: jump <= JUMP_TOLERANCE && spread <= SPREAD_TOLERANCE && area.abs() <= AREA_TOLERANCE,
         files: vec![history, shape, frame],
+    })
+}
+
+/// The cube droplet's shape tolerance: the extent spread over 26 directions, averaged over the
+/// last 40 % of the run, below 10 % (15 % for the quick run). Not the square's 5 %: the 3D
+/// shape still swings (VALIDATION.md).
+pub const CUBE_SPREAD_TOLERANCE: f64 = 0.10;
+/// The quick run's.
+pub const CUBE_SPREAD_TOLERANCE_QUICK: f64 = 0.15;
+
+/// One run of the cube droplet.
+pub struct CubeRun {
+    /// (t, extent spread − 1) and (t, the interior pressure over 2σ/R0 − 1, averaged since the
+    /// last sample).
+    pub history: [Vec<(f64, f64)>; 2],
+    /// The interior pressure over 2σ/R0, Δt-weighted over the last 40 % of the run.
+    pub jump: f64,
+    /// The interior pressure (Pa) and 2σ/R0 (Pa).
+    pub pressure: (f64, f64),
+    /// The extent spread − 1, averaged over the samples of the last 40 %, and the last one.
+    pub spread: (f64, f64),
+    /// The interior's mean density over the same window (kg/m³).
+    pub density: f64,
+    /// Fluid particles and steps.
+    pub particles: usize,
+    /// Steps taken.
+    pub steps: u64,
+}
+
+/// The 3D scene: a cube of `cells`³ particles, side [`SIDE`], in a box three times as wide;
+/// the square's settings otherwise, but with the kernel-sum density (with the continuity
+/// density the interior pressure reads 18 % short of 2σ/R0, measured).
+pub fn cube_scene(cells: usize, viscosity: f32) -> Result<Scene<Vec3A>, ValidateError> {
+    let dx = SIDE / cells as f32;
+    let mut scene =
+        Scene::<Vec3A>::new(Vec3A::splat(-SIDE), Vec3A::splat(2.0 * SIDE), dx, (Vec3A::ZERO, Vec3A::splat(SIDE)));
+    scene.gravity = Vec3A::ZERO;
+    scene.support_ratio = 3.0;
+    scene.method = Method::Dfsph(DfsphOptions::default());
+    scene.surface_tension =
+        Some(SurfaceTensionOptions { sigma: SIGMA, model: SurfaceTensionModel::Csf, adhesion: 0.0 });
+    let mut options = Muller2003Options::stable(&scene.parameters()?);
+    options.viscosity = viscosity;
+    options.xsph = 0.0;
+    scene.solver = SolverChoice::Custom(options);
+    Ok(scene)
+}
+
+/// The largest over the smallest extent of `x` from its centroid along the 26 lattice
+/// directions, each extent grown by half a spacing.
+fn extent_spread(x: &[Vec3A], dx: f32) -> f64 {
+    let c = x.iter().fold(Vec3A::ZERO, |a, &p| a + p) / x.len().max(1) as f32;
+    let (mut lo, mut hi) = (f32::INFINITY, 0.0f32);
+    for a in -1i32..=1 {
+        for b in -1i32..=1 {
+            for d in -1i32..=1 {
+                if (a, b, d) == (0, 0, 0) {
+                    continue;
+                }
+                let u = Vec3A::new(a as f32, b as f32, d as f32).normalize();
+                let reach = x.iter().map(|p| (*p - c).dot(u)).fold(f32::NEG_INFINITY, f32::max) + 0.5 * dx;
+                lo = lo.min(reach);
+                hi = hi.max(reach);
+            }
+        }
+    }
+    (hi / lo) as f64
+}
+
+/// Runs the cube droplet with `cells`³ particles to `end` seconds.
+pub fn simulate_cube(cells: usize, viscosity: f32, end: f64) -> Result<CubeRun, ValidateError> {
+    let mut world = cube_scene(cells, viscosity)?.build()?;
+    let dx = world.params.spacing;
+    let radius0 = (3.0 * (SIDE as f64).powi(3) / (4.0 * std::f64::consts::PI)).cbrt();
+    let laplace = 2.0 * SIGMA as f64 / radius0;
+    let (mut spreads, mut pressures) = (Vec::new(), Vec::new());
+    let (mut pressure, mut density, mut weight) = (0.0f64, 0.0f64, 0.0f64);
+    let (mut block, mut block_weight) = (0.0f64, 0.0f64);
+    let (mut late_spread, mut late_samples, mut last_spread) = (0.0f64, 0usize, 0.0f64);
+    let mut next_sample = 0.0;
+    while world.time < end {
+        let report = world.step()?;
+        let dt = report.dt as f64;
+        let x = &world.fluid.position;
+        let c = x.iter().fold(Vec3A::ZERO, |a, &p| a + p) / x.len() as f32;
+        let (mut sum, mut rho, mut count) = (0.0f64, 0.0f64, 0usize);
+        for ((p, &pr), &r) in x.iter().zip(&world.fluid.pressure).zip(&world.fluid.density) {
+            if ((*p - c).length() as f64) < 0.5 * radius0 {
+                sum += pr as f64;
+                rho += r as f64;
+                count += 1;
+            }
+        }
+        let late = world.time > 0.6 * end;
+        if count > 0 {
+            block += dt * sum / count as f64;
+            block_weight += dt;
+            if late {
+                pressure += dt * sum / count as f64;
+                density += dt * rho / count as f64;
+                weight += dt;
+            }
+        }
+        if world.time >= next_sample {
+            last_spread = extent_spread(x, dx) - 1.0;
+            spreads.push((world.time, last_spread));
+            if block_weight > 0.0 {
+                pressures.push((world.time, block / block_weight / laplace - 1.0));
+            }
+            (block, block_weight) = (0.0, 0.0);
+            if late {
+                late_spread += last_spread;
+                late_samples += 1;
+            }
+            next_sample += end / 60.0;
+        }
+    }
+    let inside = pressure / weight.max(f64::MIN_POSITIVE);
+    Ok(CubeRun {
+        history: [spreads, pressures],
+        jump: inside / laplace,
+        pressure: (inside, laplace),
+        spread: (late_spread / late_samples.max(1) as f64, last_spread),
+        density: density / weight.max(f64::MIN_POSITIVE),
+        particles: world.fluid.len(),
+        steps: world.step,
+    })
+}
+
+/// Runs the 3D case (DFSPH with CSF surface tension): the cube droplet's interior pressure
+/// against 2σ/R0 (R0 the radius of the cube's volume) within 10 %, and its extent spread.
+pub fn run_cube(settings: &Settings) -> Result<Outcome, ValidateError> {
+    let (cells, spread_tolerance) =
+        if settings.quick { (16, CUBE_SPREAD_TOLERANCE_QUICK) } else { (20, CUBE_SPREAD_TOLERANCE) };
+    let end = 3.0;
+    let result = simulate_cube(cells, 1.0, end)?;
+    let jump = (result.jump - 1.0).abs();
+    let history = output(settings, "cube-droplet.png")?;
+    Plot {
+        title: format!("Cube droplet, σ = {SIGMA} N/m, {cells}³ particles (DFSPH, CSF)"),
+        x_label: "t (s)".into(),
+        y_label: "relative deviation".into(),
+        series: vec![
+            Series::new("extent spread − 1", result.history[0].clone(), Style::Line),
+            Series::new("interior pressure / (2σ/R0) − 1", result.history[1].clone(), Style::Line),
+        ],
+        log_log: false,
+    }
+    .write_png(&history)?;
+    let pct = |x: f64| format!("{:.2} %", x * 100.0);
+    Ok(Outcome {
+        case: "cube-droplet",
+        solver: "dfsph",
+        measure_name: "pressure jump error".into(),
+        measure: jump,
+        tolerance: JUMP_TOLERANCE,
+        figures: vec![
+            Figure { name: "particles".into(), value: result.particles.to_string() },
+            Figure {
+                name: "interior pressure".into(),
+                value: format!(
+                    "{:.3} Pa (2σ/R0 = {:.3} Pa, the last 40 % of {end} s)",
+                    result.pressure.0, result.pressure.1
+                ),
+            },
+            Figure {
+                name: "extent spread".into(),
+                value: format!(
+                    "{} averaged, {} last (tolerance {})",
+                    pct(result.spread.0),
+                    pct(result.spread.1),
+                    pct(spread_tolerance)
+                ),
+            },
+            Figure { name: "interior density".into(), value: format!("{:.1} kg/m³", result.density) },
+            Figure { name: "steps".into(), value: result.steps.to_string() },
+        ],
+        passed: jump <= JUMP_TOLERANCE && result.spread.0 <= spread_tolerance,
+        files: vec![history],
     })
 }

@@ -171,6 +171,11 @@ pub const CASES: &[Case] = &[
         description: "2D square droplet under surface tension (DFSPH, CSF): a circle with the Laplace jump σ/R",
         run: droplet::run,
     },
+    Case {
+        name: "cube-droplet",
+        description: "3D cube droplet under surface tension (DFSPH, CSF): towards a sphere with the Laplace jump 2σ/R",
+        run: droplet::run_cube,
+    },
 ];
 
 /// The case called `name`.
