@@ -23,7 +23,7 @@ use eddy::glam::{Vec2, Vec3A};
 use eddy::io::particles::ParticleFrame;
 use eddy::measure::outline_2d;
 use eddy::solver::{DfsphOptions, Muller2003Options, SurfaceTensionModel, SurfaceTensionOptions};
-use eddy::{Method, Scene, SolverChoice};
+use eddy::{Method, Scene, SolverChoice, Vector};
 
 use crate::plot::{Plot, Series, Style};
 use crate::{output, Figure, Outcome, Settings, ValidateError};
@@ -65,12 +65,17 @@ pub struct Run {
 
 /// The scene: a `cells` × `cells` square of side [`SIDE`] in a box three times as wide.
 pub fn scene(cells: usize, viscosity: f32) -> Result<Scene<Vec2>, ValidateError> {
+    droplet_scene(cells, viscosity, true)
+}
+
+/// A square (2D) or cube (3D) of `cells` particles a side, side [`SIDE`], in a box three
+/// times as wide, without gravity, under CSF surface tension with DFSPH.
+fn droplet_scene<V: Vector>(cells: usize, viscosity: f32, continuity_density: bool) -> Result<Scene<V>, ValidateError> {
     let dx = SIDE / cells as f32;
-    let mut scene =
-        Scene::<Vec2>::new(Vec2::splat(-SIDE), Vec2::splat(2.0 * SIDE), dx, (Vec2::ZERO, Vec2::splat(SIDE)));
-    scene.gravity = Vec2::ZERO;
+    let mut scene = Scene::<V>::new(V::splat(-SIDE), V::splat(2.0 * SIDE), dx, (V::ZERO, V::splat(SIDE)));
+    scene.gravity = V::ZERO;
     scene.support_ratio = 3.0;
-    scene.method = Method::Dfsph(DfsphOptions { continuity_density: true, ..DfsphOptions::default() });
+    scene.method = Method::Dfsph(DfsphOptions { continuity_density, ..DfsphOptions::default() });
     scene.surface_tension =
         Some(SurfaceTensionOptions { sigma: SIGMA, model: SurfaceTensionModel::Csf, adhesion: 0.0 });
     let mut options = Muller2003Options::stable(&scene.parameters()?);
@@ -252,19 +257,7 @@ pub struct CubeRun {
 /// the square's settings otherwise, but with the kernel-sum density (with the continuity
 /// density the interior pressure reads 18 % short of 2σ/R0, measured).
 pub fn cube_scene(cells: usize, viscosity: f32) -> Result<Scene<Vec3A>, ValidateError> {
-    let dx = SIDE / cells as f32;
-    let mut scene =
-        Scene::<Vec3A>::new(Vec3A::splat(-SIDE), Vec3A::splat(2.0 * SIDE), dx, (Vec3A::ZERO, Vec3A::splat(SIDE)));
-    scene.gravity = Vec3A::ZERO;
-    scene.support_ratio = 3.0;
-    scene.method = Method::Dfsph(DfsphOptions::default());
-    scene.surface_tension =
-        Some(SurfaceTensionOptions { sigma: SIGMA, model: SurfaceTensionModel::Csf, adhesion: 0.0 });
-    let mut options = Muller2003Options::stable(&scene.parameters()?);
-    options.viscosity = viscosity;
-    options.xsph = 0.0;
-    scene.solver = SolverChoice::Custom(options);
-    Ok(scene)
+    droplet_scene(cells, viscosity, false)
 }
 
 /// The largest over the smallest extent of `x` from its centroid along the 26 lattice
