@@ -296,7 +296,7 @@ fn rows<V: Vector>(loaded: &LoadedScene) -> anyhow::Result<Vec<Row>> {
                 "time_step",
                 "adaptive".to_string(),
                 if world.dfsph.is_some() {
-                    format!("dt = min(CFL·h/|v|max, 0.25·√(h/|a|max), 0.125·(h/2)²/ν, the iteration-steered cap), CFL = {cfl}, within [{min:.2e}, {max:.2e}] s; the cap starts at 0.5 ms, grows 10 % a step while the solvers need < 30 iterations, shrinks above 60, halves when one fails")
+                    format!("dt = min(CFL·h/|v|max, 0.25·√(h/|a|max), 0.125·(h/2)²/ν, the iteration-steered cap), CFL = {cfl}, within [{min:.2e}, {max:.2e}] s; the cap starts at 5 ms, grows 10 % a step while the solvers need < 30 iterations, shrinks above 60, halves when one fails")
                 } else {
                     format!("dt = min(CFL·h/(c0 + |v|max), 0.25·√(h/|a|max), 0.125·(h/2)²/ν), CFL = {cfl}, within [{min:.2e}, {max:.2e}] s")
                 },

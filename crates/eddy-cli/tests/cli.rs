@@ -128,9 +128,13 @@ fn every_preset_runs_a_few_steps() {
     let names: Vec<String> = presets.lines().map(|l| l.split_whitespace().next().unwrap().to_string()).collect();
     assert_eq!(names.len(), 12, "{presets}");
     for name in &names {
+        // The DFSPH presets say so, with their solvers' iterations (the droplet's surface
+        // tension needs DFSPH too). Their first step is DFSPH's longest, 5 ms.
+        let dfsph = name.contains("dfsph") || name == "square-droplet-2d";
+        let duration = if dfsph { "duration=0.012" } else { "duration=0.002" };
         let dir = tempfile::tempdir().unwrap();
         let output = eddy()
-            .args(["run", "--preset", name, "--set", "duration=0.002", "--set", "output.every=0.001", "--json"])
+            .args(["run", "--preset", name, "--set", duration, "--set", "output.every=0.001", "--json"])
             .args(["--out", dir.path().to_str().unwrap()])
             .output()
             .unwrap();
@@ -140,9 +144,6 @@ fn every_preset_runs_a_few_steps() {
         assert_eq!(s["preset"].as_str(), Some(name.as_str()));
         assert_eq!(s["dimension"].as_u64().unwrap() == 3, name.ends_with("3d"));
         assert!(s["steps"].as_u64().unwrap() >= 2, "{name}: {s}");
-        // The DFSPH presets say so, with their solvers' iterations (the droplet's surface
-        // tension needs DFSPH too).
-        let dfsph = name.contains("dfsph") || name == "square-droplet-2d";
         assert_eq!(s["solver"], if dfsph { "dfsph" } else { "muller2003" }, "{name}");
         assert_eq!(s["pressure_solver"]["density_iterations"].as_f64().is_some_and(|i| i >= 2.0), dfsph, "{name}: {s}");
         for key in [

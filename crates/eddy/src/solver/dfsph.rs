@@ -178,8 +178,17 @@ pub struct SolverReport {
 /// A mean error at which an iteration is diverging and stops.
 const DIVERGING: f32 = 1.0;
 
-/// The step cap of the first step (s); [`Dfsph::steer`] grows it from there.
-const FIRST_STEP: f32 = 5e-4;
+/// The step cap of the first step (s): Bender & Koschier's longest step, the scene's
+/// [`crate::scene::DFSPH_MAX_STEP`]; [`Dfsph::steer`] shrinks it from there when the solvers
+/// work hard. A fluid at rest needs no short steps to start: the density solver builds its
+/// hydrostatic pressure in the first steps (a 100k 3D dam break: 45 and 66 iterations in its
+/// second and third, then 5–40) and the peak error criterion holds the column while it does.
+/// Starting at 0.5 ms and growing by 10 % a step took the 3D dam break 25 steps to reach 5 ms
+/// (67 steps in its first 0.2 s against 52; 9 % of its wall time). The 2D DFSPH tank 80
+/// particles deep rocks as much either way (rms speed over 2–4 s: 3.9 cm/s from 0.5 ms,
+/// 2.0 from 1 ms, 2.9 from 2 ms, 3.3 from 5 ms — its calm is a draw of its rounding
+/// history, VALIDATION.md; all measured).
+const FIRST_STEP: f32 = crate::scene::DFSPH_MAX_STEP;
 /// More solver iterations than this in a step shrink the step cap.
 const BUSY: u32 = 60;
 /// Fewer than this grow it.
