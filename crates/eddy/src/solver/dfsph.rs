@@ -204,6 +204,16 @@ struct Pair {
 }
 
 impl Pair {
+    /// The pair with neighbour `j` and g_ij = `g`.
+    #[inline(always)]
+    fn new<V: Vector>(j: usize, g: V) -> Self {
+        let mut packed = [0.0f32; 3];
+        for (a, p) in packed.iter_mut().enumerate().take(V::DIM) {
+            *p = g.get(a);
+        }
+        Self { j: j as u32, g: packed }
+    }
+
     #[inline(always)]
     fn gradient<V: Vector>(&self) -> V {
         V::from_fn(|a| self.g[a])
@@ -219,6 +229,14 @@ struct Moments<V: Vector> {
     squares: f32,
     count: u32,
     density: f32,
+}
+
+impl<V: Vector> Moments<V> {
+    /// One pair's terms with the gradient `g` (its kernel sum added apart).
+    #[inline(always)]
+    fn of(g: V) -> Self {
+        Self { sum: g, squares: g.length_squared(), count: 1, density: 0.0 }
+    }
 }
 
 impl<V: Vector> std::ops::AddAssign for Moments<V> {
@@ -784,12 +802,8 @@ impl<V: Vector> Dfsph<V> {
                             return;
                         }
                         let g = gradient(kernel, d, tiny) * m;
-                        sums += Moments { sum: g, squares: g.length_squared(), count: 1, density: 0.0 };
-                        let mut packed = [0.0f32; 3];
-                        for (a, p) in packed.iter_mut().enumerate().take(V::DIM) {
-                            *p = g.get(a);
-                        }
-                        pairs.push(Pair { j: j as u32, g: packed });
+                        sums += Moments::of(g);
+                        pairs.push(Pair::new(j, g));
                     };
                     match grid {
                         Some(grid) if ahead => {
@@ -803,12 +817,8 @@ impl<V: Vector> Dfsph<V> {
                                 lag = lag.max(j - i);
                                 let d = xi - x[j];
                                 let g = d * (kernel.gradient_factor(r, 1.0 / r.max(tiny)) * m);
-                                sums += Moments { sum: g, squares: g.length_squared(), count: 1, density: 0.0 };
-                                let mut packed = [0.0f32; 3];
-                                for (a, p) in packed.iter_mut().enumerate().take(V::DIM) {
-                                    *p = g.get(a);
-                                }
-                                pairs.push(Pair { j: j as u32, g: packed });
+                                sums += Moments::of(g);
+                                pairs.push(Pair::new(j, g));
                                 weights.push(w);
                             });
                             sums.density = total;
@@ -865,10 +875,7 @@ impl<V: Vector> Dfsph<V> {
                 let [start, end] = spans[i];
                 let (start, end) = (start as usize, end as usize);
                 let pairs = &pairs[i / BLOCK][start..end];
-                let term = |p: &Pair, density: f32| {
-                    let g = p.gradient::<V>();
-                    Moments { sum: -g, squares: g.length_squared(), count: 1, density }
-                };
+                let term = |p: &Pair, density: f32| Moments { density, ..Moments::of(-p.gradient::<V>()) };
                 if ahead {
                     for (p, &w) in pairs.iter().zip(&weights[i / BLOCK][start..end]) {
                         deposit(out, spill, lo, p.j as usize, term(p, w));
