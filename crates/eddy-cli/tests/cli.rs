@@ -490,7 +490,14 @@ fn validate_runs_a_case_and_names_the_cases() {
     assert!(dir.path().join("dam-break.png").is_file() && dir.path().join("summary.txt").is_file());
     let output = eddy().args(["validate", "no-such-case"]).output().unwrap();
     assert!(!output.status.success());
-    assert!(text(&output.stderr).contains("hydrostatic-2d"), "{}", text(&output.stderr));
+    let error = text(&output.stderr);
+    assert!(error.contains("hydrostatic-2d"), "{error}");
+    // The help names every case the error lists.
+    let help = text(&eddy().args(["validate", "--help"]).output().unwrap().stdout);
+    let cases = error.split("the cases are: ").nth(1).expect("the error lists the cases");
+    for case in cases.trim().split(", ") {
+        assert!(help.contains(case), "`eddy validate --help` does not name {case}:\n{help}");
+    }
 }
 
 /// The `key=value` fields of a RESULT line.
