@@ -247,7 +247,7 @@ pub struct CubeRun {
     pub spread: (f64, f64),
     /// The interior's mean density over the same window (kg/m³).
     pub density: f64,
-    /// Fluid particles and steps.
+    /// Fluid particles.
     pub particles: usize,
     /// Steps taken.
     pub steps: u64,
