@@ -35,6 +35,8 @@ pub trait Vector:
     fn splat(value: f32) -> Self;
     /// Builds a vector from its components, `f(0)`, `f(1)` (and `f(2)`).
     fn from_fn(f: impl FnMut(usize) -> f32) -> Self;
+    /// The vector of the first `DIM` components of `words` (the others are ignored).
+    fn from_padded(words: glam::Vec4) -> Self;
     /// Component `axis` (0 = x, 1 = y, 2 = z).
     fn get(self, axis: usize) -> f32;
     /// Sets component `axis`.
@@ -83,6 +85,10 @@ impl Vector for Vec2 {
         Vec2::new(f(0), f(1))
     }
     #[inline(always)]
+    fn from_padded(words: glam::Vec4) -> Self {
+        words.truncate().truncate()
+    }
+    #[inline(always)]
     fn get(self, axis: usize) -> f32 {
         self[axis]
     }
@@ -127,6 +133,11 @@ impl Vector for Vec3A {
     #[inline(always)]
     fn from_fn(mut f: impl FnMut(usize) -> f32) -> Self {
         Vec3A::new(f(0), f(1), f(2))
+    }
+    #[inline(always)]
+    fn from_padded(words: glam::Vec4) -> Self {
+        // The fourth lane cleared, whatever its bits (one `and`).
+        Vec3A::from_vec4(glam::Vec4::select(glam::BVec4A::new(true, true, true, false), words, glam::Vec4::ZERO))
     }
     #[inline(always)]
     fn get(self, axis: usize) -> f32 {
@@ -177,6 +188,10 @@ mod tests {
         assert_eq!(w.get(0), -5.0);
         assert_eq!(v.dot(V::splat(1.0)), (1..=V::DIM).sum::<usize>() as f32);
         assert_eq!(v.to_xyz()[V::DIM - 1], V::DIM as f32);
+        // The lanes past DIM are ignored, even NaN ones.
+        let padded = V::from_padded(glam::Vec4::new(1.0, 2.0, if V::DIM == 3 { 3.0 } else { f32::NAN }, f32::NAN));
+        assert_eq!(padded, v);
+        assert_eq!(padded.dot(V::splat(1.0)), v.dot(V::splat(1.0)));
     }
 
     #[test]

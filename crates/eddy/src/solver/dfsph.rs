@@ -194,29 +194,47 @@ const BUSY: u32 = 60;
 /// Fewer than this grow it.
 const IDLE: u32 = 30;
 
-/// A fluid pair i < j of the solvers: the neighbour j and g_ij (the first `DIM` components).
-/// Each pair is kept once, at its smaller index: g_ji = −g_ij, so a pass over the pairs adds
-/// a pair's term to both particles (see [`scatter`]).
+/// A fluid pair i < j of the solvers: g_ij in the first `DIM` lanes (the rest zero) and the
+/// neighbour j in the last, as the bits of a float ([`TAG`]): 16 aligned bytes, so that a pass
+/// loads g_ij in one instruction (it took three and two shuffles with j first and g_ij in the
+/// next 12 bytes). Each pair is kept once, at its smaller index: g_ji = −g_ij, so a pass over
+/// the pairs adds a pair's term to both particles (see [`scatter`]).
 #[derive(Debug, Clone, Copy)]
 struct Pair {
-    j: u32,
-    g: [f32; 3],
+    words: glam::Vec4,
 }
+
+/// The bit set in a pair's last word, above j (< 2³⁰): it makes the word a normal float,
+/// never a subnormal one. The passes multiply the whole record, last lane included, where the
+/// dot product does not need it (the compiler drops a mask there): with the bare index in it
+/// the subnormal products made the 3D dam break's pressure solve about 50 % slower (measured).
+const TAG: u32 = 1 << 30;
+
+const _: () = assert!(crate::scene::MAX_PARTICLES < TAG as u64, "a pair's j must fit below TAG");
 
 impl Pair {
     /// The pair with neighbour `j` and g_ij = `g`.
     #[inline(always)]
     fn new<V: Vector>(j: usize, g: V) -> Self {
-        let mut packed = [0.0f32; 3];
-        for (a, p) in packed.iter_mut().enumerate().take(V::DIM) {
-            *p = g.get(a);
+        let mut words = [0.0f32; 4];
+        for (a, w) in words.iter_mut().enumerate().take(V::DIM) {
+            *w = g.get(a);
         }
-        Self { j: j as u32, g: packed }
+        debug_assert!(j < TAG as usize);
+        words[3] = f32::from_bits(j as u32 | TAG);
+        Self { words: glam::Vec4::from_array(words) }
     }
 
+    /// The neighbour j.
+    #[inline(always)]
+    fn j(&self) -> usize {
+        (self.words.w.to_bits() & !TAG) as usize
+    }
+
+    /// g_ij.
     #[inline(always)]
     fn gradient<V: Vector>(&self) -> V {
-        V::from_fn(|a| self.g[a])
+        V::from_padded(self.words)
     }
 }
 
@@ -273,6 +291,9 @@ const MIN_CHUNK: usize = 4 * BLOCK;
 struct Layout {
     size: usize,
     reach: Vec<usize>,
+    /// One past the largest j of the pairs (0 without pairs): the passes' gathers u_j are
+    /// unchecked once a pass has checked that its field is this long ([`gather`]).
+    bound: usize,
 }
 
 impl Layout {
@@ -281,6 +302,7 @@ impl Layout {
     /// chunk's pairs land in it or the next.
     fn plan(&mut self, n: usize, block_reach: &[(usize, usize)]) {
         let lag = block_reach.iter().map(|r| r.1).max().unwrap_or(0);
+        self.bound = block_reach.iter().map(|r| r.0 + 1).max().unwrap_or(0);
         self.size = (lag + 1).max(MIN_CHUNK).div_ceil(BLOCK) * BLOCK;
         let size = self.size;
         self.reach.clear();
@@ -303,6 +325,19 @@ where
     T: Copy + Default + Send + Sync + std::ops::AddAssign,
     F: Fn(usize, &mut [T], &mut [T]) + Sync,
 {
+    spread(out, spills, layout, body);
+    // (Not `skip(1)`: rayon's skip spawns heap jobs, and the step loop does not allocate.)
+    let spills = &*spills;
+    out.par_chunks_mut(layout.size).enumerate().for_each(|(c, out)| add_spill(out, spills, c));
+}
+
+/// The first half of [`scatter`]: the chunks' pair terms, with the spills left in `spills`
+/// for [`add_spill`].
+fn spread<T, F>(out: &mut [T], spills: &mut Vec<Vec<T>>, layout: &Layout, body: F)
+where
+    T: Copy + Default + Send + Sync + std::ops::AddAssign,
+    F: Fn(usize, &mut [T], &mut [T]) + Sync,
+{
     let size = layout.size;
     spills.resize_with(out.len().div_ceil(size), Vec::new);
     out.par_chunks_mut(size).zip(spills.par_iter_mut()).zip(layout.reach.par_iter()).enumerate().for_each(
@@ -316,20 +351,22 @@ where
             body(c * size, out, spill);
         },
     );
-    // (Not `skip(1)`: rayon's skip spawns heap jobs, and the step loop does not allocate.)
-    let spills = &*spills;
-    out.par_chunks_mut(size).enumerate().for_each(|(c, out)| {
-        if c > 0 {
-            for (o, &s) in out.iter_mut().zip(&spills[c - 1]) {
-                *o += s;
-            }
+}
+
+/// The second half of [`scatter`] for chunk `c` (its part `out`): the previous chunk's spill.
+#[inline(always)]
+fn add_spill<T: Copy + std::ops::AddAssign>(out: &mut [T], spills: &[Vec<T>], c: usize) {
+    if c > 0 {
+        for (o, &s) in out.iter_mut().zip(&spills[c - 1]) {
+            *o += s;
         }
-    });
+    }
 }
 
 /// `out_i` = `own(i)` + Σ_j (u_i − u_j)·g_ij over the pairs: the density rate of a velocity
 /// (or acceleration) field u. The pair term is the same for both particles,
-/// (u_j − u_i)·g_ji = (u_i − u_j)·g_ij.
+/// (u_j − u_i)·g_ji = (u_i − u_j)·g_ij. The first half of a [`scatter`]: the caller adds the
+/// spills ([`add_spill`]), with whatever else it does per particle in the same pass.
 fn pair_divergence<V: Vector>(
     pairs: &[Vec<Pair>],
     spans: &[[u32; 2]],
@@ -339,7 +376,9 @@ fn pair_divergence<V: Vector>(
     out: &mut [f32],
     spills: &mut Vec<Vec<f32>>,
 ) {
-    scatter(out, spills, layout, |lo, out, spill| {
+    let bound = layout.bound;
+    assert!(u.len() >= bound, "the field has a value for every pair's particle");
+    spread(out, spills, layout, |lo, out, spill| {
         for (k, o) in out.iter_mut().enumerate() {
             *o = own(lo + k);
         }
@@ -349,8 +388,8 @@ fn pair_divergence<V: Vector>(
             let mut sum = 0.0;
             let [start, end] = spans[i];
             for p in &pairs[i / BLOCK][start as usize..end as usize] {
-                let j = p.j as usize;
-                let term = (ui - u[j]).dot(p.gradient());
+                let j = p.j();
+                let term = (ui - gather(u, bound, j)).dot(p.gradient());
                 sum += term;
                 deposit(out, spill, lo, j, term);
             }
@@ -369,6 +408,19 @@ fn deposit<T: std::ops::AddAssign>(out: &mut [T], spill: &mut [T], lo: usize, j:
     } else {
         spill[k - out.len()] += value;
     }
+}
+
+/// `field[j]` of a pair's neighbour j without the bounds check, in the solvers' pair passes
+/// (the check and its branch were a tenth of a pass's instructions: the divergence pass
+/// 17 % and the accelerations pass 10 % faster without, in a one-thread microbenchmark of
+/// 1.2M pairs). `bound` is the layout's [`Layout::bound`], which is more than every pair's j:
+/// the pass checks once that `field` is that long.
+#[inline(always)]
+fn gather<T: Copy>(field: &[T], bound: usize, j: usize) -> T {
+    debug_assert!(j < bound && bound <= field.len());
+    // SAFETY: j < bound (the pairs' largest j, from the same prepare as the pairs) and
+    // bound <= field.len(), asserted by the pass before its loop.
+    unsafe { *field.get_unchecked(j) }
 }
 
 /// Particles per chunk of the deterministic sums.
@@ -418,8 +470,8 @@ pub struct Dfsph<V: Vector> {
     viscous: Vec<Viscous<V>>,
     /// The change the pressure makes to each particle's source (scratch of `solve`).
     change: Vec<f32>,
-    /// Each particle's error in an iteration (scratch of `solve`).
-    errors: Vec<f32>,
+    /// The next π of an iteration (scratch of `solve`).
+    next: Vec<f32>,
     /// Σ_b g_ib per particle.
     wall: Vec<V>,
     /// The walls' hydrostatic push per particle ([`DfsphOptions::wall_hydrostatic`]).
@@ -443,7 +495,7 @@ pub struct Dfsph<V: Vector> {
     pub(crate) warm: Vec<[f32; 2]>,
     /// The other buffer of `warm` when the fluid is re-sorted.
     warm_scratch: Vec<[f32; 2]>,
-    /// Per chunk of [`CHUNK`] particles: the sum and the largest of the errors (scratch).
+    /// Per chunk of the pair passes: the sum and the largest of the errors (scratch).
     partials: Vec<(f64, f32)>,
     /// π^v Δt of this step's divergence solve (its impulse, counted into the step's pressure).
     impulse: Vec<f32>,
@@ -486,7 +538,7 @@ impl<V: Vector> Dfsph<V> {
             spill_viscous: Vec::new(),
             viscous: Vec::new(),
             change: Vec::new(),
-            errors: Vec::new(),
+            next: Vec::new(),
             wall: Vec::new(),
             wall_push: Vec::new(),
             wall_flux: Vec::new(),
@@ -578,7 +630,7 @@ impl<V: Vector> Dfsph<V> {
         let mut out = Vec::new();
         for (i, &[start, end]) in self.spans.iter().enumerate() {
             for p in &self.pairs[i / BLOCK][start as usize..end as usize] {
-                out.push((i, p.j, p.g));
+                out.push((i, p.j() as u32, p.gradient::<V>().to_xyz()));
             }
         }
         (out, self.alpha.clone())
@@ -878,11 +930,11 @@ impl<V: Vector> Dfsph<V> {
                 let term = |p: &Pair, density: f32| Moments { density, ..Moments::of(-p.gradient::<V>()) };
                 if ahead {
                     for (p, &w) in pairs.iter().zip(&weights[i / BLOCK][start..end]) {
-                        deposit(out, spill, lo, p.j as usize, term(p, w));
+                        deposit(out, spill, lo, p.j(), term(p, w));
                     }
                 } else {
                     for p in pairs {
-                        deposit(out, spill, lo, p.j as usize, term(p, 0.0));
+                        deposit(out, spill, lo, p.j(), term(p, 0.0));
                     }
                 }
             }
@@ -983,7 +1035,7 @@ impl<V: Vector> Dfsph<V> {
                 let mut sum = Viscous::default();
                 let [start, end] = spans[i];
                 for p in &pairs[i / BLOCK][start as usize..end as usize] {
-                    let j = p.j as usize;
+                    let j = p.j();
                     let d = difference::<V, PERIODIC>(images, xi, x[j]);
                     let r2 = d.length_squared();
                     let r = r2.sqrt();
@@ -1044,12 +1096,16 @@ impl<V: Vector> Dfsph<V> {
         self.source.resize(fluid.len(), 0.0);
         let own = |i: usize| (v[i].dot(wall[i]) - flux[i]) * walls;
         pair_divergence(pairs, spans, &self.layout, v, own, &mut self.source, &mut self.spill_scalars);
+        let spills = &self.spill_scalars;
+        self.source.par_chunks_mut(self.layout.size).enumerate().for_each(|(c, out)| add_spill(out, spills, c));
     }
 
     /// a(π) into `accel`.
     fn accelerations(&mut self) {
         let (pairs, spans, wall, pi) = (&self.pairs, &self.spans, &self.wall, &self.pi);
         self.accel.resize(pi.len(), V::ZERO);
+        let bound = self.layout.bound;
+        assert!(pi.len() >= bound, "π has a value for every pair's particle");
         scatter(&mut self.accel, &mut self.spill_vectors, &self.layout, |lo, out, spill| {
             for (k, a) in out.iter_mut().enumerate() {
                 let i = lo + k;
@@ -1062,8 +1118,8 @@ impl<V: Vector> Dfsph<V> {
                 let [start, end] = spans[i];
                 for p in &pairs[i / BLOCK][start as usize..end as usize] {
                     // −(π_j + π_i) g_ji = +(π_i + π_j) g_ij on j.
-                    let j = p.j as usize;
-                    let force = p.gradient::<V>() * (own + pi[j]);
+                    let j = p.j();
+                    let force = p.gradient::<V>() * (own + gather(pi, bound, j));
                     sum += force;
                     deposit(out, spill, lo, j, force);
                 }
@@ -1108,25 +1164,32 @@ impl<V: Vector> Dfsph<V> {
             self.change.resize(n, 0.0);
             let own = |i: usize| accel[i].dot(wall[i]) * WALL;
             pair_divergence(pairs, spans, &self.layout, accel, own, &mut self.change, &mut self.spill_scalars);
-            let (change, alpha, source) = (&self.change, &self.alpha, &self.source);
-            // Chunks of CHUNK (a multiple of BLOCK) particles: a fixed summation order.
-            self.partials.resize(n.div_ceil(CHUNK), (0.0, 0.0));
-            self.errors.resize(n, 0.0);
-            self.errors.par_chunks_mut(CHUNK).zip(self.partials.par_iter_mut()).enumerate().for_each(
-                |(chunk, (errors, partial))| {
+            // The same pass adds the spills, takes the errors and the next π (into `next`:
+            // the π it stops with is the one whose error was measured), and the error sums
+            // per chunk of the pair passes (a fixed summation order).
+            let (alpha, source, pi, spills) = (&self.alpha, &self.source, &self.pi, &self.spill_scalars);
+            let size = self.layout.size;
+            self.partials.resize(n.div_ceil(size), (0.0, 0.0));
+            self.next.resize(n, 0.0);
+            self.change
+                .par_chunks_mut(size)
+                .zip(self.next.par_chunks_mut(size))
+                .zip(self.partials.par_iter_mut())
+                .enumerate()
+                .for_each(|(c, ((change, next), partial))| {
+                    add_spill(change, spills, c);
                     let mut sum = 0.0f64;
                     let mut peak = 0.0f32;
-                    for (k, out) in errors.iter_mut().enumerate() {
-                        let i = chunk * CHUNK + k;
-                        let e = error(scale * change[i], source[i]);
-                        *out = e;
+                    for (k, (&change, next)) in change.iter().zip(next).enumerate() {
+                        let i = c * size + k;
+                        let e = error(scale * change, source[i]);
+                        *next = pi[i] + alpha[i] * e * gain;
                         let e = e.abs();
                         sum += e as f64;
                         peak = peak.max(e);
                     }
                     *partial = (sum, peak);
-                },
-            );
+                });
             let mean = (self.partials.iter().map(|s| s.0).sum::<f64>() / n.max(1) as f64) as f32;
             let peak = self.partials.iter().map(|s| s.1).fold(0.0f32, f32::max);
             iterations += 1;
@@ -1140,13 +1203,7 @@ impl<V: Vector> Dfsph<V> {
             if stop && !self.options.continuity_density {
                 return (iterations, mean);
             }
-            let errors = &self.errors;
-            self.pi
-                .par_iter_mut()
-                .zip(errors.par_iter())
-                .zip(alpha.par_iter())
-                .with_min_len(1024)
-                .for_each(|((pi, &e), &alpha)| *pi += alpha * e * gain);
+            std::mem::swap(&mut self.pi, &mut self.next);
             if stop {
                 // The continuity density keeps the last update (see the doc above).
                 self.accelerations();
@@ -1181,6 +1238,7 @@ fn gradient<V: Vector, K: KernelPair>(kernel: &K, d: V, tiny: f32) -> V {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use glam::Vec3A;
 
     /// Pairs i < j reaching up to `lag` ahead, in blocks, with their spans.
     fn synthetic_pairs(n: usize, lag: usize) -> (Vec<Vec<Pair>>, Vec<[u32; 2]>, Vec<(usize, usize)>) {
@@ -1194,7 +1252,7 @@ mod tests {
                 let j = i + 1 + (i * 7 + m * 131) % lag;
                 if j < n {
                     let g = [(i as f32 * 0.37).sin(), (j as f32 * 0.11).cos(), 0.5];
-                    block.push(Pair { j: j as u32, g });
+                    block.push(Pair::new(j, Vec3A::from_array(g)));
                     let r = &mut reach[i / BLOCK];
                     *r = (r.0.max(j), r.1.max(j - i));
                 }
@@ -1202,6 +1260,23 @@ mod tests {
             spans[i] = [start, block.len() as u32];
         }
         (blocks, spans, reach)
+    }
+
+    /// A pair keeps j and g_ij exactly, and its last word is a normal float for every j the
+    /// scenes allow (no subnormal products in the passes).
+    #[test]
+    fn a_pair_keeps_its_neighbour_and_gradient() {
+        for j in [0usize, 1, 2, 1 << 23, crate::scene::MAX_PARTICLES as usize - 1] {
+            let g = Vec3A::new(-1.5e-3, 2.0, 7.25e12);
+            let p = Pair::new(j, g);
+            assert_eq!(p.j(), j);
+            assert_eq!(p.gradient::<Vec3A>(), g);
+            assert!(p.words.w.is_normal(), "{j}: {:e}", p.words.w);
+            let g2 = glam::Vec2::new(3.0, -4.0);
+            let p = Pair::new(j, g2);
+            assert_eq!((p.j(), p.gradient::<glam::Vec2>()), (j, g2));
+            assert_eq!(p.words.z, 0.0);
+        }
     }
 
     /// The pair passes' scatter adds each pair's term to both particles, also across the
@@ -1214,12 +1289,12 @@ mod tests {
         layout.plan(n, &reach);
         assert!(layout.size >= 3 * BLOCK + 5 && n.div_ceil(layout.size) >= 2, "{}", layout.size);
         assert!(layout.reach.iter().any(|&r| r > 0), "some pairs cross a chunk's end");
-        let term = |i: usize, p: &Pair| p.g[0] * (i % 17) as f32 + p.g[1] * (p.j % 13) as f32;
+        let term = |i: usize, p: &Pair| p.words.x * (i % 17) as f32 + p.words.y * (p.j() % 13) as f32;
         let mut expected = vec![0.0f64; n];
         for i in 0..n {
             for p in &pairs[i / BLOCK][spans[i][0] as usize..spans[i][1] as usize] {
                 expected[i] += term(i, p) as f64;
-                expected[p.j as usize] += term(i, p) as f64;
+                expected[p.j()] += term(i, p) as f64;
             }
         }
         let run = |threads: usize| {
@@ -1232,7 +1307,7 @@ mod tests {
                         let i = lo + k;
                         for p in &pairs[i / BLOCK][spans[i][0] as usize..spans[i][1] as usize] {
                             out[k] += term(i, p);
-                            deposit(out, spill, lo, p.j as usize, term(i, p));
+                            deposit(out, spill, lo, p.j(), term(i, p));
                         }
                     }
                 });
