@@ -71,9 +71,11 @@ fn font() {
 }
 
 /// Tick labels with four significant digits at most (plotters prints log-axis ticks such as
-/// 0.0100000001 otherwise).
-fn tick(v: &f64) -> String {
-    if *v == 0.0 {
+/// 0.0100000001 otherwise). On a linear axis spanning `span`, a tick within a billionth of the
+/// span of zero is the zero tick that the tick steps' rounding missed (it was labelled
+/// "2.2e-16"); `span` is 0 on a log axis, whose ticks are all real.
+fn tick(v: f64, span: f64) -> String {
+    if v == 0.0 || v.abs() < span * 1e-9 {
         return "0".into();
     }
     let magnitude = v.abs().log10().floor() as i32;
@@ -120,6 +122,7 @@ where
 {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let ((x0, x1), (y0, y1)) = bounds(&plot.series, plot.log_log);
+    let (x_span, y_span) = if plot.log_log { (0.0, 0.0) } else { (x1 - x0, y1 - y0) };
     let mut builder = ChartBuilder::on(&root);
     builder.caption(&plot.title, ("sans-serif", 22)).margin(14).x_label_area_size(46).y_label_area_size(70);
     macro_rules! finish {
@@ -130,8 +133,8 @@ where
                 .x_desc(&plot.x_label)
                 .y_desc(&plot.y_label)
                 .label_style(("sans-serif", 15))
-                .x_label_formatter(&tick)
-                .y_label_formatter(&tick)
+                .x_label_formatter(&|v| tick(*v, x_span))
+                .y_label_formatter(&|v| tick(*v, y_span))
                 .draw()
                 .map_err(|e| e.to_string())?;
             for (k, s) in plot.series.iter().enumerate() {
@@ -210,5 +213,25 @@ impl Plot {
         let image = self.render(800, 560)?;
         eddy::io::write_atomic(path, |w| image.write_png(w))
             .map_err(|e| ValidateError::Io(format!("writing {}: {e}", path.display())))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tick;
+
+    /// The tick labels: a rounding residue next to zero on a linear axis reads "0", while a
+    /// log axis keeps its small ticks, and labels keep four significant digits at most.
+    #[test]
+    fn tick_labels_snap_the_zero_residue_and_keep_small_log_ticks() {
+        assert_eq!(tick(2.220446049250313e-16, 0.8), "0");
+        assert_eq!(tick(-1.1e-17, 3.0), "0");
+        assert_eq!(tick(1e-16, 0.0), "1.0e-16");
+        assert_eq!(tick(0.0100000001, 0.0), "0.01");
+        assert_eq!(tick(0.1, 0.8), "0.1");
+        assert_eq!(tick(-0.25, 0.8), "-0.25");
+        assert_eq!(tick(12345.0, 1e5), "12345");
+        assert_eq!(tick(123456.0, 1e6), "1.2e5");
+        assert_eq!(tick(1500.0, 4000.0), "1500");
     }
 }
