@@ -411,10 +411,9 @@ fn deposit<T: std::ops::AddAssign>(out: &mut [T], spill: &mut [T], lo: usize, j:
 }
 
 /// `field[j]` of a pair's neighbour j without the bounds check, in the solvers' pair passes
-/// (the check and its branch were a tenth of a pass's instructions: the divergence pass
-/// 17 % and the accelerations pass 10 % faster without, in a one-thread microbenchmark of
-/// 1.2M pairs). `bound` is the layout's [`Layout::bound`], which is more than every pair's j:
-/// the pass checks once that `field` is that long.
+/// (a one-thread microbenchmark of 1.2M pairs: the divergence pass 1.59 ns a pair with the
+/// check, 1.41 without). `bound` is the layout's [`Layout::bound`], which is more than every
+/// pair's j: the pass checks once that `field` is that long.
 #[inline(always)]
 fn gather<T: Copy>(field: &[T], bound: usize, j: usize) -> T {
     debug_assert!(j < bound && bound <= field.len());
