@@ -326,13 +326,17 @@ where
     F: Fn(usize, &mut [T], &mut [T]) + Sync,
 {
     spread(out, spills, layout, body);
+    add_spills(out, spills, layout);
+}
+
+/// The second half of [`scatter`]: each chunk's spill added to the chunk after it.
+fn add_spills<T: Copy + Send + Sync + std::ops::AddAssign>(out: &mut [T], spills: &[Vec<T>], layout: &Layout) {
     // (Not `skip(1)`: rayon's skip spawns heap jobs, and the step loop does not allocate.)
-    let spills = &*spills;
     out.par_chunks_mut(layout.size).enumerate().for_each(|(c, out)| add_spill(out, spills, c));
 }
 
 /// The first half of [`scatter`]: the chunks' pair terms, with the spills left in `spills`
-/// for [`add_spill`].
+/// for [`add_spills`].
 fn spread<T, F>(out: &mut [T], spills: &mut Vec<Vec<T>>, layout: &Layout, body: F)
 where
     T: Copy + Default + Send + Sync + std::ops::AddAssign,
@@ -353,7 +357,7 @@ where
     );
 }
 
-/// The second half of [`scatter`] for chunk `c` (its part `out`): the previous chunk's spill.
+/// [`add_spills`] for chunk `c` (its part `out`): the previous chunk's spill.
 #[inline(always)]
 fn add_spill<T: Copy + std::ops::AddAssign>(out: &mut [T], spills: &[Vec<T>], c: usize) {
     if c > 0 {
@@ -366,7 +370,8 @@ fn add_spill<T: Copy + std::ops::AddAssign>(out: &mut [T], spills: &[Vec<T>], c:
 /// `out_i` = `own(i)` + Σ_j (u_i − u_j)·g_ij over the pairs: the density rate of a velocity
 /// (or acceleration) field u. The pair term is the same for both particles,
 /// (u_j − u_i)·g_ji = (u_i − u_j)·g_ij. The first half of a [`scatter`]: the caller adds the
-/// spills ([`add_spill`]), with whatever else it does per particle in the same pass.
+/// spills ([`add_spills`], or [`add_spill`] per chunk with whatever else it does per particle
+/// in the same pass).
 fn pair_divergence<V: Vector>(
     pairs: &[Vec<Pair>],
     spans: &[[u32; 2]],
@@ -1095,8 +1100,7 @@ impl<V: Vector> Dfsph<V> {
         self.source.resize(fluid.len(), 0.0);
         let own = |i: usize| (v[i].dot(wall[i]) - flux[i]) * walls;
         pair_divergence(pairs, spans, &self.layout, v, own, &mut self.source, &mut self.spill_scalars);
-        let spills = &self.spill_scalars;
-        self.source.par_chunks_mut(self.layout.size).enumerate().for_each(|(c, out)| add_spill(out, spills, c));
+        add_spills(&mut self.source, &self.spill_scalars, &self.layout);
     }
 
     /// a(π) into `accel`.
