@@ -123,10 +123,36 @@ fn default_run_writes_frames_final_state_and_summary() {
 }
 
 #[test]
+fn the_mesh_example_runs_and_its_folder_renders_from_anywhere() {
+    // scenes/examples/ramp-3d.toml names its OBJ relative to itself; run from the folder that
+    // holds it (the scene named without a folder), the run's saved scene holds the absolute
+    // path, so `eddy render` (which reads it) works from any folder.
+    let dir = tempfile::tempdir().unwrap();
+    let examples = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/examples");
+    std::fs::create_dir(dir.path().join("meshes")).unwrap();
+    std::fs::copy(examples.join("ramp-3d.toml"), dir.path().join("ramp-3d.toml")).unwrap();
+    std::fs::copy(examples.join("meshes/ramp.obj"), dir.path().join("meshes/ramp.obj")).unwrap();
+    let output = eddy()
+        .args(["run", "ramp-3d.toml", "--set", "particles.count=3000", "--set", "duration=0.012"])
+        .args(["--set", "output.every=0.006", "--out", "run"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    let out = dir.path().join("run");
+    let saved = std::fs::read_to_string(out.join("scene.toml")).unwrap();
+    let line = saved.lines().find(|l| l.starts_with("file")).unwrap();
+    assert!(line.contains("ramp.obj") && Path::new(line.split('"').nth(1).unwrap()).is_absolute(), "{line}");
+    let output = eddy().args(["render", out.to_str().unwrap()]).current_dir("/").output().unwrap();
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    assert!(files(&out.join("frames"), "png").len() >= 2);
+}
+
+#[test]
 fn every_preset_runs_a_few_steps() {
     let presets = text(&run(&["presets"], Path::new(".")).stdout);
     let names: Vec<String> = presets.lines().map(|l| l.split_whitespace().next().unwrap().to_string()).collect();
-    assert_eq!(names.len(), 12, "{presets}");
+    assert_eq!(names.len(), 13, "{presets}");
     for name in &names {
         // The DFSPH presets say so, with their solvers' iterations (the droplet's surface
         // tension needs DFSPH too). Their first step is DFSPH's longest, 5 ms.

@@ -16,10 +16,15 @@
 //!   ρ0 with no density deficit. (Akinci's ψ_b = ρ0 / Σ_k W_bk is meant for a single layer of
 //!   samples; on a thick layer it over-weights the layer that faces the fluid.)
 
+use std::sync::Arc;
+
+use glam::Vec3;
+
+pub use crate::mesh::Surface;
 use crate::vector::Vector;
 
 /// A solid region.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Shape<V: Vector> {
     /// An axis-aligned box from `lo` to `hi`.
     Box {
@@ -35,12 +40,16 @@ pub enum Shape<V: Vector> {
         /// Radius.
         radius: f32,
     },
+    /// A closed polygon (2D) or triangle mesh (3D) ([`Surface`]; its dimension is the
+    /// scene's, checked where the shape is made).
+    Mesh(Arc<Surface>),
 }
 
 impl<V: Vector> Shape<V> {
     /// Signed distance to the surface: negative inside the solid.
     pub fn signed_distance(&self, p: V) -> f32 {
         match *self {
+            Shape::Mesh(ref surface) => surface.signed_distance(Vec3::from_array(p.to_xyz())),
             Shape::Box { lo, hi } => {
                 let center = (lo + hi) * 0.5;
                 let half = (hi - lo) * 0.5;
@@ -62,6 +71,17 @@ impl<V: Vector> Shape<V> {
         match *self {
             Shape::Box { lo, hi } => (lo, hi),
             Shape::Sphere { center, radius } => (center - V::splat(radius), center + V::splat(radius)),
+            Shape::Mesh(ref surface) => (V::from_fn(|a| surface.lo[a]), V::from_fn(|a| surface.hi[a])),
+        }
+    }
+
+    /// Whether `p` lies inside the solid: a box or sphere includes its surface (signed distance
+    /// ≤ 0); a mesh decides by the bounding box and the winding number (above ½), without the
+    /// distance, so a point exactly on its surface may fall either way.
+    pub fn contains(&self, p: V) -> bool {
+        match self {
+            Shape::Mesh(surface) => surface.contains(Vec3::from_array(p.to_xyz())),
+            _ => self.signed_distance(p) <= 0.0,
         }
     }
 }
@@ -223,13 +243,10 @@ pub fn lattice_points<V: Vector>(origin: V, dx: f32, lo: V, hi: V, mut keep: imp
 /// Samples the solid `shape` as the lattice points (`origin + (i + ½)dx`) inside it that lie
 /// within `thickness` of its surface: a shell the fluid's kernel cannot see through.
 pub fn sample_solid<V: Vector>(shape: &Shape<V>, origin: V, dx: f32, thickness: f32) -> Vec<V> {
-    let (lo, hi) = match *shape {
-        Shape::Box { lo, hi } => (lo, hi),
-        Shape::Sphere { center, radius } => (center - V::splat(radius), center + V::splat(radius)),
-    };
+    let (lo, hi) = shape.bounds();
     lattice_points(origin, dx, lo, hi, |p| {
-        let d = shape.signed_distance(p);
-        d <= 0.0 && d > -thickness
+        // The inside test first: for a mesh it is cheaper than the distance.
+        shape.contains(p) && shape.signed_distance(p) > -thickness
     })
 }
 
@@ -246,6 +263,26 @@ mod tests {
         assert!((b.signed_distance(Vec2::new(2.0, 2.0)) - 2f32.sqrt()).abs() < 1e-6);
         let s = Shape::Sphere { center: Vec3A::ZERO, radius: 1.0 };
         assert!((s.signed_distance(Vec3A::new(0.0, 3.0, 0.0)) - 2.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_cube_mesh_samples_the_same_shell_as_the_box() {
+        let cube = Surface::from_obj("cube.obj", crate::mesh::tests::CUBE_OBJ).unwrap();
+        let (scale, offset) = (Vec3::new(0.3, 0.2, 0.4), Vec3::new(0.5, 0.0, 0.25));
+        let mesh = Shape::Mesh(Arc::new(cube.transformed(scale, offset)));
+        let lo = Vec3A::from(offset);
+        let solid = Shape::Box { lo, hi: lo + Vec3A::from(scale) };
+        let (dx, thickness) = (0.05, 0.1);
+        let a = sample_solid(&mesh, Vec3A::ZERO, dx, thickness);
+        let b = sample_solid(&solid, Vec3A::ZERO, dx, thickness);
+        assert!(!b.is_empty());
+        assert_eq!(a, b);
+        // And a polygon square the square's.
+        let square = Surface::polygon("square", &[[0.2, 0.1], [0.6, 0.1], [0.6, 0.4], [0.2, 0.4]]).unwrap();
+        let a = sample_solid(&Shape::Mesh(Arc::new(square)), Vec2::ZERO, dx, thickness);
+        let b =
+            sample_solid(&Shape::Box { lo: Vec2::new(0.2, 0.1), hi: Vec2::new(0.6, 0.4) }, Vec2::ZERO, dx, thickness);
+        assert_eq!(a, b);
     }
 
     #[test]

@@ -22,6 +22,7 @@ pub mod fluid;
 pub mod io;
 pub mod kernel;
 pub mod measure;
+pub mod mesh;
 pub mod neighbors;
 pub mod params;
 pub mod scene;

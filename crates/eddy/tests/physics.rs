@@ -334,7 +334,7 @@ fn obstacles_hold_the_fluid_back() {
     // 2D: a disc submerged in a tank at rest.
     let disc = Shape::Sphere { center: Vec2::new(0.5, 0.3), radius: 0.15 };
     let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.2), 0.02, (Vec2::ZERO, Vec2::new(1.0, 0.8)));
-    scene.obstacles.push(disc);
+    scene.obstacles.push(disc.clone());
     scene.gravity_ramp = 0.3;
     let mut world = scene.build().unwrap();
     assert!(world.boundary.len() > 0);
@@ -350,7 +350,7 @@ fn obstacles_hold_the_fluid_back() {
     // 3D: a dam break hitting a box on the floor (the SPHERIC test 2 idea, coarse).
     let block = Shape::Box { lo: Vec3A::new(1.2, 0.0, 0.3), hi: Vec3A::new(1.4, 0.3, 0.7) };
     let mut scene = Scene::<Vec3A>::dam_break(4000);
-    scene.obstacles.push(block);
+    scene.obstacles.push(block.clone());
     let mut world = scene.build().unwrap();
     let mut worst = 0.0f32;
     while world.time < 1.0 {
@@ -359,6 +359,28 @@ fn obstacles_hold_the_fluid_back() {
     }
     println!("3D dam break on a box: deepest penetration {worst:.2} dx");
     assert!(worst < 0.5, "fluid went {worst} spacings into the box");
+}
+
+#[test]
+fn a_polygon_wedge_holds_a_dam_break_back() {
+    // The default dam break's front runs up a triangular ramp on the floor: no particle may
+    // enter it, though its sloping face lies across the lattice.
+    let wedge = eddy::boundary::Surface::polygon("wedge", &[[2.0, 0.0], [3.0, 0.0], [3.0, 0.5]]).unwrap();
+    let wedge = Shape::Mesh(std::sync::Arc::new(wedge));
+    let mut scene = Scene::<Vec2>::dam_break(2000);
+    scene.obstacles.push(wedge.clone());
+    let mut world = scene.build().unwrap();
+    assert!(world.boundary.len() > 0);
+    let mut worst = 0.0f32;
+    let mut reached = 0.0f32;
+    while world.time < 1.2 {
+        world.step().unwrap();
+        worst = worst.max(deepest_penetration(&world, &wedge));
+        reached = world.fluid.position.iter().map(|p| p.x).fold(reached, f32::max);
+    }
+    println!("2D dam break up a wedge: deepest penetration {worst:.2} dx, front reached x = {reached:.2} m");
+    assert!(reached > 2.2, "the front did not reach the wedge ({reached} m)");
+    assert!(worst < 0.25, "fluid went {worst} spacings into the wedge");
 }
 
 #[test]

@@ -220,9 +220,15 @@ pub enum ShapeKind {
     Box,
     /// A ball (disc in 2D): `center`, `radius`.
     Sphere,
+    /// A closed polygon (2D): `points`.
+    Polygon,
+    /// A closed triangle mesh (3D) from a Wavefront OBJ file: `file`, optional `scale` and
+    /// `offset` (the mesh's coordinates × scale + offset).
+    Mesh,
 }
 
-/// `[[fluid]]` and `[[obstacle]]`: a box (`min`, `max`) or a sphere (`center`, `radius`).
+/// `[[fluid]]` and `[[obstacle]]`: a box (`min`, `max`), a sphere (`center`, `radius`), a
+/// polygon (2D: `points`) or a triangle mesh (3D: `file`, `scale`, `offset`).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Region {
@@ -241,6 +247,56 @@ pub struct Region {
     /// Radius of a sphere (m).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub radius: Option<f32>,
+    /// Corners of a polygon (m), in order round it; the last joins the first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub points: Option<Vec<Vec<f32>>>,
+    /// A mesh's OBJ file; a relative path is relative to the scene file's folder (made absolute
+    /// when the scene is read, so the run's saved `scene.toml` finds it too).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
+    /// A mesh's scale factor (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale: Option<f32>,
+    /// A mesh's offset (m), added after the scale (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offset: Option<Vec<f32>>,
+}
+
+impl Region {
+    /// The fields given, for the message when one does not belong to the shape.
+    fn given(&self) -> Vec<&'static str> {
+        let mut out = Vec::new();
+        for (name, set) in [
+            ("min", self.min.is_some()),
+            ("max", self.max.is_some()),
+            ("center", self.center.is_some()),
+            ("radius", self.radius.is_some()),
+            ("points", self.points.is_some()),
+            ("file", self.file.is_some()),
+            ("scale", self.scale.is_some()),
+            ("offset", self.offset.is_some()),
+        ] {
+            if set {
+                out.push(name);
+            }
+        }
+        out
+    }
+
+    /// The OBJ file's surface, scaled and moved (a mesh region).
+    fn mesh(&self) -> Result<crate::mesh::Surface, String> {
+        let path = self.file.as_deref().ok_or("a mesh needs `file` (a Wavefront OBJ file)")?;
+        let text = std::fs::read_to_string(path).map_err(|e| format!("reading the mesh file {path}: {e}"))?;
+        let surface = crate::mesh::Surface::from_obj(path, &text).map_err(|e| e.to_string())?;
+        let scale = self.scale.unwrap_or(1.0);
+        let offset = self.offset.as_deref().unwrap_or(&[0.0, 0.0, 0.0]);
+        let offset = glam::Vec3::new(
+            offset.first().copied().unwrap_or(0.0),
+            offset.get(1).copied().unwrap_or(0.0),
+            offset.get(2).copied().unwrap_or(0.0),
+        );
+        Ok(surface.transformed(glam::Vec3::splat(scale), offset))
+    }
 }
 
 /// The solver method.
@@ -727,6 +783,22 @@ impl SceneFile {
                 from_override: Some(overrides.join(" ").into()),
             })?;
         }
+        // A mesh file is found relative to the scene file's folder.
+        // (A file in the current folder, a preset or standard input: the current folder.)
+        let folder = std::path::Path::new(file)
+            .parent()
+            .filter(|f| f.is_dir() && !f.as_os_str().is_empty())
+            .unwrap_or(std::path::Path::new("."));
+        for region in scene.fluid.iter_mut().chain(scene.obstacles.iter_mut()) {
+            if let Some(path) = region.file.as_mut() {
+                if std::path::Path::new(path.as_str()).is_relative() {
+                    let joined = folder.join(path.as_str());
+                    let absolute =
+                        std::fs::canonicalize(&joined).or_else(|_| std::path::absolute(&joined)).unwrap_or(joined);
+                    *path = absolute.display().to_string();
+                }
+            }
+        }
         if let Err(e) = scene.check() {
             let from = overridden
                 .iter()
@@ -784,6 +856,17 @@ impl SceneFile {
                         4.0 / 3.0 * std::f64::consts::PI * r.powi(3)
                     }
                 }
+                ShapeKind::Polygon => {
+                    let points: Vec<[f32; 2]> = r
+                        .points
+                        .iter()
+                        .flatten()
+                        .map(|p| [p.first().copied().unwrap_or(0.0), p.get(1).copied().unwrap_or(0.0)])
+                        .collect();
+                    crate::mesh::Surface::polygon("", &points).map_or(0.0, |s| s.volume() as f64)
+                }
+                // A bad file is reported where the scene is checked.
+                ShapeKind::Mesh => r.mesh().map_or(0.0, |s| s.volume() as f64),
             })
             .sum()
     }
@@ -859,8 +942,8 @@ impl SceneFile {
         let region = |field: String, r: &Region| -> Result<Shape<V>, FieldError> {
             match r.shape {
                 ShapeKind::Box => {
-                    if r.center.is_some() || r.radius.is_some() {
-                        return Err(field_error(field, "a box has `min` and `max`, not `center` or `radius`"));
+                    if let Some(other) = r.given().into_iter().find(|f| !["min", "max"].contains(f)) {
+                        return Err(field_error(field, format!("a box has `min` and `max`, not `{other}`")));
                     }
                     let (Some(a), Some(b)) = (&r.min, &r.max) else {
                         return Err(field_error(field, "a box needs `min` and `max` (its corners)"));
@@ -876,8 +959,8 @@ impl SceneFile {
                     Ok(Shape::Box { lo: a, hi: b })
                 }
                 ShapeKind::Sphere => {
-                    if r.min.is_some() || r.max.is_some() {
-                        return Err(field_error(field, "a sphere has `center` and `radius`, not `min` or `max`"));
+                    if let Some(other) = r.given().into_iter().find(|f| !["center", "radius"].contains(f)) {
+                        return Err(field_error(field, format!("a sphere has `center` and `radius`, not `{other}`")));
                     }
                     let (Some(c), Some(radius)) = (&r.center, r.radius) else {
                         return Err(field_error(field, "a sphere needs `center` and `radius`"));
@@ -890,6 +973,58 @@ impl SceneFile {
                         ));
                     }
                     Ok(Shape::Sphere { center, radius })
+                }
+                ShapeKind::Polygon => {
+                    if V::DIM != 2 {
+                        return Err(field_error(
+                            format!("{field}.shape"),
+                            "a polygon is a 2D shape: in 3D use \"mesh\" (a closed triangle mesh from an OBJ file)",
+                        ));
+                    }
+                    if let Some(other) = r.given().into_iter().find(|f| *f != "points") {
+                        return Err(field_error(field, format!("a polygon has `points`, not `{other}`")));
+                    }
+                    let Some(points) = &r.points else {
+                        return Err(field_error(
+                            field,
+                            "a polygon needs `points`: its corners in order, e.g. [[0, 0], [1, 0], [0, 1]]",
+                        ));
+                    };
+                    let mut corners = Vec::new();
+                    for (k, p) in points.iter().enumerate() {
+                        let v = vector(&format!("{field}.points[{k}]"), p)?;
+                        corners.push([v.get(0), v.get(1)]);
+                    }
+                    let surface = crate::mesh::Surface::polygon(&format!("{field}.points"), &corners)
+                        .map_err(|e| field_error(format!("{field}.points"), e.message))?;
+                    Ok(Shape::Mesh(std::sync::Arc::new(surface)))
+                }
+                ShapeKind::Mesh => {
+                    if V::DIM != 3 {
+                        return Err(field_error(
+                            format!("{field}.shape"),
+                            "a mesh is a 3D shape: in 2D use \"polygon\" (its `points`)",
+                        ));
+                    }
+                    if let Some(other) = r.given().into_iter().find(|f| !["file", "scale", "offset"].contains(f)) {
+                        return Err(field_error(
+                            field,
+                            format!("a mesh has `file`, `scale` and `offset`, not `{other}`"),
+                        ));
+                    }
+                    if let Some(scale) = r.scale {
+                        if !(scale > 0.0 && scale.is_finite()) {
+                            return Err(field_error(
+                                format!("{field}.scale"),
+                                format!("{scale} is not allowed: a positive factor"),
+                            ));
+                        }
+                    }
+                    if let Some(offset) = &r.offset {
+                        vector(&format!("{field}.offset"), offset)?;
+                    }
+                    let surface = r.mesh().map_err(|m| field_error(format!("{field}.file"), m))?;
+                    Ok(Shape::Mesh(std::sync::Arc::new(surface)))
                 }
             }
         };
@@ -1340,6 +1475,86 @@ spacing = 0.05
 min = [0.0, 0.0]
 max = [1.0, 0.5]
 "#;
+
+    #[test]
+    fn mesh_and_polygon_obstacles_read_from_the_scene_file() {
+        // 3D: a cube OBJ beside the scene file, scaled and moved, samples as the box would.
+        let dir = std::env::temp_dir().join(format!("eddy-mesh-test-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("meshes")).unwrap();
+        std::fs::write(dir.join("meshes/cube.obj"), crate::mesh::tests::CUBE_OBJ).unwrap();
+        let tank = |obstacle: &str| {
+            format!(
+                "dimension = 3\nduration = 0.1\n[domain]\nmin = [0, 0, 0]\nmax = [1, 1, 1]\n[particles]\nspacing = 0.05\n\
+                 [[fluid]]\nmin = [0, 0, 0]\nmax = [1, 0.5, 1]\n[[obstacle]]\n{obstacle}\n"
+            )
+        };
+        let path = dir.join("scene.toml");
+        let label = path.display().to_string();
+        let mesh = SceneFile::parse(
+            &label,
+            &tank("shape = \"mesh\"\nfile = \"meshes/cube.obj\"\nscale = 0.2\noffset = [0.4, 0, 0.4]"),
+            &[],
+        )
+        .unwrap();
+        let file = mesh.obstacles[0].file.clone().unwrap();
+        assert!(std::path::Path::new(&file).is_absolute(), "{file}");
+        let solid = SceneFile::parse(&label, &tank("min = [0.4, 0, 0.4]\nmax = [0.6, 0.2, 0.6]"), &[]).unwrap();
+        let (a, b) = (
+            mesh.scene::<glam::Vec3A>().unwrap().build().unwrap(),
+            solid.scene::<glam::Vec3A>().unwrap().build().unwrap(),
+        );
+        assert_eq!(a.fluid.len(), b.fluid.len());
+        assert_eq!(a.boundary.position, b.boundary.position);
+        // The saved scene finds the file from anywhere.
+        assert!(SceneFile::parse("elsewhere/scene.toml", &mesh.to_toml(), &[]).is_ok());
+
+        // 2D: a polygon square is the box.
+        let poly = TANK.to_string()
+            + "[[obstacle]]\nshape = \"polygon\"\npoints = [[0.4, 0.0], [0.6, 0.0], [0.6, 0.2], [0.4, 0.2]]\n";
+        let boxed = TANK.to_string() + "[[obstacle]]\nmin = [0.4, 0.0]\nmax = [0.6, 0.2]\n";
+        let (a, b) = (
+            SceneFile::parse("p.toml", &poly, &[]).unwrap().scene::<glam::Vec2>().unwrap().build().unwrap(),
+            SceneFile::parse("b.toml", &boxed, &[]).unwrap().scene::<glam::Vec2>().unwrap().build().unwrap(),
+        );
+        assert_eq!(a.fluid.len(), b.fluid.len());
+        assert_eq!(a.boundary.position, b.boundary.position);
+
+        // Bad input names the field and what is allowed.
+        let cases = [
+            (tank("shape = \"mesh\"\nfile = \"missing.obj\""), "obstacle[0].file", "reading the mesh file"),
+            (
+                tank("shape = \"mesh\"\nfile = \"meshes/cube.obj\"\nscale = -1"),
+                "obstacle[0].scale",
+                "a positive factor",
+            ),
+            (tank("shape = \"mesh\"\nfile = \"meshes/cube.obj\"\nradius = 1"), "obstacle[0]", "not `radius`"),
+            (tank("shape = \"polygon\"\npoints = [[0, 0], [1, 0], [0, 1]]"), "obstacle[0].shape", "in 3D use \"mesh\""),
+            (
+                TANK.to_string() + "[[obstacle]]\nshape = \"mesh\"\nfile = \"x.obj\"\n",
+                "obstacle[0].shape",
+                "in 2D use \"polygon\"",
+            ),
+            (
+                TANK.to_string() + "[[obstacle]]\nshape = \"polygon\"\npoints = [[0, 0], [1, 0]]\n",
+                "obstacle[0].points",
+                "at least 3",
+            ),
+            (
+                TANK.to_string() + "[[obstacle]]\nmin = [0, 0]\nmax = [1, 1]\npoints = [[0, 0]]\n",
+                "obstacle[0]",
+                "not `points`",
+            ),
+        ];
+        for (text, field, message) in cases {
+            let e = SceneFile::parse(&label, &text, &[]).unwrap_err();
+            assert_eq!(e.field, field, "{e}");
+            assert!(e.message.contains(message), "{e}");
+        }
+        std::fs::write(dir.join("meshes/open.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+        let e = SceneFile::parse(&label, &tank("shape = \"mesh\"\nfile = \"meshes/open.obj\""), &[]).unwrap_err();
+        assert!(e.message.contains("open.obj, line 4: the mesh is not closed"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
 
     #[test]
     fn a_minimal_file_builds() {

@@ -198,6 +198,19 @@ impl<V: Vector> Scene<V> {
                 });
             }
         }
+        for (field, shape) in
+            self.fluid.iter().map(|s| ("fluid", s)).chain(self.obstacles.iter().map(|s| ("obstacles", s)))
+        {
+            if let Shape::Mesh(surface) = shape {
+                if surface.dimension != V::DIM {
+                    return Err(SetupError::InvalidParameter {
+                        field,
+                        value: surface.dimension as f32,
+                        allowed: "a surface of the scene's dimension: a polygon in 2D, a triangle mesh in 3D",
+                    });
+                }
+            }
+        }
         if !(self.gravity_ramp >= 0.0 && self.gravity_ramp.is_finite()) {
             return Err(SetupError::InvalidParameter {
                 field: "gravity_ramp",
@@ -299,7 +312,7 @@ impl<V: Vector> Scene<V> {
                     }
                     return false;
                 }
-                self.obstacles.iter().all(|s| s.signed_distance(p) > 0.0)
+                self.obstacles.iter().all(|s| !s.contains(p))
             }));
             if let Some(other) = overlap {
                 return Err(SetupError::OverlappingFluid { first: other, second: index });

@@ -29,6 +29,7 @@ presets!(
     "hydrostatic-tank-2d",
     "hydrostatic-tank-3d",
     "dam-break-obstacle-3d",
+    "dam-break-ramp-2d",
     "seed-exact-2d",
     "square-droplet-2d",
 );
