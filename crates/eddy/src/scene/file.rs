@@ -1519,6 +1519,24 @@ max = [1.0, 0.5]
         assert_eq!(a.fluid.len(), b.fluid.len());
         assert_eq!(a.boundary.position, b.boundary.position);
 
+        // A polygon fluid region fills as the box does, and its area sets the spacing from a count.
+        let fill = |region: &str| {
+            let text = TANK
+                .replace("[[fluid]]\nmin = [0.0, 0.0]\nmax = [1.0, 0.5]", region)
+                .replace("spacing = 0.05", "count = 200");
+            let file = SceneFile::parse("f.toml", &text, &[]).unwrap();
+            (file.spacing().unwrap(), file.scene::<glam::Vec2>().unwrap().build().unwrap().fluid.position)
+        };
+        let square = fill("[[fluid]]\nshape = \"polygon\"\npoints = [[0, 0], [1, 0], [1, 0.5], [0, 0.5]]");
+        assert_eq!(square, fill("[[fluid]]\nmin = [0.0, 0.0]\nmax = [1.0, 0.5]"));
+        assert!((square.0 - 0.05).abs() < 1e-6, "{}", square.0);
+        let triangle = fill("[[fluid]]\nshape = \"polygon\"\npoints = [[0, 0], [1, 0], [0, 1]]");
+        assert!(
+            triangle.1.iter().all(|p| p.x + p.y <= 1.0 + 1e-5) && triangle.1.len().abs_diff(200) < 20,
+            "{}",
+            triangle.1.len()
+        );
+
         // Bad input names the field and what is allowed.
         let cases = [
             (tank("shape = \"mesh\"\nfile = \"missing.obj\""), "obstacle[0].file", "reading the mesh file"),
