@@ -84,6 +84,18 @@ impl<V: Vector> Shape<V> {
             _ => self.signed_distance(p) <= 0.0,
         }
     }
+
+    /// How deep `p` lies inside the solid (−signed distance), or None outside; a mesh runs
+    /// its inside test once, then only the distance.
+    pub fn depth(&self, p: V) -> Option<f32> {
+        match self {
+            Shape::Mesh(surface) => {
+                let q = Vec3::from_array(p.to_xyz());
+                surface.contains(q).then(|| surface.distance(q))
+            }
+            _ => Some(-self.signed_distance(p)).filter(|&d| d >= 0.0),
+        }
+    }
 }
 
 /// Müller's box walls: keep particles inside `lo..hi`.
@@ -244,10 +256,7 @@ pub fn lattice_points<V: Vector>(origin: V, dx: f32, lo: V, hi: V, mut keep: imp
 /// within `thickness` of its surface: a shell the fluid's kernel cannot see through.
 pub fn sample_solid<V: Vector>(shape: &Shape<V>, origin: V, dx: f32, thickness: f32) -> Vec<V> {
     let (lo, hi) = shape.bounds();
-    lattice_points(origin, dx, lo, hi, |p| {
-        // The inside test first: for a mesh it is cheaper than the distance.
-        shape.contains(p) && shape.signed_distance(p) > -thickness
-    })
+    lattice_points(origin, dx, lo, hi, |p| shape.depth(p).is_some_and(|d| d < thickness))
 }
 
 #[cfg(test)]

@@ -283,20 +283,28 @@ impl Region {
         out
     }
 
-    /// The OBJ file's surface, scaled and moved (a mesh region).
+    /// The polygon through `points`. Missing coordinates read as 0 here; [`SceneFile::scene`]
+    /// checks them, with the field, before it asks.
+    fn polygon(&self) -> Result<crate::mesh::Surface, String> {
+        let points: Vec<[f32; 2]> =
+            self.points.iter().flatten().map(|p| [coordinate(p, 0), coordinate(p, 1)]).collect();
+        crate::mesh::Surface::polygon("points", &points).map_err(|e| e.message)
+    }
+
+    /// The OBJ file's mesh, scaled and moved.
     fn mesh(&self) -> Result<crate::mesh::Surface, String> {
         let path = self.file.as_deref().ok_or("a mesh needs `file` (a Wavefront OBJ file)")?;
         let text = std::fs::read_to_string(path).map_err(|e| format!("reading the mesh file {path}: {e}"))?;
         let surface = crate::mesh::Surface::from_obj(path, &text).map_err(|e| e.to_string())?;
-        let scale = self.scale.unwrap_or(1.0);
-        let offset = self.offset.as_deref().unwrap_or(&[0.0, 0.0, 0.0]);
-        let offset = glam::Vec3::new(
-            offset.first().copied().unwrap_or(0.0),
-            offset.get(1).copied().unwrap_or(0.0),
-            offset.get(2).copied().unwrap_or(0.0),
-        );
-        Ok(surface.transformed(glam::Vec3::splat(scale), offset))
+        let offset = self.offset.as_deref().unwrap_or(&[]);
+        let offset = glam::Vec3::from_array(std::array::from_fn(|a| coordinate(offset, a)));
+        Ok(surface.transformed(glam::Vec3::splat(self.scale.unwrap_or(1.0)), offset))
     }
+}
+
+/// Coordinate `a` of a point as written (0 where it is missing).
+fn coordinate(p: &[f32], a: usize) -> f32 {
+    p.get(a).copied().unwrap_or(0.0)
 }
 
 /// The solver method.
@@ -856,16 +864,8 @@ impl SceneFile {
                         4.0 / 3.0 * std::f64::consts::PI * r.powi(3)
                     }
                 }
-                ShapeKind::Polygon => {
-                    let points: Vec<[f32; 2]> = r
-                        .points
-                        .iter()
-                        .flatten()
-                        .map(|p| [p.first().copied().unwrap_or(0.0), p.get(1).copied().unwrap_or(0.0)])
-                        .collect();
-                    crate::mesh::Surface::polygon("", &points).map_or(0.0, |s| s.volume() as f64)
-                }
-                // A bad file is reported where the scene is checked.
+                // A bad polygon or file is reported where the scene is checked.
+                ShapeKind::Polygon => r.polygon().map_or(0.0, |s| s.volume() as f64),
                 ShapeKind::Mesh => r.mesh().map_or(0.0, |s| s.volume() as f64),
             })
             .sum()
@@ -990,13 +990,10 @@ impl SceneFile {
                             "a polygon needs `points`: its corners in order, e.g. [[0, 0], [1, 0], [0, 1]]",
                         ));
                     };
-                    let mut corners = Vec::new();
                     for (k, p) in points.iter().enumerate() {
-                        let v = vector(&format!("{field}.points[{k}]"), p)?;
-                        corners.push([v.get(0), v.get(1)]);
+                        vector(&format!("{field}.points[{k}]"), p)?;
                     }
-                    let surface = crate::mesh::Surface::polygon(&format!("{field}.points"), &corners)
-                        .map_err(|e| field_error(format!("{field}.points"), e.message))?;
+                    let surface = r.polygon().map_err(|m| field_error(format!("{field}.points"), m))?;
                     Ok(Shape::Mesh(std::sync::Arc::new(surface)))
                 }
                 ShapeKind::Mesh => {
