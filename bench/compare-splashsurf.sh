@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Surface reconstruction of one 3D frame of about a million particles: eddy's colour field and
-# marching cubes (examples/surface_bench.rs, the code `eddy mesh` runs) beside splashsurf
+# marching cubes (`eddy-bench surface`, the code `eddy mesh` runs) beside splashsurf
 # (https://github.com/InteractiveComputerGraphics/splashsurf) on the same PLY and the same
 # settings: support radius 2·dx (splashsurf: smoothing length 2 particle radii), grid spacing
 # dx/2 (cube size 1 particle radius), iso-level 0.5, normals on. Runs alternate; medians.
@@ -21,7 +21,7 @@ SPLASHSURF=target/peers/bin/splashsurf
 if [ ! -x "$SPLASHSURF" ]; then
   cargo install splashsurf --version 0.14.1 --root target/peers
 fi
-cargo build --release -q -p eddy-cli -p eddy --example surface_bench
+cargo build --release -q -p eddy-cli -p eddy-bench
 if [ ! -f "$WORK/frames/frame_00000.ply" ]; then
   target/release/eddy run --preset drop-into-pool-3d --set particles.spacing=$DX --set duration=0.0001 \
     --set "output.formats=['ply']" --set output.video=false --out "$WORK" --quiet
@@ -30,7 +30,7 @@ FRAME="$WORK/frames/frame_00000.ply"
 R=$(python3 -c "print($DX/2)")
 eddy_times=(); splash_times=()
 for rep in $(seq "$REPS"); do
-  line=$(RAYON_NUM_THREADS=$THREADS target/release/examples/surface_bench "$FRAME" $DX 1 | grep RESULT)
+  line=$(target/release/eddy-bench surface "$FRAME" --spacing $DX --reps 1 --threads "$THREADS" | grep RESULT)
   echo "$line"
   eddy_times+=("$(echo "$line" | sed -E 's/.* secs=([0-9.]+).*/\1/')")
   log=$("$SPLASHSURF" reconstruct "$FRAME" -r "$R" -l 2.0 -c 1.0 -t 0.5 --normals=on -n "$THREADS" -o "$WORK/splashsurf.obj" 2>&1)

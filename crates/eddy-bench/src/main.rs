@@ -3,6 +3,7 @@
 //! ```sh
 //! cargo run --release -p eddy-bench -- neighbors            # grid vs KD-tree vs brute force
 //! cargo run --release -p eddy-bench -- scaling              # 3D dam break, 10k to 10M particles
+//! cargo run --release -p eddy-bench -- surface FRAME.ply --spacing DX   # colour field + marching cubes
 //! ```
 //!
 //! Each writes a table (stdout and CSV) and a log-log plot (PNG) into `--out` (default
@@ -58,6 +59,25 @@ enum Command {
         #[arg(long, default_value = "out/bench")]
         out: PathBuf,
     },
+    /// The surface reconstruction of one particle frame (a PLY of `eddy run`): the colour field
+    /// on a grid of half the spacing, then marching cubes at iso ½, as `eddy mesh` runs them;
+    /// one RESULT line with the median of each phase.
+    Surface {
+        /// The frame (PLY).
+        frame: PathBuf,
+        /// The particle spacing of the run (m).
+        #[arg(long)]
+        spacing: f32,
+        /// Repetitions (the median is kept).
+        #[arg(long, default_value_t = 3)]
+        reps: usize,
+        /// Write the mesh here (OBJ).
+        #[arg(long)]
+        mesh: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     /// One timed case in this process (what `scaling` runs per N): one RESULT line.
     #[command(hide = true)]
     Case {
@@ -105,9 +125,13 @@ fn main() -> anyhow::Result<()> {
             pool.install(|| neighbors::report(max, brute_max, reps, &out))
         }
         Command::Scaling { max, threads, out } => scaling::report(max, threads, &out),
+        Command::Surface { frame, spacing, reps, mesh, threads } => {
+            let pool = pool(threads)?;
+            pool.install(|| eddy_bench::surface::report(&frame, spacing, reps, mesh.as_deref()))
+        }
         Command::Case { scene, particles, steps, warmup } => {
-            let case = eddy::bench::Case { scene, particles, steps, warmup, from: 0.0, dfsph: false, window: 0.0 };
-            let measured = eddy::bench::measure(&case)?;
+            let case = eddy_bench::Case { scene, particles, steps, warmup, from: 0.0, dfsph: false, window: 0.0 };
+            let measured = eddy_bench::measure(&case)?;
             println!("{}", measured.line());
             Ok(())
         }

@@ -170,7 +170,7 @@ pub fn sizes(max: usize) -> Vec<usize> {
 pub fn report(max: usize, brute_max: usize, reps: usize, out: &std::path::Path) -> anyhow::Result<()> {
     use eddy_validate::plot::{Plot, Series, Style};
     std::fs::create_dir_all(out)?;
-    println!("# eddy-bench neighbors, {}, {} threads", eddy::bench::machine(), rayon::current_num_threads());
+    println!("# eddy-bench neighbors, {}, {} threads", eddy_bench::machine(), rayon::current_num_threads());
     println!("| D | N | pairs/N | grid sort s | grid lists s | KD-tree build s | KD-tree query s | brute force s | KD-tree / grid |");
     println!("|---|---|---|---|---|---|---|---|---|");
     let mut csv =

@@ -40,7 +40,7 @@ pub fn report(max: usize, threads: Option<usize>, out: &Path) -> anyhow::Result<
     use eddy_validate::plot::{Plot, Series, Style};
     std::fs::create_dir_all(out)?;
     let exe = std::env::current_exe().context("finding this program to run each case")?;
-    println!("# eddy-bench scaling, dam3d, {}", eddy::bench::machine());
+    println!("# eddy-bench scaling, dam3d, {}", eddy_bench::machine());
     println!("| N fluid | boundary | steps | s/step | pps | pips | peak RSS MB | bytes/fluid particle | neighbour % | density % | forces % | integration % |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut csv = String::from(

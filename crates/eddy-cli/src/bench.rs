@@ -1,8 +1,8 @@
-//! `eddy bench`: the standard cases or one, timed by [`eddy::bench`], each printed as its
+//! `eddy bench`: the standard cases or one, timed by [`eddy_bench::harness`], each printed as its
 //! `RESULT …` line, then a table.
 
 use anyhow::Context;
-use eddy::bench::{machine, measure, Case, Measured};
+use eddy_bench::{machine, measure, Case, Measured};
 
 /// Runs `cases` in a pool of `threads` (all cores by default), printing each RESULT line as it
 /// is measured and a table at the end.

@@ -34,12 +34,12 @@ pub fn style_of<V: Vector>(world: &World<V>, file: &SceneFile) -> FrameStyle {
         Some(ColorName::Density) => ColorBy::Density,
     };
     // The scene's fluid height, not the current one: a resumed run draws as the first did.
-    let height = file.scene::<V>().map(|s| s.fluid_height()).unwrap_or(1.0).max(world.params.spacing);
+    let height = file.scene::<V>().map(|s| s.fluid_top()).unwrap_or(1.0).max(world.params.spacing);
     let g = world.gravity.length();
     let rho = world.params.rest_density;
     // Weightless with surface tension: the scales of a drop of the fluid's volume, its
     // capillary speed √(σ/(ρ0 r)) and twice its Laplace pressure (D − 1)σ/r.
-    let sigma = world.surface_tension.as_ref().map_or(0.0, |t| t.options.sigma);
+    let sigma = world.params.forces.surface_tension.map_or(0.0, |t| t.sigma);
     let dim = V::DIM as i32;
     let volume = world.fluid.len() as f32 * world.params.spacing.powi(dim);
     let r =

@@ -344,8 +344,8 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Resume(args)) => run::resume(&args.dir, &args.report),
         Some(Command::Validate(args)) => validate(args),
         Some(Command::Bench(args)) => {
-            let cases: Vec<eddy::bench::Case> = match &args.scene {
-                Some(scene) => vec![eddy::bench::Case {
+            let cases: Vec<eddy_bench::Case> = match &args.scene {
+                Some(scene) => vec![eddy_bench::Case {
                     scene: scene.clone(),
                     particles: args.particles.unwrap_or(if scene == "dam2d" { 10_000 } else { 20_000 }),
                     steps: args.steps.unwrap_or(20),
@@ -354,9 +354,9 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
                     dfsph: args.method == "dfsph",
                     window: args.window.unwrap_or(0.0),
                 }],
-                None => eddy::bench::STANDARD
+                None => eddy_bench::STANDARD
                     .iter()
-                    .map(|&(scene, particles, steps)| eddy::bench::Case {
+                    .map(|&(scene, particles, steps)| eddy_bench::Case {
                         scene: scene.into(),
                         particles,
                         steps,

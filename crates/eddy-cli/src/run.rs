@@ -319,16 +319,8 @@ fn drive_in_pool<V: Vector>(
             world.params.spacing,
         );
         eprintln!("  output in {}", out.display());
-        if let eddy::solver::TimeStep::Fixed(dt) = world.time_step {
-            let limit = eddy::solver::StepLimits::new(
-                0.4,
-                world.params.support_radius,
-                world.solver.sound_speed(),
-                0.0,
-                0.0,
-                0.0,
-            )
-            .cfl;
+        if let eddy::params::TimeStep::Fixed(dt) = world.params.time_step {
+            let limit = world.params.step_limits(0.4, 0.0, 0.0).cfl;
             if dt > limit {
                 eprintln!(
                     "  warning: the fixed time step {dt:.3e} s is above the CFL limit 0.4·h/c0 = {limit:.3e} s; \
@@ -450,7 +442,7 @@ fn drive_in_pool<V: Vector>(
         preset: book.preset.clone(),
         scene: book.scene.clone(),
         dimension: V::DIM,
-        solver: if world.dfsph.is_some() { "dfsph" } else { "muller2003" }.into(),
+        solver: world.solver.name().into(),
         pressure_solver: book.pressure_solver.map(|p| p.means(steps)),
         particles: n,
         boundary_particles: world.boundary.len(),

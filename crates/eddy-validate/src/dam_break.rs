@@ -7,15 +7,14 @@
 //! reported beside the plain comparison; the tolerance applies to the plain one.
 //!
 //! The Müller solver runs a 1 m column (the talk's scene); DFSPH runs the experiment's own
-//! column, a = 2.25 in, with water's viscosity on no-slip walls and water's surface tension.
-//! Measured at 80 columns: 12.2 % for DFSPH on the 1 m column, 12.2 % at a = 2.25 in, 11.4 %
-//! with the no-slip walls, 9.9 % with the surface tension.
+//! column, a = 2.25 in, with water's viscosity on no-slip walls and water's surface tension
+//! (each step's share of the deviation: VALIDATION.md).
 
 use eddy::glam::Vec2;
 use eddy::io::particles::ParticleFrame;
 use eddy::measure::surge_front;
-use eddy::solver::{Muller2003Options, SurfaceTensionModel, SurfaceTensionOptions, ViscosityModel};
-use eddy::{Scene, SolverChoice, Vector};
+use eddy::params::{Solver, SurfaceTensionModel, SurfaceTensionOptions, ViscosityModel, CSF_MIN_SUPPORT_RATIO};
+use eddy::{Scene, Vector};
 
 use crate::plot::{Plot, Series, Style};
 use crate::{interpolate, output, read_csv, Figure, Outcome, Settings, ValidateError};
@@ -66,13 +65,11 @@ fn run_with(settings: &Settings, dfsph: bool) -> Result<Outcome, ValidateError> 
     let mut scene =
         Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(5.0 * a, 3.0 * a), a / columns, (Vec2::ZERO, Vec2::new(a, 2.0 * a)));
     if dfsph {
-        scene.method = eddy::Method::Dfsph(Default::default());
-        scene.support_ratio = eddy::scene::CSF_MIN_SUPPORT_RATIO;
-        scene.surface_tension =
+        scene.solver = Solver::Dfsph(Default::default());
+        scene.support_ratio = CSF_MIN_SUPPORT_RATIO;
+        scene.forces.surface_tension =
             Some(SurfaceTensionOptions { sigma: WATER_SIGMA, model: SurfaceTensionModel::Csf, adhesion: 0.0 });
-        let mut options = Muller2003Options::stable(&scene.parameters()?);
-        options.viscosity_model = ViscosityModel::Morris1997;
-        scene.solver = SolverChoice::Custom(options);
+        scene.forces.viscosity_model = ViscosityModel::Morris1997;
     }
     let mut world = scene.build()?;
     let n = world.fluid.len();

@@ -7,23 +7,22 @@
 //! the radius of the outline's area: within 10 %.
 //!
 //! The density is carried by the continuity equation (`solver.continuity_density`): with the
-//! kernel sum a surface particle's density is short of ρ0, the one-sided solver let the outer
-//! rows pack 2–3 % denser under the surface tension, and the area shrank (−2.8 % at 30 × 30,
-//! −1.7 % at 60 × 60; measured).
+//! kernel sum a surface particle's density is short of ρ0, the one-sided solver lets the outer
+//! rows pack denser under the surface tension, and the area shrinks (VALIDATION.md).
 //!
 //! The viscosity is μ = 1 Pa·s (1000× water's, Ohnesorge number μ/√(ρσR) ≈ 0.7): it damps
 //! the capillary oscillation within the run; the equilibrium (a circle, Δp = σ/R) does not
 //! depend on it. The support radius is 3 spacings: with 2 a surface particle has too few
-//! neighbours along the surface and the curvature estimate is too noisy to be stable
-//! (measured: blow-up within 0.6 s). Only DFSPH applies: the
+//! neighbours along the surface and the curvature estimate is too noisy to be stable (the
+//! run blows up: VALIDATION.md). Only DFSPH applies: the
 //! Laplace jump (2.6 Pa) is far below a weakly compressible solver's pressure noise, and with
 //! no gravity its sound speed rule has no height to scale with.
 
 use eddy::glam::{Vec2, Vec3A};
 use eddy::io::particles::ParticleFrame;
 use eddy::measure::outline_2d;
-use eddy::solver::{DfsphOptions, Muller2003Options, SurfaceTensionModel, SurfaceTensionOptions};
-use eddy::{Method, Scene, SolverChoice, Vector};
+use eddy::params::{DfsphOptions, Solver, SurfaceTensionModel, SurfaceTensionOptions};
+use eddy::{Scene, Vector};
 
 use crate::plot::{Plot, Series, Style};
 use crate::{output, Figure, Outcome, Settings, ValidateError};
@@ -75,13 +74,11 @@ fn droplet_scene<V: Vector>(cells: usize, viscosity: f32, continuity_density: bo
     let mut scene = Scene::<V>::new(V::splat(-SIDE), V::splat(2.0 * SIDE), dx, (V::ZERO, V::splat(SIDE)));
     scene.gravity = V::ZERO;
     scene.support_ratio = 3.0;
-    scene.method = Method::Dfsph(DfsphOptions { continuity_density, ..DfsphOptions::default() });
-    scene.surface_tension =
+    scene.solver = Solver::Dfsph(DfsphOptions { continuity_density, ..DfsphOptions::default() });
+    scene.forces.surface_tension =
         Some(SurfaceTensionOptions { sigma: SIGMA, model: SurfaceTensionModel::Csf, adhesion: 0.0 });
-    let mut options = Muller2003Options::stable(&scene.parameters()?);
-    options.viscosity = viscosity;
-    options.xsph = 0.0;
-    scene.solver = SolverChoice::Custom(options);
+    scene.forces.viscosity = viscosity;
+    scene.forces.xsph = 0.0;
     Ok(scene)
 }
 
@@ -255,7 +252,7 @@ pub struct CubeRun {
 
 /// The 3D scene: a cube of `cells`³ particles, side [`SIDE`], in a box three times as wide;
 /// the square's settings otherwise, but with the kernel-sum density (with the continuity
-/// density the interior pressure reads 18 % short of 2σ/R0, measured).
+/// density the interior pressure reads short of 2σ/R0: VALIDATION.md).
 pub fn cube_scene(cells: usize, viscosity: f32) -> Result<Scene<Vec3A>, ValidateError> {
     droplet_scene(cells, viscosity, false)
 }

@@ -3,6 +3,7 @@
 //! 0.5 s and compared with p = ρ0·g·d at depth d.
 
 use eddy::glam::{Vec2, Vec3A};
+use eddy::kernel::KernelPair;
 use eddy::{Scene, Vector, World};
 
 use crate::plot::{Plot, Series, Style};
@@ -48,19 +49,18 @@ pub fn transmission<V: Vector>(world: &World<V>, height: f32, area: f64) -> f64 
     let (above, below): (Vec<usize>, Vec<usize>) =
         (0..x.len()).filter(|&i| (x[i].up() - height).abs() < h).partition(|&i| x[i].up() > height);
     let mut sum = 0.0f64;
-    eddy::with_kernel_pair!(world.params.kernel, h, V::DIM, |k| {
-        for &i in &above {
-            for &j in &below {
-                let d = x[i] - x[j];
-                let r = d.length();
-                if r < h {
-                    let dwdy = d.get(1) * eddy::kernel::KernelPair::gradient_factor(&k, r, 1.0 / r.max(1e-9 * h));
-                    let (ri, rj) = (rho[i] as f64, rho[j] as f64);
-                    sum -= m * m * (1.0 / (ri * ri) + 1.0 / (rj * rj)) * dwdy as f64;
-                }
+    let k = world.params.kernel.kernel(h, V::DIM);
+    for &i in &above {
+        for &j in &below {
+            let d = x[i] - x[j];
+            let r = d.length();
+            if r < h {
+                let dwdy = d.get(1) * k.gradient_factor(r, 1.0 / r.max(1e-9 * h));
+                let (ri, rj) = (rho[i] as f64, rho[j] as f64);
+                sum -= m * m * (1.0 / (ri * ri) + 1.0 / (rj * rj)) * dwdy as f64;
             }
         }
-    });
+    }
     sum / area
 }
 
@@ -194,14 +194,14 @@ fn tank_case<V: Vector>(settings: &Settings, name: &'static str, dfsph: bool) ->
     };
     let (mut scene, depth, area) = tank::<V>(per_depth);
     if dfsph {
-        scene.method = eddy::Method::Dfsph(Default::default());
+        scene.solver = eddy::Solver::Dfsph(Default::default());
     }
     let mut world = scene.build()?;
     let n = world.fluid.len();
     let settle = if V::DIM == 2 { 2.0 } else { 1.5 };
-    // DFSPH's 2D tank is not at rest: its mid-depth pressure's 0.1 s means swing by ±10 %
-    // and more (measured), and a 0.5 s mean moved from −2 % to +4 % with the summation
-    // order alone: its full run averages over 2 s.
+    // DFSPH's 2D tank is not at rest: its mid-depth pressure's 0.1 s means swing, and a 0.5 s
+    // mean moves with the summation order alone (VALIDATION.md): its full run averages over
+    // 2 s.
     let window = if dfsph && V::DIM == 2 && !settings.quick { DFSPH_2D_WINDOW } else { 0.5 };
     let profile = profile_over(&mut world, depth, area, settle, window)?;
     let tank_tolerance = if dfsph && !settings.quick { DFSPH_TOLERANCE } else { tolerance(settings) };

@@ -10,8 +10,8 @@
 //! spacing of (mean simulated u − exact u), over u0, at several times.
 
 use eddy::glam::Vec2;
-use eddy::solver::{EquationOfState, Muller2003Options, PressureForce, TimeStep, ViscosityModel};
-use eddy::{Scene, SolverChoice};
+use eddy::params::{EosKind, ForceOptions, PressureForce, Solver, SoundSpeed, TimeStep, ViscosityModel, WcsphOptions};
+use eddy::Scene;
 
 use crate::plot::{Plot, Series, Style};
 use crate::{output, Figure, Outcome, Settings, ValidateError};
@@ -87,22 +87,26 @@ pub(crate) fn simulate_channel(across: usize, channel: Channel, dfsph: bool) -> 
     // Mach 0.004 for velocities of 2.5·10⁻⁵ m/s), for both channels.
     let params = scene.parameters()?;
     let sound_speed = (10.0 * (2.0 * F * L).sqrt()) as f32;
-    scene.solver = SolverChoice::Custom(Muller2003Options {
-        equation_of_state: EquationOfState::tait(sound_speed, RHO as f32),
+    scene.sound_speed = SoundSpeed::Speed(sound_speed);
+    scene.solver = Solver::Wcsph(WcsphOptions {
+        equation_of_state: EosKind::Tait,
         pressure_force: PressureForce::Symmetric,
         clamp_negative_pressure: false,
+        artificial_viscosity: 0.0,
+    });
+    scene.forces = ForceOptions {
         viscosity: (NU * RHO) as f32,
         viscosity_model: ViscosityModel::Morris1997,
-        artificial_viscosity: 0.0,
         xsph: 0.0,
         particle_shifting: 0.0,
-    });
+        surface_tension: None,
+    };
     let typical = 0.2 * params.support_radius / sound_speed;
     scene.time_step = Some(TimeStep::Adaptive { cfl: 0.2, min: 1e-4 * typical, max: 1.0 });
     if dfsph {
         // The same explicit Morris viscosity as the non-pressure force; DFSPH keeps the fluid
         // incompressible without the equation of state (the viscous limit sets the step here).
-        scene.method = eddy::Method::Dfsph(Default::default());
+        scene.solver = Solver::Dfsph(Default::default());
     }
     let mut world = scene.build()?;
     let u0 = channel.scale;

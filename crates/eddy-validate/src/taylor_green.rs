@@ -18,8 +18,10 @@ use std::f64::consts::PI;
 
 use eddy::glam::Vec2;
 use eddy::kernel::KernelChoice;
-use eddy::solver::{DfsphOptions, EquationOfState, Muller2003Options, PressureForce, TimeStep, ViscosityModel};
-use eddy::{Method, Scene, SolverChoice};
+use eddy::params::{
+    DfsphOptions, EosKind, ForceOptions, PressureForce, Solver, SoundSpeed, TimeStep, ViscosityModel, WcsphOptions,
+};
+use eddy::Scene;
 
 use crate::plot::{Plot, Series, Style};
 use crate::{output, Figure, Outcome, Settings, ValidateError};
@@ -60,9 +62,20 @@ pub struct Run {
     pub steps: u64,
 }
 
+/// The weakly compressible solver of the vortex: the linear equation of state, the symmetric
+/// pressure force, no clamp, no artificial viscosity.
+pub fn wcsph() -> Solver {
+    Solver::Wcsph(WcsphOptions {
+        equation_of_state: EosKind::Linear,
+        pressure_force: PressureForce::Symmetric,
+        clamp_negative_pressure: false,
+        artificial_viscosity: 0.0,
+    })
+}
+
 /// The vortex's scene: `n` × `n` particles, particle-shifting coefficient `shifting`, pressure
-/// solver `method` (the velocities are set by [`simulate`]).
-pub fn scene(n: usize, shifting: f32, method: Method) -> Result<Scene<Vec2>, ValidateError> {
+/// solver `solver` (the velocities are set by [`simulate`]).
+pub fn scene(n: usize, shifting: f32, solver: Solver) -> Result<Scene<Vec2>, ValidateError> {
     let dx = 1.0 / n as f32;
     let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::ONE, dx, (Vec2::ZERO, Vec2::ONE));
     scene.periodic = [true, true, false];
@@ -70,17 +83,15 @@ pub fn scene(n: usize, shifting: f32, method: Method) -> Result<Scene<Vec2>, Val
     scene.rest_density = 1.0;
     scene.kernel = KernelChoice::WendlandC2;
     scene.support_ratio = 4.0;
-    scene.method = method;
-    scene.solver = SolverChoice::Custom(Muller2003Options {
-        equation_of_state: EquationOfState::linear(SOUND_SPEED),
-        pressure_force: PressureForce::Symmetric,
-        clamp_negative_pressure: false,
+    scene.solver = solver;
+    scene.sound_speed = SoundSpeed::Speed(SOUND_SPEED);
+    scene.forces = ForceOptions {
         viscosity: (1.0 / RE) as f32,
         viscosity_model: ViscosityModel::Morris1997,
-        artificial_viscosity: 0.0,
         xsph: 0.0,
         particle_shifting: shifting,
-    });
+        surface_tension: None,
+    };
     let support = scene.parameters()?.support_radius;
     let typical = 0.25 * support / SOUND_SPEED;
     scene.time_step = Some(TimeStep::Adaptive { cfl: 0.25, min: 1e-4 * typical, max: 1.0 });
@@ -89,8 +100,8 @@ pub fn scene(n: usize, shifting: f32, method: Method) -> Result<Scene<Vec2>, Val
 
 /// Runs the vortex with `n` × `n` particles to `end` seconds, with particle-shifting
 /// coefficient `shifting`.
-pub fn simulate(n: usize, end: f64, shifting: f32, method: Method) -> Result<Run, ValidateError> {
-    let mut world = scene(n, shifting, method)?.build()?;
+pub fn simulate(n: usize, end: f64, shifting: f32, solver: Solver) -> Result<Run, ValidateError> {
+    let mut world = scene(n, shifting, solver)?.build()?;
     for (x, v) in world.fluid.position.iter().zip(world.fluid.velocity.iter_mut()) {
         *v = mode(*x);
     }
@@ -129,31 +140,26 @@ pub fn log_slope(series: &[(f64, f64)]) -> f64 {
 
 /// Runs the case with the Müller solver: the kinetic-energy decay against e^{2bt}.
 pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
-    report(settings, Method::Muller2003, "muller2003", "taylor-green")
+    report(settings, wcsph(), "taylor-green")
 }
 
 /// The DFSPH options of the vortex: a two-sided pressure (the domain is closed, and the
 /// vortex's pressure falls below its mean in the cores) and the Jacobi weight 0.25 (with
-/// Wendland C2 over four spacings 1 and 0.5 diverge within the first ten steps: measured).
+/// Wendland C2 over four spacings 1 and 0.5 diverge: VALIDATION.md).
 pub fn dfsph_options() -> DfsphOptions {
     DfsphOptions { negative_pressure: true, relaxation: 0.25, ..DfsphOptions::default() }
 }
 
 /// Runs the case with DFSPH.
 pub fn run_dfsph(settings: &Settings) -> Result<Outcome, ValidateError> {
-    report(settings, Method::Dfsph(dfsph_options()), "dfsph", "taylor-green-dfsph")
+    report(settings, Solver::Dfsph(dfsph_options()), "taylor-green-dfsph")
 }
 
-/// Runs the vortex with `method` and grades it; the plot is `NAME.png`.
-fn report(
-    settings: &Settings,
-    method: Method,
-    solver: &'static str,
-    name: &'static str,
-) -> Result<Outcome, ValidateError> {
+/// Runs the vortex with `solver` and grades it; the plot is `NAME.png`.
+fn report(settings: &Settings, solver: Solver, name: &'static str) -> Result<Outcome, ValidateError> {
     let n = if settings.quick { 50 } else { 100 };
     let end = 2.0;
-    let result = simulate(n, end, SHIFTING, method)?;
+    let result = simulate(n, end, SHIFTING, solver)?;
     let exact = exact_rate();
     // ln E = 2bt: the velocity decay rate is half the energy's.
     let rate = -0.5 * log_slope(&result.energy);
@@ -162,7 +168,7 @@ fn report(
     let path = output(settings, &format!("{name}.png"))?;
     let curve = (0..=100).map(|k| k as f64 * end / 100.0).map(|t| (t, (-2.0 * exact * t).exp())).collect();
     Plot {
-        title: format!("Taylor–Green vortex, Re = 100, {n} × {n} particles, {solver}"),
+        title: format!("Taylor–Green vortex, Re = 100, {n} × {n} particles, {}", solver.name()),
         x_label: "t (s)".into(),
         y_label: "E / E0".into(),
         series: vec![
@@ -175,7 +181,7 @@ fn report(
     let tolerance = if settings.quick { QUICK_TOLERANCE } else { TOLERANCE };
     Ok(Outcome {
         case: name,
-        solver,
+        solver: solver.name(),
         measure_name: "decay rate error".into(),
         measure: error,
         tolerance,

@@ -46,7 +46,8 @@ fn without_particle_shifting_the_taylor_green_vortex_falls_apart() {
     use eddy_validate::taylor_green::{exact_rate, simulate};
     let end = 0.6;
     let exact = (-2.0 * exact_rate() * end).exp();
-    let energy = |shifting| simulate(50, end, shifting, eddy::Method::Muller2003).unwrap().energy.last().unwrap().1;
+    let energy =
+        |shifting| simulate(50, end, shifting, eddy_validate::taylor_green::wcsph()).unwrap().energy.last().unwrap().1;
     let (plain, shifted) = (energy(0.0), energy(2.0));
     assert!((shifted / exact - 1.0).abs() < 0.1, "with shifting E/E0 = {shifted}, exact {exact}");
     assert!((plain / exact - 1.0).abs() > 0.4, "without shifting E/E0 = {plain}, exact {exact}");
@@ -54,10 +55,10 @@ fn without_particle_shifting_the_taylor_green_vortex_falls_apart() {
 
 /// The 3D tank of the hydrostatic case, `per_depth` particles over its depth, built, with
 /// the DFSPH options `dfsph` (the Müller solver without).
-fn tank_3d(per_depth: f32, dfsph: Option<eddy::solver::DfsphOptions>) -> eddy::World<eddy::glam::Vec3A> {
+fn tank_3d(per_depth: f32, dfsph: Option<eddy::DfsphOptions>) -> eddy::World<eddy::glam::Vec3A> {
     let (mut scene, _, _) = eddy_validate::hydrostatic::tank::<eddy::glam::Vec3A>(per_depth);
     if let Some(options) = dfsph {
-        scene.method = eddy::Method::Dfsph(options);
+        scene.solver = eddy::Solver::Dfsph(options);
     }
     scene.build().unwrap()
 }
@@ -78,12 +79,12 @@ fn the_initial_lattice_transmits_nearly_all_of_a_uniform_pressure() {
 
 #[test]
 fn the_walls_hydrostatic_pressure_is_what_the_3d_dfsph_tank_lacked() {
-    use eddy::solver::DfsphOptions;
+    use eddy::DfsphOptions;
     use eddy_validate::hydrostatic::profile;
     // With the walls' pressure mirrored (p_b = p_i) the walls carry none of the column's weight
     // and the fluid next to them, short of partners, holds it with pairs alone: the settled
-    // tank's mid-depth pressure reads high (+4.9 % measured). With p_b = p_i + ρ0 g·(x_b − x_i)
-    // the walls carry their share (−0.4 % measured).
+    // tank's mid-depth pressure reads high. With p_b = p_i + ρ0 g·(x_b − x_i) the walls carry
+    // their share (VALIDATION.md has the figures).
     let error = |wall_hydrostatic: bool| {
         let mut world = tank_3d(20.0, Some(DfsphOptions { wall_hydrostatic, ..Default::default() }));
         profile(&mut world, 0.5, 0.25, 1.5).unwrap().mid_depth_error

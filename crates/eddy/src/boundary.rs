@@ -20,7 +20,7 @@ use std::sync::Arc;
 
 use glam::Vec3;
 
-pub use crate::mesh::Surface;
+pub use crate::solid::SolidMesh;
 use crate::vector::Vector;
 
 /// A solid region.
@@ -40,9 +40,9 @@ pub enum Shape<V: Vector> {
         /// Radius.
         radius: f32,
     },
-    /// A closed polygon (2D) or triangle mesh (3D) ([`Surface`]; its dimension is the
+    /// A closed polygon (2D) or triangle mesh (3D) ([`SolidMesh`]; its dimension is the
     /// scene's, checked where the shape is made).
-    Mesh(Arc<Surface>),
+    Mesh(Arc<SolidMesh>),
 }
 
 impl<V: Vector> Shape<V> {
@@ -203,7 +203,7 @@ fn axis_samples(lo: f32, hi: f32, dx: f32, layers: usize) -> Vec<(f32, bool)> {
 /// Samples the walls of the container `lo..hi` (all faces closed) as `layers` layers of
 /// particles on the lattice of spacing `dx` that the fluid uses (`lo + (i + ½)dx`), so the
 /// first layer sits `dx` from the first fluid row.
-pub fn sample_container_walls<V: Vector>(lo: V, hi: V, dx: f32, layers: usize) -> Vec<V> {
+pub(crate) fn sample_container_walls<V: Vector>(lo: V, hi: V, dx: f32, layers: usize) -> Vec<V> {
     let axes: Vec<Vec<(f32, bool)>> = (0..V::DIM).map(|a| axis_samples(lo.get(a), hi.get(a), dx, layers)).collect();
     let mut out = Vec::new();
     let nz = if V::DIM == 3 { axes[2].len() } else { 1 };
@@ -226,7 +226,7 @@ pub fn sample_container_walls<V: Vector>(lo: V, hi: V, dx: f32, layers: usize) -
 
 /// Points of the lattice `origin + (i + ½)dx` inside the box `lo..hi` (closed), for which
 /// `keep` is true.
-pub fn lattice_points<V: Vector>(origin: V, dx: f32, lo: V, hi: V, mut keep: impl FnMut(V) -> bool) -> Vec<V> {
+pub(crate) fn lattice_points<V: Vector>(origin: V, dx: f32, lo: V, hi: V, mut keep: impl FnMut(V) -> bool) -> Vec<V> {
     let range = |a: usize| {
         let first = ((lo.get(a) - origin.get(a)) / dx - 0.5 - 1e-4).ceil() as i64;
         let last = ((hi.get(a) - origin.get(a)) / dx - 0.5 + 1e-4).floor() as i64;
@@ -254,7 +254,7 @@ pub fn lattice_points<V: Vector>(origin: V, dx: f32, lo: V, hi: V, mut keep: imp
 
 /// Samples the solid `shape` as the lattice points (`origin + (i + ½)dx`) inside it that lie
 /// within `thickness` of its surface: a shell the fluid's kernel cannot see through.
-pub fn sample_solid<V: Vector>(shape: &Shape<V>, origin: V, dx: f32, thickness: f32) -> Vec<V> {
+pub(crate) fn sample_solid<V: Vector>(shape: &Shape<V>, origin: V, dx: f32, thickness: f32) -> Vec<V> {
     let (lo, hi) = shape.bounds();
     lattice_points(origin, dx, lo, hi, |p| shape.depth(p).is_some_and(|d| d < thickness))
 }
@@ -276,7 +276,7 @@ mod tests {
 
     #[test]
     fn a_cube_mesh_samples_the_same_shell_as_the_box() {
-        let cube = Surface::from_obj("cube.obj", crate::mesh::tests::CUBE_OBJ).unwrap();
+        let cube = SolidMesh::from_obj("cube.obj", crate::solid::tests::CUBE_OBJ).unwrap();
         let (scale, offset) = (Vec3::new(0.3, 0.2, 0.4), Vec3::new(0.5, 0.0, 0.25));
         let mesh = Shape::Mesh(Arc::new(cube.transformed(scale, offset)));
         let lo = Vec3A::from(offset);
@@ -287,7 +287,7 @@ mod tests {
         assert!(!b.is_empty());
         assert_eq!(a, b);
         // And a polygon square the square's.
-        let square = Surface::polygon("square", &[[0.2, 0.1], [0.6, 0.1], [0.6, 0.4], [0.2, 0.4]]).unwrap();
+        let square = SolidMesh::polygon("square", &[[0.2, 0.1], [0.6, 0.1], [0.6, 0.4], [0.2, 0.4]]).unwrap();
         let a = sample_solid(&Shape::Mesh(Arc::new(square)), Vec2::ZERO, dx, thickness);
         let b =
             sample_solid(&Shape::Box { lo: Vec2::new(0.2, 0.1), hi: Vec2::new(0.6, 0.4) }, Vec2::ZERO, dx, thickness);

@@ -160,5 +160,5 @@ pub enum SimError {
 }
 
 /// The advice given when a weakly compressible run blows up.
-pub const BLOW_UP_HINT: &str = "Lower the time step (or the CFL number), raise the viscosity, \
+pub(crate) const BLOW_UP_HINT: &str = "Lower the time step (or the CFL number), raise the viscosity, \
      clamp negative pressures, or use the Tait equation of state.";

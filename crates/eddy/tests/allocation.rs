@@ -38,7 +38,7 @@ fn allocations_during_steps<V: Vector>(particles: usize, dfsph: bool) -> (usize,
         let start = ALLOCATIONS.load(Ordering::SeqCst);
         let mut scene = Scene::<V>::dam_break(particles);
         if dfsph {
-            scene.method = eddy::Method::Dfsph(Default::default());
+            scene.solver = eddy::Solver::Dfsph(Default::default());
         }
         let mut world = scene.build().unwrap();
         assert!(ALLOCATIONS.load(Ordering::SeqCst) > start, "the counter sees the set-up's allocations");

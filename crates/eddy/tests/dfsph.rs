@@ -2,18 +2,18 @@
 //! determinism and restarts. The dam break against Martin & Moyce is in `physics.rs`.
 
 use eddy::glam::{Vec2, Vec3A};
-use eddy::solver::{DfsphOptions, TimeStep};
-use eddy::{Method, Scene, SimError, Vector, World};
+use eddy::params::{DfsphOptions, Solver, TimeStep};
+use eddy::{Scene, SimError, Vector, World};
 
-fn dfsph() -> Method {
-    Method::Dfsph(DfsphOptions::default())
+fn dfsph() -> Solver {
+    Solver::Dfsph(DfsphOptions::default())
 }
 
 /// The 2D tank of `physics.rs`'s `hydrostatic_tank_2d`: 1 m deep, 40 particles across.
-fn tank(method: Method) -> Scene<Vec2> {
+fn tank(solver: Solver) -> Scene<Vec2> {
     let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.4), 1.0 / 40.0, (Vec2::ZERO, Vec2::new(1.0, 1.0)));
     scene.gravity_ramp = 0.5;
-    scene.method = method;
+    scene.solver = solver;
     scene
 }
 
@@ -43,13 +43,13 @@ fn mid_depth_pressure(world: &mut World<Vec2>, from: f64, to: f64, mut each: imp
 
 #[test]
 fn hydrostatic_tank_holds_with_steps_twenty_times_longer() {
-    let wcsph_dt = tank(Method::Muller2003).build().unwrap().step().unwrap().dt;
+    let wcsph_dt = tank(Solver::default()).build().unwrap().step().unwrap().dt;
     // The adaptive rule keeps the iterations near 30–60 (steps of ~3 ms here); fixed at 20×
     // the Müller solver's step, the Jacobi iterations must carry the pressure through 40
     // particles of depth and take up to ~150 (with a limit of 100, a tenth of the steps
     // stopped short of the tolerance; the default is 300).
     let options = DfsphOptions::default();
-    let mut scene = tank(Method::Dfsph(options));
+    let mut scene = tank(Solver::Dfsph(options));
     scene.time_step = Some(TimeStep::Fixed(20.0 * wcsph_dt));
     let mut world = scene.build().unwrap();
     let (mut steps, mut unconverged, mut iterations, mut worst, mut sum) = (0usize, 0usize, 0u64, 0.0f32, 0.0f64);
@@ -96,7 +96,7 @@ fn a_box_at_rest_stays_at_rest() {
         let mut scene = Scene::<V>::new(V::ZERO, V::splat(1.0), dx, (V::ZERO, V::splat(1.0)));
         scene.gravity = V::ZERO;
         scene.periodic = [true; 3];
-        scene.method = dfsph();
+        scene.solver = dfsph();
         let mut world = scene.build().unwrap();
         for _ in 0..20 {
             let report = world.step().unwrap();
@@ -115,7 +115,7 @@ fn waves(options: DfsphOptions, dt: f32) -> World<Vec2> {
     let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::ONE, 1.0 / 30.0, (Vec2::ZERO, Vec2::ONE));
     scene.gravity = Vec2::ZERO;
     scene.periodic = [true, true, false];
-    scene.method = Method::Dfsph(options);
+    scene.solver = Solver::Dfsph(options);
     scene.time_step = Some(TimeStep::Fixed(dt));
     let mut world = scene.build().unwrap();
     for (x, v) in world.fluid.position.iter().zip(world.fluid.velocity.iter_mut()) {
@@ -179,12 +179,12 @@ fn run_with_threads<V: Vector>(scene: &Scene<V>, threads: usize, steps: usize) -
 #[test]
 fn results_are_bit_identical_across_thread_counts() {
     let mut scene2 = Scene::<Vec2>::dam_break(3000);
-    scene2.method = dfsph();
+    scene2.solver = dfsph();
     let one = run_with_threads(&scene2, 1, 150);
     assert_eq!(one, run_with_threads(&scene2, 2, 150));
     assert_eq!(one, run_with_threads(&scene2, 3, 150));
     let mut scene3 = Scene::<Vec3A>::dam_break(4000);
-    scene3.method = dfsph();
+    scene3.solver = dfsph();
     assert_eq!(run_with_threads(&scene3, 1, 60), run_with_threads(&scene3, 2, 60));
 }
 
@@ -197,7 +197,7 @@ fn restoring_a_state_continues_bit_identically() {
 
 fn restore_continues(options: DfsphOptions) {
     let mut scene = Scene::<Vec2>::dam_break(2000);
-    scene.method = Method::Dfsph(options);
+    scene.solver = Solver::Dfsph(options);
     let mut straight = scene.build().unwrap();
     let mut first = scene.build().unwrap();
     for _ in 0..40 {
@@ -232,7 +232,7 @@ fn a_diverging_density_solve_stops_the_run_with_its_cause() {
         Scene::<Vec2>::new(Vec2::splat(-side), Vec2::splat(2.0 * side), side / 60.0, (Vec2::ZERO, Vec2::splat(side)));
     scene.gravity = Vec2::ZERO;
     scene.support_ratio = 4.0;
-    scene.method = Method::Dfsph(DfsphOptions::default());
+    scene.solver = Solver::Dfsph(DfsphOptions::default());
     let mut world = scene.build().unwrap();
     match world.run_until(0.05) {
         Err(e @ SimError::PressureSolveDiverged { .. }) => {
@@ -242,7 +242,7 @@ fn a_diverging_density_solve_stops_the_run_with_its_cause() {
         other => panic!("expected a diverged solve, got {:?}", other.map(|_| world.step)),
     }
     // What the error suggests: a Jacobi weight of 0.25 converges on the same block.
-    scene.method = Method::Dfsph(DfsphOptions { relaxation: 0.25, ..Default::default() });
+    scene.solver = Solver::Dfsph(DfsphOptions { relaxation: 0.25, ..Default::default() });
     let mut world = scene.build().unwrap();
     world.run_until(0.05).unwrap();
     let speed = world.fluid.velocity.iter().map(|v| v.length()).fold(0.0f32, f32::max);

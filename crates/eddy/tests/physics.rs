@@ -6,9 +6,8 @@ use eddy::boundary::Shape;
 use eddy::glam::{Vec2, Vec3A};
 use eddy::kernel::KernelChoice;
 use eddy::measure::surge_front;
-use eddy::solver::TimeStep;
-use eddy::solver::{Muller2003Options, PressureForce};
-use eddy::{Scene, SimError, SolverChoice, Vector, World};
+use eddy::params::{PressureForce, Solver, TimeStep, WcsphOptions};
+use eddy::{Scene, SimError, Vector, World};
 
 /// Column of width `a` and height 2a (Martin & Moyce n² = 2) in a tank 5a × 3a.
 fn martin_moyce_scene(a: f32, columns: f32) -> Scene<Vec2> {
@@ -29,17 +28,16 @@ fn martin_moyce_table() -> Vec<(f64, f64)> {
 
 #[test]
 fn dam_break_front_follows_martin_moyce() {
-    let front = martin_moyce_front(eddy::Method::Muller2003);
+    let front = martin_moyce_front(Solver::default());
     assert!(front.mean < 0.10, "mean relative deviation of the surge front {:.3} ≥ 10 %", front.mean);
 }
 
-/// DFSPH has no artificial viscosity: its front runs ahead of the experiment as the Müller
-/// solver's does without it (measured: 12.1 % and 13.1 % mean deviation; 7.8 % with
-/// α = 0.05), as inviscid SPH runs ahead of Martin & Moyce's released column. With the
-/// gate-release shift it is within 4 %.
+/// DFSPH has no artificial viscosity: its front runs ahead of the experiment as the weakly
+/// compressible solver's does without it, as inviscid SPH runs ahead of Martin & Moyce's
+/// released column (VALIDATION.md); with the gate-release shift it is within tolerance.
 #[test]
 fn dam_break_front_follows_martin_moyce_with_dfsph() {
-    let front = martin_moyce_front(eddy::Method::Dfsph(Default::default()));
+    let front = martin_moyce_front(Solver::Dfsph(Default::default()));
     assert!(front.shifted < 0.10, "gate-shifted mean deviation of the surge front {:.3} ≥ 10 %", front.shifted);
     assert!(front.mean < 0.15, "mean relative deviation of the surge front {:.3} ≥ 15 %", front.mean);
     let wcsph_steps = 4523;
@@ -52,10 +50,10 @@ struct Front {
     steps: u64,
 }
 
-fn martin_moyce_front(method: eddy::Method) -> Front {
+fn martin_moyce_front(solver: Solver) -> Front {
     let a = 1.0;
     let mut scene = martin_moyce_scene(a, 40.0);
-    scene.method = method;
+    scene.solver = solver;
     let mut world = scene.build().unwrap();
     let (mut steps, mut iterations) = (0u64, 0u64);
     let g = 9.81f64;
@@ -293,9 +291,9 @@ fn default_2d_dam_break_is_stable_for_seconds() {
 
 #[test]
 fn seed_exact_scheme_with_low_viscosity_blows_up_and_says_so() {
-    let mut scene = Scene::<Vec2>::dam_break(2000);
+    let scene = Scene::<Vec2>::dam_break(2000);
     let params = scene.parameters().unwrap();
-    scene.solver = SolverChoice::SeedExact { stiffness: params.sound_speed.powi(2), viscosity: 0.1 };
+    let mut scene = scene.with_seed_scheme(params.sound_speed.powi(2), 0.1);
     scene.boundary = eddy::BoundaryModel::BoxWalls;
     scene.time_step = Some(TimeStep::Fixed(2e-4));
     let mut world = scene.build().unwrap();
@@ -314,9 +312,9 @@ fn seed_exact_scheme_with_low_viscosity_blows_up_and_says_so() {
 
 #[test]
 fn seed_exact_scheme_with_high_viscosity_survives() {
-    let mut scene = Scene::<Vec2>::dam_break(2000);
+    let scene = Scene::<Vec2>::dam_break(2000);
     let params = scene.parameters().unwrap();
-    scene.solver = SolverChoice::SeedExact { stiffness: params.sound_speed.powi(2), viscosity: 80.0 };
+    let mut scene = scene.with_seed_scheme(params.sound_speed.powi(2), 80.0);
     scene.boundary = eddy::BoundaryModel::BoxWalls;
     let mut world = scene.build().unwrap();
     world.run_until(1.0).unwrap();
@@ -337,7 +335,7 @@ fn obstacles_hold_the_fluid_back() {
     scene.obstacles.push(disc.clone());
     scene.gravity_ramp = 0.3;
     let mut world = scene.build().unwrap();
-    assert!(world.boundary.len() > 0);
+    assert!(!world.boundary.is_empty());
     assert_eq!(deepest_penetration(&world, &disc), 0.0, "fluid was placed inside the disc");
     let mut worst = 0.0f32;
     while world.time < 1.0 {
@@ -365,12 +363,12 @@ fn obstacles_hold_the_fluid_back() {
 fn a_polygon_wedge_holds_a_dam_break_back() {
     // The default dam break's front runs up a triangular ramp on the floor: no particle may
     // enter it, though its sloping face lies across the lattice.
-    let wedge = eddy::boundary::Surface::polygon("wedge", &[[2.0, 0.0], [3.0, 0.0], [3.0, 0.5]]).unwrap();
+    let wedge = eddy::boundary::SolidMesh::polygon("wedge", &[[2.0, 0.0], [3.0, 0.0], [3.0, 0.5]]).unwrap();
     let wedge = Shape::Mesh(std::sync::Arc::new(wedge));
     let mut scene = Scene::<Vec2>::dam_break(2000);
     scene.obstacles.push(wedge.clone());
     let mut world = scene.build().unwrap();
-    assert!(world.boundary.len() > 0);
+    assert!(!world.boundary.is_empty());
     let mut worst = 0.0f32;
     let mut reached = 0.0f32;
     while world.time < 1.2 {
@@ -387,7 +385,7 @@ fn a_polygon_wedge_holds_a_dam_break_back() {
 fn adaptive_time_step_respects_its_bounds() {
     let mut world = Scene::<Vec2>::dam_break(2000).build().unwrap();
     let h = world.params.support_radius;
-    let c = world.solver.sound_speed();
+    let c = world.params.cfl_sound_speed();
     let mut previous_speed = 0.0f32;
     while world.time < 0.5 {
         let r = world.step().unwrap();
@@ -446,12 +444,12 @@ fn verlet_skin_lists_match_rebuilding_every_step() {
 }
 
 /// A 1 × 0.5 m tank at rest with the given solver options and kernels.
-fn tank_with(options: impl Fn(&mut Muller2003Options), kernel: KernelChoice) -> World<Vec2> {
+fn tank_with(options: impl Fn(&mut WcsphOptions), kernel: KernelChoice) -> World<Vec2> {
     let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.0), 0.025, (Vec2::ZERO, Vec2::new(1.0, 0.5)));
     scene.kernel = kernel;
-    let mut o = Muller2003Options::stable(&scene.parameters().unwrap());
+    let mut o = WcsphOptions::default();
     options(&mut o);
-    scene.solver = SolverChoice::Custom(o);
+    scene.solver = Solver::Wcsph(o);
     scene.gravity_ramp = 0.3;
     scene.build().unwrap()
 }
@@ -586,9 +584,7 @@ fn jittered_box(jitter: f32, shifting: f32) -> World<Vec2> {
     let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::ONE, dx, (Vec2::ZERO, Vec2::ONE));
     scene.gravity = Vec2::ZERO;
     scene.periodic = [true, true, false];
-    let mut options = Muller2003Options::stable(&scene.parameters().unwrap());
-    options.particle_shifting = shifting;
-    scene.solver = SolverChoice::Custom(options);
+    scene.forces.particle_shifting = shifting;
     let mut world = scene.build().unwrap();
     let mut state = 12345u32;
     let mut next = move || {
@@ -611,8 +607,8 @@ fn rms_density_error(world: &World<Vec2>) -> f32 {
 
 #[test]
 fn particle_shifting_evens_out_a_disordered_arrangement() {
-    // The pressure alone evens the arrangement out too (to 0.4 % RMS in 0.5 s, where the
-    // shifting's own noise floor is about 0.6 %); the shifting does it faster.
+    // The pressure alone evens the arrangement out too, more slowly; the shifting does it
+    // faster.
     let (mut plain, mut shifted) = (jittered_box(0.25, 0.0), jittered_box(0.25, 2.0));
     plain.step().unwrap();
     shifted.step().unwrap();
@@ -634,20 +630,12 @@ fn particle_shifting_evens_out_a_disordered_arrangement() {
 fn particle_shifting_leaves_the_free_surface_alone() {
     // A block at rest in a tank: after one step the densities are known.
     let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.0), 0.02, (Vec2::ZERO, Vec2::new(1.0, 0.5)));
-    let mut options = Muller2003Options::stable(&scene.parameters().unwrap());
-    options.particle_shifting = 2.0;
-    scene.solver = SolverChoice::Custom(options);
+    scene.forces.particle_shifting = 2.0;
     let mut world = scene.build().unwrap();
     world.step().unwrap();
-    let mut gradient = Vec::new();
-    world.solver.shifting_gradient(
-        &world.fluid,
-        &world.boundary,
-        world.neighborhoods(),
-        &world.periodicity(),
-        world.params.spacing,
-        &mut gradient,
-    );
+    // The step's gradients, taken before its move (the positions moved by far less than a
+    // spacing since).
+    let gradient = world.forces.shifting_gradient().to_vec();
     let h = world.params.support_radius;
     let (mut top, mut deep) = (0, 0);
     for (x, g) in world.fluid.position.iter().zip(&gradient) {

@@ -5,8 +5,8 @@
 //! settings are refused.
 
 use eddy::glam::{Vec2, Vec3A as Vec3};
-use eddy::solver::{DfsphOptions, Muller2003Options, SurfaceTensionModel, SurfaceTensionOptions};
-use eddy::{Method, Scene, SetupError, SolverChoice, Vector, World};
+use eddy::params::{DfsphOptions, Solver, SurfaceTensionModel, SurfaceTensionOptions, TimeStep};
+use eddy::{Scene, SetupError, Vector, World};
 
 fn droplet<V: Vector>(cells: usize, model: SurfaceTensionModel, viscosity: f32) -> Scene<V> {
     let side = 0.05f32;
@@ -14,12 +14,10 @@ fn droplet<V: Vector>(cells: usize, model: SurfaceTensionModel, viscosity: f32) 
     let mut scene = Scene::<V>::new(V::splat(-side), V::splat(2.0 * side), dx, (V::ZERO, V::splat(side)));
     scene.gravity = V::ZERO;
     scene.support_ratio = 3.0;
-    scene.method = Method::Dfsph(DfsphOptions::default());
-    scene.surface_tension = Some(SurfaceTensionOptions { sigma: 0.0728, model, adhesion: 0.0 });
-    let mut options = Muller2003Options::stable(&scene.parameters().unwrap());
-    options.viscosity = viscosity;
-    options.xsph = 0.0;
-    scene.solver = SolverChoice::Custom(options);
+    scene.solver = Solver::Dfsph(DfsphOptions::default());
+    scene.forces.surface_tension = Some(SurfaceTensionOptions { sigma: 0.0728, model, adhesion: 0.0 });
+    scene.forces.viscosity = viscosity;
+    scene.forces.xsph = 0.0;
     scene
 }
 
@@ -82,7 +80,7 @@ fn a_rounding_cube_keeps_its_interior_at_the_rest_density() {
 fn the_continuity_density_keeps_the_droplets_area() {
     let area = |continuity_density: bool| {
         let mut scene = droplet::<Vec2>(30, SurfaceTensionModel::Csf, 1.0);
-        scene.method = Method::Dfsph(DfsphOptions { continuity_density, ..Default::default() });
+        scene.solver = Solver::Dfsph(DfsphOptions { continuity_density, ..Default::default() });
         let mut world = scene.build().unwrap();
         world.run_until(1.0).unwrap();
         let points: Vec<[f64; 2]> = world.fluid.position.iter().map(|p| [p.x as f64, p.y as f64]).collect();
@@ -91,7 +89,7 @@ fn the_continuity_density_keeps_the_droplets_area() {
     };
     let (summed, carried) = (area(false), area(true));
     println!("area change: kernel sum {:+.2} %, continuity {:+.2} %", summed * 100.0, carried * 100.0);
-    // Measured: −2.8 % (the outer rows pack) against +0.1 %.
+    // The kernel sum lets the outer rows pack; the carried density keeps the area.
     assert!(summed < -0.015, "{summed}");
     assert!(carried.abs() < 0.005, "{carried}");
 }
@@ -122,7 +120,7 @@ fn akinci_cohesion_pulls_the_square_together_but_locks_its_lattice() {
     // Measured (VALIDATION.md): the cohesion's bulk stress ≈ 60 σ/R holds the lattice, so the
     // square keeps its corners; its momentum is conserved exactly (pair forces).
     let mut world = droplet::<Vec2>(20, SurfaceTensionModel::Akinci2013, 0.3).build().unwrap();
-    let gamma = world.surface_tension.as_ref().unwrap().gamma;
+    let gamma = world.forces.surface_tension.as_ref().unwrap().gamma;
     assert!(gamma > 0.0 && gamma.is_finite());
     world.run_until(0.2).unwrap();
     let momentum = world.fluid.velocity.iter().fold(Vec2::ZERO, |a, &v| a + v);
@@ -142,8 +140,9 @@ fn adhesion_pulls_fluid_onto_a_wall() {
             Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(0.1, 0.1), dx, (Vec2::new(0.03, 2.5 * dx), Vec2::new(0.07, 0.03)));
         scene.gravity = Vec2::ZERO;
         scene.support_ratio = 3.0;
-        scene.method = Method::Dfsph(DfsphOptions::default());
-        scene.surface_tension = Some(SurfaceTensionOptions { sigma: 0.0, model: SurfaceTensionModel::Csf, adhesion });
+        scene.solver = Solver::Dfsph(DfsphOptions::default());
+        scene.forces.surface_tension =
+            Some(SurfaceTensionOptions { sigma: 0.0, model: SurfaceTensionModel::Csf, adhesion });
         scene.build().unwrap()
     };
     let lowest = |w: &World<Vec2>| w.fluid.position.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
@@ -168,9 +167,9 @@ fn bad_surface_tension_settings_are_refused() {
         other => panic!("support ratio 2 with CSF accepted: {:?}", other.map(|_| ())),
     }
     let mut scene = droplet::<Vec2>(10, SurfaceTensionModel::Csf, 1.0);
-    scene.time_step = Some(eddy::solver::TimeStep::Fixed(0.01));
+    scene.time_step = Some(TimeStep::Fixed(0.01));
     assert!(matches!(scene.build(), Err(SetupError::InvalidParameter { field: "time_step", .. })));
     let mut scene = droplet::<Vec2>(10, SurfaceTensionModel::Csf, 1.0);
-    scene.surface_tension.as_mut().unwrap().sigma = -1.0;
+    scene.forces.surface_tension.as_mut().unwrap().sigma = -1.0;
     assert!(matches!(scene.build(), Err(SetupError::InvalidParameter { field: "surface_tension", .. })));
 }

@@ -8,7 +8,8 @@ mod pair;
 mod spline;
 
 pub use muller2003::{Poly6, Spiky, Viscosity};
-pub use pair::{KernelChoice, KernelPair, MullerPair};
+pub(crate) use pair::with_kernel_pair;
+pub use pair::{AnyKernel, KernelChoice, KernelPair, MullerPair};
 pub use spline::{CubicSpline, WendlandC2};
 
 #[cfg(test)]
@@ -159,7 +160,7 @@ mod tests {
         for dim in [2, 3] {
             let h = 0.3;
             for choice in [KernelChoice::Muller2003, KernelChoice::CubicSpline, KernelChoice::WendlandC2] {
-                crate::with_kernel_pair!(choice, h, dim, |k| {
+                with_kernel_pair!(choice, h, dim, |k| {
                     for step in 1..30 {
                         let r = h * step as f32 / 30.0;
                         let e = 1e-3 * h;

@@ -9,7 +9,7 @@ use super::{CubicSpline, Poly6, Spiky, WendlandC2};
 pub enum KernelChoice {
     /// Müller 2003: poly6 for density, the spiky gradient for pressure. The two do not belong to
     /// one function, so the pressure force is not the gradient of an energy: with low viscosity
-    /// the scheme can feed energy into the fluid (measured: a tank at rest starts to boil).
+    /// the scheme can feed energy into the fluid (a tank at rest starts to boil: README).
     Muller2003,
     /// The cubic spline for both (Monaghan 1992).
     CubicSpline,
@@ -84,9 +84,9 @@ impl KernelPair for WendlandC2 {
     }
 }
 
-/// Calls `f` with the kernel pair `choice` for support radius `h` in `dim` dimensions.
-#[macro_export]
-#[doc(hidden)]
+/// Calls `f` with the kernel pair `choice` for support radius `h` in `dim` dimensions: the one
+/// place a [`KernelChoice`] turns into a concrete kernel type, so that the passes inside are
+/// monomorphic.
 macro_rules! with_kernel_pair {
     ($choice:expr, $h:expr, $dim:expr, |$k:ident| $body:expr) => {
         match $choice {
@@ -107,4 +107,56 @@ macro_rules! with_kernel_pair {
             }
         }
     };
+}
+
+pub(crate) use with_kernel_pair;
+
+/// A kernel pair chosen at run time, for code outside the hot loops (analysis, validation): each
+/// call matches on the choice. The passes use [`with_kernel_pair`] instead, which makes them
+/// monomorphic.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AnyKernel {
+    /// Poly6 density with the spiky gradient.
+    Muller2003(MullerPair),
+    /// The cubic spline.
+    CubicSpline(CubicSpline),
+    /// Wendland C2.
+    WendlandC2(WendlandC2),
+}
+
+impl KernelChoice {
+    /// The kernel pair for support radius `h` in `dimension` dimensions.
+    pub fn kernel(self, h: f32, dimension: usize) -> AnyKernel {
+        match self {
+            Self::Muller2003 => {
+                AnyKernel::Muller2003(MullerPair { poly6: Poly6::new(h, dimension), spiky: Spiky::new(h, dimension) })
+            }
+            Self::CubicSpline => AnyKernel::CubicSpline(CubicSpline::new(h, dimension)),
+            Self::WendlandC2 => AnyKernel::WendlandC2(WendlandC2::new(h, dimension)),
+        }
+    }
+}
+
+impl KernelPair for AnyKernel {
+    fn density(&self, r2: f32) -> f32 {
+        match self {
+            Self::Muller2003(k) => k.density(r2),
+            Self::CubicSpline(k) => KernelPair::density(k, r2),
+            Self::WendlandC2(k) => KernelPair::density(k, r2),
+        }
+    }
+    fn value(&self, r: f32) -> f32 {
+        match self {
+            Self::Muller2003(k) => k.value(r),
+            Self::CubicSpline(k) => KernelPair::value(k, r),
+            Self::WendlandC2(k) => KernelPair::value(k, r),
+        }
+    }
+    fn gradient_factor(&self, r: f32, inv_r: f32) -> f32 {
+        match self {
+            Self::Muller2003(k) => k.gradient_factor(r, inv_r),
+            Self::CubicSpline(k) => k.gradient_factor(r, inv_r),
+            Self::WendlandC2(k) => k.gradient_factor(r, inv_r),
+        }
+    }
 }

@@ -1,56 +1,226 @@
-//! Solvers. Each one cites its paper and writes its formulas next to the code.
+//! The pressure solvers behind one seam, [`PressureSolver`]: the weakly compressible scheme of
+//! Müller et al. 2003 ([`wcsph`]) and divergence-free SPH ([`dfsph`]). Each cites its paper and
+//! writes its formulas next to the code.
+//!
+//! A step calls the solver at four points (see [`crate::world::World::step`]):
+//!
+//! 1. [`PressureSolver::density`], after the density pass's kernel sums: the densities, and the
+//!    solver's own per-step set-up (WCSPH: the equation of state's pressures; DFSPH: its pairs
+//!    and factors, which it may take straight from the grid);
+//! 2. [`PressureSolver::begin`]: work on the last step's velocities (DFSPH's divergence solve);
+//! 3. [`PressureSolver::forces`]: the accelerations before the step size is chosen — the
+//!    non-pressure forces' pair terms ([`crate::forces::viscosity`]) and gravity for both, the
+//!    explicit pressure force for WCSPH (in the same pass over the pairs);
+//! 4. [`PressureSolver::correct`], after the step size is chosen: the velocity update with an
+//!    implicit pressure (DFSPH's constant-density solve), or nothing.
+//!
+//! A new solver is a variant here and an arm in each of these methods.
 
 pub mod dfsph;
-pub mod muller2003;
-pub mod surface_tension;
+pub mod wcsph;
 
-pub use dfsph::{Dfsph, DfsphOptions, SolverReport};
-pub use muller2003::{EquationOfState, Muller2003, Muller2003Options, PressureForce, ViscosityModel};
-pub use surface_tension::{SurfaceTension, SurfaceTensionModel, SurfaceTensionOptions};
+pub use dfsph::Dfsph;
+pub use wcsph::Wcsph;
 
-/// How the time step is chosen.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum TimeStep {
-    /// A fixed step (s) (the seed's scheme).
-    Fixed(f32),
-    /// dt = min(λ·h/(c + |v|max), 0.25·√(h/|a|max), 0.125·h̃²/ν) ([`StepLimits`]), clamped to `max`; the run
-    /// stops when it would fall below `min`.
-    Adaptive {
-        /// The CFL number λ (relative to the support radius h).
-        cfl: f32,
-        /// Smallest allowed step (s).
-        min: f32,
-        /// Largest allowed step (s).
-        max: f32,
-    },
+use rayon::prelude::*;
+
+use crate::context::StepContext;
+use crate::error::SimError;
+use crate::fluid::Fluid;
+use crate::forces::Forces;
+use crate::neighbors::Neighborhoods;
+use crate::params::{Parameters, Solver, TimeStep};
+use crate::vector::Vector;
+
+/// A DFSPH density solve that stops above this mean density error (10 % of ρ0) has diverged.
+pub const DIVERGED_DENSITY_ERROR: f32 = 0.1;
+
+/// What the two solvers of one DFSPH step did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SolverReport {
+    /// Iterations of the constant-density solver.
+    pub density_iterations: u32,
+    /// The mean density error it reached, max(ρ* − ρ0, 0)/ρ0.
+    pub density_error: f32,
+    /// Iterations of the divergence-free solver.
+    pub divergence_iterations: u32,
+    /// The mean divergence error it reached, Δt·max(Dρ/Dt, 0)/ρ0.
+    pub divergence_error: f32,
+    /// Both reached their tolerances within the iteration limit.
+    pub converged: bool,
 }
 
-/// The stability limits of an explicit step (s): the CFL condition λ·h/(c + |v|), the force
-/// condition 0.25·√(h/|a|) and the viscous one 0.125·h̃²/ν with the smoothing length h̃ = h/2
-/// (Morris et al. 1997). A limit that does not apply (|a| = 0, ν = 0) is infinite.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StepLimits {
-    /// λ·h/(c + |v|).
-    pub cfl: f32,
-    /// 0.25·√(h/|a|).
-    pub force: f32,
-    /// 0.125·(h/2)²/ν.
-    pub viscous: f32,
+/// A world's pressure solver.
+#[derive(Debug, Clone)]
+pub enum PressureSolver<V: Vector> {
+    /// Weakly compressible SPH: pressure from an equation of state.
+    Wcsph(Wcsph),
+    /// Divergence-free SPH: pressure from two iterative solvers.
+    Dfsph(Box<Dfsph<V>>),
 }
 
-impl StepLimits {
-    /// The limits for CFL number `cfl`, support radius `h`, speed of sound `c`, largest speed
-    /// `speed` and acceleration `acceleration`, kinematic viscosity `nu`.
-    pub fn new(cfl: f32, h: f32, c: f32, speed: f32, acceleration: f32, nu: f32) -> Self {
-        Self {
-            cfl: cfl * h / (c + speed),
-            force: if acceleration > 0.0 { 0.25 * (h / acceleration).sqrt() } else { f32::INFINITY },
-            viscous: if nu > 0.0 { 0.125 * 0.25 * h * h / nu } else { f32::INFINITY },
+impl<V: Vector> PressureSolver<V> {
+    /// The solver `params` choose.
+    pub fn new(params: &Parameters) -> Self {
+        match params.solver {
+            Solver::Wcsph(options) => Self::Wcsph(Wcsph::new(params, options)),
+            Solver::Dfsph(options) => Self::Dfsph(Box::new(Dfsph::new(params, options))),
         }
     }
 
-    /// The smallest of the three.
-    pub fn min(&self) -> f32 {
-        self.cfl.min(self.force).min(self.viscous)
+    /// The name scene files and reports use: `muller2003` or `dfsph`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Wcsph(_) => "muller2003",
+            Self::Dfsph(_) => "dfsph",
+        }
+    }
+
+    /// The DFSPH solver, if this is it.
+    pub fn dfsph(&self) -> Option<&Dfsph<V>> {
+        match self {
+            Self::Dfsph(dfsph) => Some(dfsph),
+            Self::Wcsph(_) => None,
+        }
+    }
+
+    /// The weakly compressible solver, if this is it.
+    pub fn wcsph(&self) -> Option<&Wcsph> {
+        match self {
+            Self::Wcsph(wcsph) => Some(wcsph),
+            Self::Dfsph(_) => None,
+        }
+    }
+
+    /// Whether this step's fluid pairs come straight from the grid, with no fluid lists:
+    /// DFSPH without a skin when no force pass needs the lists.
+    pub(crate) fn pairs_from_grid(&self, params: &Parameters, forces: &Forces<V>) -> bool {
+        matches!(self, Self::Dfsph(_)) && params.neighbor_skin == 0.0 && !forces.need_fluid_lists()
+    }
+
+    /// Reorders the solver's per-particle state with the fluid (`order[k]` = old index of new
+    /// slot k).
+    pub(crate) fn reorder(&mut self, order: &[u32]) {
+        if let Self::Dfsph(dfsph) = self {
+            dfsph.reorder(order);
+        }
+    }
+
+    /// After the density pass's kernel sums: the densities and the solver's set-up of the step
+    /// (with `from_grid`, DFSPH's pairs and the fluid's kernel sums from the grid's scan).
+    pub(crate) fn density(&mut self, ctx: &StepContext<'_, V>, fluid: &mut Fluid<V>, from_grid: bool) {
+        match self {
+            Self::Wcsph(wcsph) => wcsph.density(fluid, ctx.lists),
+            Self::Dfsph(dfsph) => {
+                dfsph.prepare(ctx, fluid, from_grid);
+                dfsph.finish_density(fluid, ctx.lists);
+            }
+        }
+    }
+
+    /// The work on the last step's velocities at this step's positions: DFSPH's divergence
+    /// solve (its report; `None` for WCSPH).
+    pub(crate) fn begin(&mut self, fluid: &mut Fluid<V>) -> Option<SolverReport> {
+        match self {
+            Self::Wcsph(_) => None,
+            Self::Dfsph(dfsph) => {
+                let (iterations, error, converged) = dfsph.divergence(fluid);
+                Some(SolverReport {
+                    divergence_iterations: iterations,
+                    divergence_error: error,
+                    converged,
+                    ..SolverReport::default()
+                })
+            }
+        }
+    }
+
+    /// The accelerations before the step size is chosen, and the XSPH corrections.
+    pub(crate) fn forces(&mut self, ctx: &StepContext<'_, V>, fluid: &mut Fluid<V>, forces: &mut Forces<V>) {
+        match self {
+            Self::Wcsph(wcsph) => wcsph.forces(ctx, fluid, forces),
+            Self::Dfsph(dfsph) => dfsph.viscous_forces(ctx, fluid, &forces.viscous, &mut forces.xsph),
+        }
+    }
+
+    /// The largest next step the solver allows (s), besides the time-step rule.
+    pub(crate) fn step_cap(&self) -> Option<f32> {
+        match self {
+            Self::Wcsph(_) => None,
+            Self::Dfsph(dfsph) => Some(dfsph.step_cap()),
+        }
+    }
+
+    /// After the step size `dt` is chosen: DFSPH's v* = v + Δt (a + ε·XSPH) (XSPH on the
+    /// velocity, so that the move stays divergence-free) and its constant-density solve, which
+    /// corrects v* into the step's velocities (its counts into `report`; the step cap steered
+    /// by them under an adaptive `time_step`). Returns whether the velocities are updated.
+    /// `step` and `time` are the world's before the step, for the error.
+    pub(crate) fn correct(
+        &mut self,
+        fluid: &mut Fluid<V>,
+        forces: &Forces<V>,
+        dt: f32,
+        report: &mut Option<SolverReport>,
+        (time_step, step, time): (TimeStep, u64, f64),
+    ) -> Result<bool, SimError> {
+        let Self::Dfsph(dfsph) = self else { return Ok(false) };
+        let eps = forces.options.xsph;
+        fluid
+            .velocity
+            .par_iter_mut()
+            .zip(fluid.acceleration.par_iter())
+            .zip(forces.xsph.par_iter())
+            .for_each(|((v, &a), &smooth)| *v += a * dt + smooth * eps);
+        let (iterations, error, converged) = dfsph.density(fluid, dt);
+        // An unconverged solve is reported and the step cap halves; one that ends far from any
+        // tolerance has diverged and its velocities are garbage: stop.
+        if !converged && (error > DIVERGED_DENSITY_ERROR || error.is_nan()) {
+            return Err(SimError::PressureSolveDiverged {
+                step: step + 1,
+                time,
+                error,
+                iterations,
+                tolerance: dfsph.options.max_density_error,
+                hint: "Lower the Jacobi weight solver.relaxation (0.25 for wide kernels, such as 4 spacings \
+                       in 2D), the support ratio (particles.support_ratio) or the time step (solver.cfl or \
+                       solver.time_step), or raise solver.max_iterations.",
+            });
+        }
+        if let Some(report) = report.as_mut() {
+            report.density_iterations = iterations;
+            report.density_error = error;
+            report.converged &= converged;
+            if let TimeStep::Adaptive { max, .. } = time_step {
+                dfsph.steer(report, dt, max);
+            }
+        }
+        dfsph.end_step(dt);
+        Ok(true)
+    }
+
+    /// Fluid–fluid pairs evaluated this step, self pairs included (without fluid lists, the
+    /// solver's pairs within h both ways and the self pairs).
+    pub(crate) fn fluid_pairs(&self, lists: &Neighborhoods, n: usize) -> usize {
+        match self {
+            Self::Dfsph(dfsph) if lists.fluid.is_empty() => 2 * dfsph.pair_count() + n,
+            _ => lists.fluid.pair_count(),
+        }
+    }
+
+    /// The solver's state for a checkpoint (empty for WCSPH).
+    pub(crate) fn state(&self) -> Vec<f32> {
+        match self {
+            Self::Wcsph(_) => Vec::new(),
+            Self::Dfsph(dfsph) => dfsph.state(),
+        }
+    }
+
+    /// Continues from a checkpoint's solver state for `n` particles.
+    pub(crate) fn restore(&mut self, values: &[f32], n: usize) -> Result<(), crate::error::SetupError> {
+        match self {
+            Self::Wcsph(_) => Ok(()),
+            Self::Dfsph(dfsph) => dfsph.restore(values, n),
+        }
     }
 }

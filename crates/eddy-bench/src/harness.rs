@@ -1,6 +1,6 @@
 //! Timing the peers' dam breaks (`eddy bench`, the scaling benchmark): the scenes of
-//! `../shared/peers/salva-bench` ([`Scene::dam_break`]), each case described by one line in the
-//! peer harnesses' format so that a script can compare them:
+//! `../shared/peers/salva-bench` ([`eddy::Scene::dam_break`]), each case described by one line
+//! in the peer harnesses' format so that a script can compare them:
 //!
 //! `RESULT scene=dam3d method=… n=… nb=… threads=… warmup=… steps=… from=… simulated=… secs=…
 //! pps=… pips=… sim_per_wall=… rss_mb=… live_mb=… rebuilds=… neighbor_s=… density_s=…
@@ -17,9 +17,9 @@
 
 use std::time::Instant;
 
-use glam::{Vec2, Vec3A};
+use eddy::glam::{Vec2, Vec3A};
 
-use crate::{Scene, SetupError, SimError, Vector};
+use eddy::{Scene, SetupError, SimError, Solver, Vector};
 
 /// Why a case could not be timed.
 #[derive(Debug, thiserror::Error)]
@@ -148,7 +148,7 @@ pub fn status_mb(field: &str) -> f64 {
 fn time<V: Vector>(case: &Case) -> Result<Measured, BenchError> {
     let mut scene = Scene::<V>::dam_break(case.particles);
     if case.dfsph {
-        scene.method = crate::Method::Dfsph(Default::default());
+        scene.solver = Solver::Dfsph(Default::default());
     }
     let mut world = scene.build()?;
     world.run_until(case.from)?;
@@ -197,7 +197,7 @@ fn time<V: Vector>(case: &Case) -> Result<Measured, BenchError> {
 
 /// Times `case` in the current thread pool.
 pub fn measure(case: &Case) -> Result<Measured, BenchError> {
-    let limit = crate::scene::MAX_PARTICLES as usize;
+    let limit = eddy::params::MAX_PARTICLES as usize;
     if !(100..=limit).contains(&case.particles) {
         return Err(BenchError::Invalid(format!(
             "--particles {} is not allowed: between 100 and {limit}",

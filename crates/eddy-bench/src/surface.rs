@@ -1,12 +1,11 @@
 //! Times the surface reconstruction of one particle frame (a PLY written by `eddy run` with
 //! the "ply" format): the colour field on a grid of half the particle spacing, then marching
-//! cubes at iso ½ — the settings of `eddy mesh`. Prints one RESULT line with the median of
-//! REPS repetitions of each phase, and optionally writes the mesh.
-//!
-//! cargo run --release -p eddy --example surface_bench -- FRAME.ply SPACING [REPS] [OUT.obj]
+//! cubes at iso ½ — the settings of `eddy mesh`.
 
+use std::path::Path;
 use std::time::Instant;
 
+use anyhow::Context;
 use eddy::io::particles::ParticleFrame;
 use eddy::kernel::KernelChoice;
 use eddy::params::lattice_kernel_sum;
@@ -17,15 +16,14 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let args: Vec<String> = std::env::args().collect();
-    if args.len() < 3 {
-        return Err("usage: surface_bench FRAME.ply SPACING [REPS] [OUT.obj]".into());
-    }
-    let bytes = std::fs::read(&args[1])?;
-    let frame = ParticleFrame::read_ply(&bytes)?;
-    let dx: f32 = args[2].parse()?;
-    let reps: usize = args.get(3).map(|r| r.parse()).transpose()?.unwrap_or(3);
+/// Reconstructs the surface of `frame` (spacing `dx`, water at 1000 kg/m³ on the cubic spline
+/// of support 2·dx) `reps` times and prints one RESULT line with the median of each phase;
+/// writes the mesh to `out` as OBJ when given.
+pub fn report(frame: &Path, dx: f32, reps: usize, out: Option<&Path>) -> anyhow::Result<()> {
+    anyhow::ensure!(dx > 0.0 && dx.is_finite(), "--spacing {dx} is not allowed: a positive length in metres");
+    anyhow::ensure!(reps > 0, "--reps 0 is not allowed: at least 1");
+    let bytes = std::fs::read(frame).with_context(|| format!("reading {}", frame.display()))?;
+    let frame = ParticleFrame::read_ply(&bytes).map_err(|e| anyhow::anyhow!("reading {}: {e}", frame.display()))?;
     let h = 2.0 * dx;
     let (sum, _) = lattice_kernel_sum(KernelChoice::CubicSpline, 3, dx, h);
     let mass = (1000.0 / sum) as f32;
@@ -50,9 +48,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         mesh.triangles.len(),
         mesh.positions.len()
     );
-    if let Some(out) = args.get(4) {
-        let mut file = std::io::BufWriter::new(std::fs::File::create(out)?);
-        mesh.write_obj(&mut file)?;
+    if let Some(out) = out {
+        eddy::io::write_atomic(out, |w| mesh.write_obj(w)).with_context(|| format!("writing {}", out.display()))?;
     }
     Ok(())
 }

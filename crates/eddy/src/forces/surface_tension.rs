@@ -20,53 +20,37 @@
 //! a_i = Σ_j K_ij [−γ m C(r_ij) x̂_ij − γ (n_i − n_j)], with
 //! C(r) = 32/(π h⁹) · {(h − r)³ r³ for h/2 < r ≤ h; 2(h − r)³ r³ − h⁶/64 for 0 < r ≤ h/2}.
 //! γ is set from σ so that a flat lattice interface carries σ (its Kirkwood–Buff stress,
-//! [`lattice_tension`]). Measured: the cohesion's own bulk stress (≈ 60 σ/R in the 2D droplet
-//! of VALIDATION.md) is held by the pressure everywhere inside, which locks the particle
-//! lattice: a square droplet at water's σ stays square. It is the graphics model (momentum
+//! [`lattice_tension`]). The cohesion's own bulk stress, far above σ/R, is held by the pressure
+//! everywhere inside, which locks the particle lattice: a square droplet at water's σ stays
+//! square (VALIDATION.md). It is the graphics model (momentum
 //! conserving, no normals to estimate); use CSF where σ must be physical.
 //!
 //! **Adhesion** (either model, Akinci 2013): a_i −= β Σ_b ψ_b A(r_ib) x̂_ib towards boundary
 //! particles, A(r) = 0.007/h^3.25 · (−4r²/h + 6r − 2h)^¼ for h/2 < r ≤ h.
 //!
 //! Both are explicit forces: the step is held below the capillary-wave limit
-//! 0.25·√(ρ0 h̃³/(2πσ)), h̃ = h/2 ([`SurfaceTension::step_limit`]).
+//! 0.25·√(ρ0 h̃³/(2πσ)), h̃ = h/2 ([`crate::params::Parameters::capillary_step`]).
 
 use rayon::prelude::*;
 
+pub use crate::params::{SurfaceTensionModel, SurfaceTensionOptions};
+
 use crate::boundary::BoundaryParticles;
+use crate::context::StepContext;
 use crate::fluid::Fluid;
-use crate::kernel::KernelPair;
-use crate::neighbors::Periodicity;
-use crate::solver::dfsph::{difference, CHUNK};
-use crate::solver::muller2003::Neighborhoods;
+use crate::kernel::{with_kernel_pair, KernelPair};
+use crate::neighbors::{difference, Neighborhoods, Periodicity};
 use crate::vector::Vector;
+
+/// Particles per chunk of the net-force correction's sums (a fixed order: the same sums with
+/// any number of threads).
+const CHUNK: usize = 1024;
 
 /// |n|·h (CSF colour gradient times the support radius) from which a particle's normal is
 /// reliable enough for the curvature: a flat lattice's surface row has ≈ 1.2, the row below
 /// ≈ 0.3 (support 3 dx; 0.5–0.6 at 4 dx) and the bulk 0, so at 2.5–3 dx the curvature is taken
 /// along the surface row.
-pub const RELIABLE_NORMAL: f32 = 0.5;
-
-/// The surface-tension model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum SurfaceTensionModel {
-    /// Continuum surface force with a physical σ (the default).
-    #[default]
-    Csf,
-    /// Akinci et al. 2013 cohesion and curvature.
-    Akinci2013,
-}
-
-/// Surface tension and adhesion of a scene.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SurfaceTensionOptions {
-    /// σ (N/m); 0 = none (adhesion alone).
-    pub sigma: f32,
-    /// The model.
-    pub model: SurfaceTensionModel,
-    /// Akinci's adhesion β towards boundary particles; 0 = none.
-    pub adhesion: f32,
-}
+pub(crate) const RELIABLE_NORMAL: f32 = 0.5;
 
 /// Akinci's cohesion spline C(r) for support radius `h` (the 3D normalisation, used in 2D too:
 /// γ absorbs the constant).
@@ -97,7 +81,8 @@ pub fn adhesion(r: f32, h: f32) -> f32 {
 
 /// σ₁: the surface tension (N/m) a flat interface of the continuum carries with γ = 1, from the
 /// Kirkwood–Buff integral (2D: ρ0²/3 ∫ r³ C dr; 3D: π ρ0²/8 ∫ r⁴ C dr).
-pub fn continuum_tension(dimension: usize, h: f32, rest_density: f32) -> f64 {
+#[cfg(test)]
+pub(crate) fn continuum_tension(dimension: usize, h: f32, rest_density: f32) -> f64 {
     // Simpson's rule over [0, h] with the kink at h/2 on a node.
     let steps = 2000;
     let dr = h as f64 / steps as f64;
@@ -136,9 +121,9 @@ fn lateral_offsets(dimension: usize, dx: f32, span: i32) -> Vec<f32> {
 
 /// σ₁ of the particle lattice itself (spacing `dx`, particle mass `m`): the pair virial summed
 /// over the pairs a flat interface cuts, −½ Σ_{i below} Σ_{j above} f(r) (z² − t²/(D − 1))/r per
-/// area, with f = −m² C. At the usual h = 2 dx it is 27 % above the continuum integral (few
-/// distinct pair distances); it converges to it as h/dx grows (tested).
-pub fn lattice_tension(dimension: usize, dx: f32, h: f32, m: f32) -> f64 {
+/// area, with f = −m² C. At small h/dx it exceeds the continuum integral (few distinct pair
+/// distances); it converges to it as h/dx grows (tested).
+pub(crate) fn lattice_tension(dimension: usize, dx: f32, h: f32, m: f32) -> f64 {
     let span = (h / dx).ceil() as i32 + 1;
     let mut sum = 0.0f64;
     let lateral = lateral_offsets(dimension, dx, span);
@@ -155,6 +140,15 @@ pub fn lattice_tension(dimension: usize, dx: f32, h: f32, m: f32) -> f64 {
         }
     }
     sum / (dx as f64).powi(dimension as i32 - 1)
+}
+
+/// What the force passes read: the lists, the periodic images, the support radius and ρ0.
+#[derive(Clone, Copy)]
+struct Pass<'a, V: Vector> {
+    lists: &'a Neighborhoods,
+    images: &'a Periodicity<V>,
+    h: f32,
+    rest: f32,
 }
 
 /// The surface-tension and adhesion forces of a world.
@@ -180,8 +174,17 @@ pub struct SurfaceTension<V: Vector> {
 }
 
 impl<V: Vector> SurfaceTension<V> {
-    /// The forces of `options` for `params` (kernel `kernel`).
-    pub fn new<K: KernelPair>(options: SurfaceTensionOptions, kernel: &K, params: &crate::params::Parameters) -> Self {
+    /// The forces of `options` for `params`.
+    pub fn new(options: SurfaceTensionOptions, params: &crate::params::Parameters) -> Self {
+        let h = params.support_radius;
+        with_kernel_pair!(params.kernel, h, params.dimension, |k| Self::with_kernel(options, &k, params))
+    }
+
+    fn with_kernel<K: KernelPair>(
+        options: SurfaceTensionOptions,
+        kernel: &K,
+        params: &crate::params::Parameters,
+    ) -> Self {
         let (dim, dx, h) = (params.dimension, params.spacing, params.support_radius);
         let gamma = match options.model {
             SurfaceTensionModel::Akinci2013 => (options.sigma as f64 / lattice_tension(dim, dx, h, params.mass)) as f32,
@@ -202,33 +205,32 @@ impl<V: Vector> SurfaceTension<V> {
         }
     }
 
-    /// The capillary-wave step limit 0.25·√(ρ0 h̃³/(2πσ)) with h̃ = h/2 (Brackbill et al. 1992;
-    /// Morris 2000); infinite without σ.
-    pub fn step_limit(&self, h: f32, rest: f32) -> f32 {
-        if self.options.sigma > 0.0 {
-            0.25 * (rest * (0.5 * h).powi(3) / (std::f32::consts::TAU * self.options.sigma)).sqrt()
-        } else {
-            f32::INFINITY
-        }
-    }
-
     /// Adds the surface-tension and adhesion accelerations to `fluid.acceleration` (after the
     /// density pass: uses its densities and lists).
-    #[allow(clippy::too_many_arguments)]
-    pub fn add<K: KernelPair, const PERIODIC: bool>(
+    pub(crate) fn add(&mut self, ctx: &StepContext<'_, V>, fluid: &mut Fluid<V>) {
+        let p = ctx.params;
+        with_kernel_pair!(p.kernel, p.support_radius, p.dimension, |k| {
+            if ctx.images.any() {
+                self.add_with::<_, true>(&k, ctx, fluid);
+            } else {
+                self.add_with::<_, false>(&k, ctx, fluid);
+            }
+        });
+    }
+
+    fn add_with<K: KernelPair, const PERIODIC: bool>(
         &mut self,
         kernel: &K,
+        ctx: &StepContext<'_, V>,
         fluid: &mut Fluid<V>,
-        boundary: &BoundaryParticles<V>,
-        lists: &Neighborhoods,
-        images: &Periodicity<V>,
-        h: f32,
-        rest: f32,
     ) {
+        let (h, rest) = (ctx.params.support_radius, ctx.params.rest_density);
+        let (boundary, lists, images) = (ctx.boundary, ctx.lists, ctx.images);
+        let pass = Pass { lists, images, h, rest };
         if self.options.sigma > 0.0 {
             match self.options.model {
-                SurfaceTensionModel::Csf => self.csf::<K, PERIODIC>(kernel, fluid, boundary, lists, images, h, rest),
-                SurfaceTensionModel::Akinci2013 => self.akinci::<K, PERIODIC>(kernel, fluid, lists, images, h, rest),
+                SurfaceTensionModel::Csf => self.csf::<K, PERIODIC>(kernel, fluid, boundary, pass),
+                SurfaceTensionModel::Akinci2013 => self.akinci::<K, PERIODIC>(kernel, fluid, pass),
             }
         }
         let beta = self.options.adhesion;
@@ -251,16 +253,8 @@ impl<V: Vector> SurfaceTension<V> {
         }
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn akinci<K: KernelPair, const PERIODIC: bool>(
-        &mut self,
-        kernel: &K,
-        fluid: &mut Fluid<V>,
-        lists: &Neighborhoods,
-        images: &Periodicity<V>,
-        h: f32,
-        rest: f32,
-    ) {
+    fn akinci<K: KernelPair, const PERIODIC: bool>(&mut self, kernel: &K, fluid: &mut Fluid<V>, pass: Pass<'_, V>) {
+        let Pass { lists, images, h, rest } = pass;
         let (x, rho, m) = (&fluid.position, &fluid.density, fluid.mass);
         let tiny = 1e-9 * h;
         self.normals.resize(fluid.len(), V::ZERO);
@@ -298,17 +292,14 @@ impl<V: Vector> SurfaceTension<V> {
         });
     }
 
-    #[allow(clippy::too_many_arguments)]
     fn csf<K: KernelPair, const PERIODIC: bool>(
         &mut self,
         kernel: &K,
         fluid: &mut Fluid<V>,
         boundary: &BoundaryParticles<V>,
-        lists: &Neighborhoods,
-        images: &Periodicity<V>,
-        h: f32,
-        rest: f32,
+        pass: Pass<'_, V>,
     ) {
+        let Pass { lists, images, h, rest } = pass;
         let (x, rho) = (&fluid.position, &fluid.density);
         let volume = fluid.mass / rest;
         let depths = &self.depths;
@@ -439,7 +430,7 @@ fn depth(rows: &[(f32, f32)], c: f32) -> f32 {
 /// (colour ρ/ρ0, depth) of the rows of a flat lattice surface whose colour is below the
 /// bulk's (the rows within a support of the surface): row k, k = 0 at the surface, lies
 /// (k + ½) dx below the outline.
-pub fn lattice_depths<K: KernelPair>(
+pub(crate) fn lattice_depths<K: KernelPair>(
     kernel: &K,
     dimension: usize,
     dx: f32,
@@ -473,7 +464,7 @@ pub fn lattice_depths<K: KernelPair>(
 /// The colour-gradient profile of a flat lattice surface: Σ over the layers of V |n|, per area
 /// (the fraction of the colour jump the particles themselves sample), with the particle volume
 /// `volume` = m/ρ0 the run uses (the mass is calibrated to the lattice: within 1 % of dx^D).
-pub fn lattice_profile<K: KernelPair>(kernel: &K, dimension: usize, dx: f32, h: f32, volume: f32) -> f64 {
+pub(crate) fn lattice_profile<K: KernelPair>(kernel: &K, dimension: usize, dx: f32, h: f32, volume: f32) -> f64 {
     let span = (h / dx).ceil() as i32 + 1;
     let volume = volume as f64;
     let lateral = lateral_offsets(dimension, dx, span);

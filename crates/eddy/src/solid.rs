@@ -26,7 +26,7 @@ pub struct MeshError {
 /// A closed surface: segments (2D, `dimension` 2, the third corner repeats the second) or
 /// triangles (3D).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Surface {
+pub struct SolidMesh {
     /// 2 or 3.
     pub dimension: usize,
     /// The faces' corners.
@@ -37,7 +37,7 @@ pub struct Surface {
     pub hi: Vec3,
 }
 
-impl Surface {
+impl SolidMesh {
     /// A closed polygon through `points` (2D; the last point joins the first), named `file` in
     /// messages.
     pub fn polygon(file: &str, points: &[[f32; 2]]) -> Result<Self, MeshError> {
@@ -356,7 +356,7 @@ pub(crate) mod tests {
 
     #[test]
     fn a_cube_from_obj_has_the_box_distance_volume_and_bounds() {
-        let cube = Surface::from_obj("cube.obj", CUBE_OBJ).unwrap();
+        let cube = SolidMesh::from_obj("cube.obj", CUBE_OBJ).unwrap();
         assert_eq!(cube.faces.len(), 12);
         assert_eq!((cube.lo, cube.hi), (Vec3::ZERO, Vec3::ONE));
         assert!((cube.volume() - 1.0).abs() < 1e-6);
@@ -371,17 +371,17 @@ pub(crate) mod tests {
     proptest! {
         #[test]
         fn the_cube_mesh_agrees_with_the_box_everywhere(x in -0.5f32..1.5, y in -0.5f32..1.5, z in -0.5f32..1.5) {
-            let cube = Surface::from_obj("cube.obj", CUBE_OBJ).unwrap();
+            let cube = SolidMesh::from_obj("cube.obj", CUBE_OBJ).unwrap();
             let p = Vec3::new(x, y, z);
             prop_assert!((cube.signed_distance(p) - box_distance(p, Vec3::ZERO, Vec3::ONE)).abs() < 1e-5);
         }
 
         #[test]
-        fn a_fine_polygon_circle_is_the_disc(r in 0.0f32..2.0, angle in 0.0f32..6.283) {
+        fn a_fine_polygon_circle_is_the_disc(r in 0.0f32..2.0, angle in 0.0f32..std::f32::consts::TAU) {
             let n = 256;
             let points: Vec<[f32; 2]> =
                 (0..n).map(|k| { let t = k as f32 / n as f32 * std::f32::consts::TAU; [t.cos(), t.sin()] }).collect();
-            let disc = Surface::polygon("disc", &points).unwrap();
+            let disc = SolidMesh::polygon("disc", &points).unwrap();
             let p = Vec3::new(r * angle.cos(), r * angle.sin(), 0.0);
             // The chords sit up to 1 − cos(π/n) ≈ 7.5e-5 inside the circle.
             prop_assert!((disc.signed_distance(p) - (r - 1.0)).abs() < 1e-4);
@@ -393,14 +393,14 @@ pub(crate) mod tests {
         let square = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
         let reversed: Vec<[f32; 2]> = square.iter().rev().copied().collect();
         for points in [&square[..], &reversed[..]] {
-            let s = Surface::polygon("square", points).unwrap();
+            let s = SolidMesh::polygon("square", points).unwrap();
             assert!(s.contains(Vec3::new(0.5, 0.5, 0.0)));
             assert!(!s.contains(Vec3::new(1.5, 0.5, 0.0)));
             assert!((s.volume() - 1.0).abs() < 1e-6);
         }
         // An L shape: the notch is outside.
         let l =
-            Surface::polygon("l", &[[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [1.0, 1.0], [1.0, 2.0], [0.0, 2.0]]).unwrap();
+            SolidMesh::polygon("l", &[[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [1.0, 1.0], [1.0, 2.0], [0.0, 2.0]]).unwrap();
         assert!(l.contains(Vec3::new(0.5, 1.5, 0.0)));
         assert!(!l.contains(Vec3::new(1.5, 1.5, 0.0)));
         assert!((l.signed_distance(Vec3::new(1.5, 1.5, 0.0)) - 0.5).abs() < 1e-6);
@@ -419,14 +419,14 @@ pub(crate) mod tests {
             ("v 0 0 0\n", None, "no faces"),
         ];
         for (text, line, message) in cases {
-            let e = Surface::from_obj("m.obj", text).unwrap_err();
+            let e = SolidMesh::from_obj("m.obj", text).unwrap_err();
             assert_eq!(e.line, line, "{text}: {e}");
             assert!(e.message.contains(message), "{text}: {e}");
             assert!(e.to_string().starts_with("m.obj"), "{e}");
         }
         // A cube with one face missing is open.
         let open: String = CUBE_OBJ.lines().filter(|l| !l.starts_with("f 5")).map(|l| format!("{l}\n")).collect();
-        let e = Surface::from_obj("open.obj", &open).unwrap_err();
+        let e = SolidMesh::from_obj("open.obj", &open).unwrap_err();
         assert!(e.message.contains("not closed: 4 edges"), "{e}");
         // Two separate cubes, the second inside out: each piece is a solid.
         let second: String = CUBE_OBJ
@@ -445,18 +445,21 @@ pub(crate) mod tests {
                 _ => String::new(),
             })
             .collect();
-        let pair = Surface::from_obj("pair.obj", &format!("{CUBE_OBJ}{second}")).unwrap();
+        let pair = SolidMesh::from_obj("pair.obj", &format!("{CUBE_OBJ}{second}")).unwrap();
         assert!((pair.volume() - 2.0).abs() < 1e-5, "{}", pair.volume());
         assert!(pair.contains(Vec3::new(3.5, 0.5, 0.5)) && pair.contains(Vec3::splat(0.5)));
         assert!(!pair.contains(Vec3::new(2.0, 0.5, 0.5)));
         // Far from the origin (a file in millimetres) the volume keeps its digits.
-        let far = Surface::from_obj("cube.obj", CUBE_OBJ).unwrap().transformed(Vec3::ONE, Vec3::splat(1000.0));
+        let far = SolidMesh::from_obj("cube.obj", CUBE_OBJ).unwrap().transformed(Vec3::ONE, Vec3::splat(1000.0));
         assert!((far.volume() - 1.0).abs() < 1e-4, "{}", far.volume());
         // One face turned over.
         let flipped = CUBE_OBJ.replace("f 5 6 7 8", "f 8 7 6 5");
-        let e = Surface::from_obj("flipped.obj", &flipped).unwrap_err();
+        let e = SolidMesh::from_obj("flipped.obj", &flipped).unwrap_err();
         assert!(e.message.contains("oriented consistently"), "{e}");
-        assert!(Surface::polygon("p", &[[0.0, 0.0], [1.0, 0.0]]).unwrap_err().message.contains("at least 3"));
-        assert!(Surface::polygon("p", &[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]).unwrap_err().message.contains("no area"));
+        assert!(SolidMesh::polygon("p", &[[0.0, 0.0], [1.0, 0.0]]).unwrap_err().message.contains("at least 3"));
+        assert!(SolidMesh::polygon("p", &[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+            .unwrap_err()
+            .message
+            .contains("no area"));
     }
 }

@@ -1,0 +1,216 @@
+//! The end of a step: the step size, the pressure solve that needs it, the move (symplectic
+//! Euler, v += a dt, x += (v + ε v_xsph) dt, box walls) and the checks of the new state.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::{StepReport, World, MAX_DISPLACEMENT};
+use crate::error::{SimError, BLOW_UP_HINT};
+use crate::params::TimeStep;
+use crate::solver::SolverReport;
+use crate::vector::Vector;
+
+/// The largest speed, acceleration and density of the fluid before the move, and the sum of
+/// its compression, Σ max(ρ − ρ0, 0).
+#[derive(Debug, Clone, Copy)]
+struct Maxima {
+    speed: f32,
+    acceleration: f32,
+    density: f32,
+    excess: f64,
+}
+
+/// The reduction of the move.
+#[derive(Clone, Copy)]
+struct Moved {
+    contacts: usize,
+    max_speed2: f32,
+    bad_id: u32,
+    escaped: usize,
+    escaped_id: u32,
+}
+
+impl Moved {
+    const EMPTY: Self = Self { contacts: 0, max_speed2: 0.0, bad_id: u32::MAX, escaped: 0, escaped_id: u32::MAX };
+    fn merge(a: Self, b: Self) -> Self {
+        Self {
+            contacts: a.contacts + b.contacts,
+            max_speed2: a.max_speed2.max(b.max_speed2),
+            bad_id: a.bad_id.min(b.bad_id),
+            escaped: a.escaped + b.escaped,
+            escaped_id: a.escaped_id.min(b.escaped_id),
+        }
+    }
+}
+
+impl<V: Vector> World<V> {
+    /// Chooses dt, lets the solver correct the velocities (DFSPH's density solve), moves the
+    /// particles and checks the new state.
+    pub(super) fn advance(&mut self, solver_report: &mut Option<SolverReport>) -> Result<StepReport, SimError> {
+        let maxima = self.maxima();
+        let dt = self.time_step(&maxima)?;
+        let solve_start = Instant::now();
+        let context = (self.params.time_step, self.step, self.time);
+        let corrected = self.solver.correct(&mut self.fluid, &self.forces, dt, solver_report, context);
+        self.correction_time = solve_start.elapsed();
+        let moved = self.move_particles(dt, maxima.speed, corrected?);
+        self.step += 1;
+        self.time += dt as f64;
+        let new_speed = self.check(&moved, dt)?;
+        let rest = self.params.rest_density;
+        let n = self.fluid.len().max(1);
+        Ok(StepReport {
+            step: self.step,
+            time: self.time,
+            dt,
+            max_speed: new_speed,
+            max_acceleration: maxima.acceleration,
+            max_density_error: (maxima.density - rest) / rest,
+            mean_density_error: (maxima.excess / n as f64 / rest as f64) as f32,
+            wall_contacts: moved.contacts,
+            fluid_pairs: self.solver.fluid_pairs(&self.neighborhoods, self.fluid.len()),
+            boundary_pairs: self.neighborhoods.boundary.pair_count(),
+            outside_grid: self.grid.outside(),
+            rebuilt: false,
+            pressure_solver: None,
+        })
+    }
+
+    fn maxima(&self) -> Maxima {
+        let rest = self.params.rest_density;
+        let (max_speed2, max_accel2, max_rho, sum_excess) = self
+            .fluid
+            .velocity
+            .par_iter()
+            .zip(self.fluid.acceleration.par_iter())
+            .zip(self.fluid.density.par_iter())
+            .with_min_len(1024)
+            .map(|((v, a), &rho)| (v.length_squared(), a.length_squared(), rho, (rho - rest).max(0.0) as f64))
+            .reduce(
+                || (0.0, 0.0, f32::NEG_INFINITY, 0.0),
+                |x, y| (x.0.max(y.0), x.1.max(y.1), x.2.max(y.2), x.3 + y.3),
+            );
+        Maxima { speed: max_speed2.sqrt(), acceleration: max_accel2.sqrt(), density: max_rho, excess: sum_excess }
+    }
+
+    /// The step size: the fixed one, or the adaptive rule's (the stability limits of
+    /// [`crate::params::Parameters::step_limits`], the capillary limit, the solver's cap).
+    fn time_step(&self, maxima: &Maxima) -> Result<f32, SimError> {
+        let TimeStep::Adaptive { cfl, min, max } = self.params.time_step else {
+            let TimeStep::Fixed(dt) = self.params.time_step else { unreachable!() };
+            return Ok(dt);
+        };
+        let mut bound = self.params.step_limits(cfl, maxima.speed, maxima.acceleration).min();
+        let capillary = self.params.capillary_step();
+        if capillary.is_finite() {
+            bound = bound.min(capillary);
+        }
+        if bound.is_nan() || bound < min {
+            return Err(SimError::TimeStepTooSmall {
+                step: self.step + 1,
+                time: self.time,
+                required: bound,
+                minimum: min,
+                speed: maxima.speed,
+                acceleration: maxima.acceleration,
+                hint: BLOW_UP_HINT,
+            });
+        }
+        Ok(match self.solver.step_cap() {
+            Some(cap) => bound.min(max).min(cap.max(min)),
+            None => bound.min(max),
+        })
+    }
+
+    /// Symplectic Euler over `dt` (v += a dt unless the solver already `corrected` the
+    /// velocities, x += (v + ε v_xsph) dt, the XSPH term then already in v), the shift, the
+    /// periodic wrap and the box walls.
+    fn move_particles(&mut self, dt: f32, max_speed: f32, corrected: bool) -> Moved {
+        let shift = self.forces.shift(&self.params, max_speed, dt, self.fluid.len());
+        let eps = self.forces.options.xsph;
+        let (gradients, xsph) = (&self.forces.shift, &self.forces.xsph);
+        let walls = self.walls;
+        let (lo, hi) = (self.grid_lo, self.grid_hi);
+        let images = self.images;
+        let periodic = images.any();
+        let fluid = &mut self.fluid;
+        fluid
+            .position
+            .par_iter_mut()
+            .zip(fluid.velocity.par_iter_mut())
+            .zip(fluid.acceleration.par_iter())
+            .zip(xsph.par_iter())
+            .zip(fluid.id.par_iter())
+            .enumerate()
+            .with_min_len(1024)
+            .map(|(k, ((((x, v), &a), &smooth), &id))| {
+                if !corrected {
+                    *v += a * dt;
+                }
+                let displacement = match &shift {
+                    Some(shift) => shift.of(gradients[k]),
+                    None => V::ZERO,
+                };
+                let smooth = if corrected { V::ZERO } else { smooth * eps };
+                *x += (*v + smooth) * dt + displacement;
+                if periodic {
+                    *x = images.wrap(*x);
+                }
+                let mut out = Moved::EMPTY;
+                if let Some(w) = &walls {
+                    out.contacts = usize::from(w.collide(x, v));
+                } else if (0..V::DIM).any(|k| !(x.get(k) >= lo.get(k) && x.get(k) <= hi.get(k))) {
+                    out.escaped = 1;
+                    out.escaped_id = id;
+                }
+                if !(x.is_finite() && v.is_finite()) {
+                    out.bad_id = id;
+                }
+                out.max_speed2 = v.length_squared();
+                out
+            })
+            .reduce(|| Moved::EMPTY, Moved::merge)
+    }
+
+    /// The checks of the moved state (after the step's count and time advanced): non-finite
+    /// values, a CFL violation, particles that left an open domain. Returns the largest speed.
+    fn check(&self, moved: &Moved, dt: f32) -> Result<f32, SimError> {
+        let h = self.params.support_radius;
+        if moved.bad_id != u32::MAX {
+            let k = self.fluid.id.iter().position(|&id| id == moved.bad_id).unwrap_or(0);
+            let quantity = if self.fluid.position[k].is_finite() { "velocity" } else { "position" };
+            return Err(SimError::NonFinite {
+                step: self.step,
+                time: self.time,
+                particle: moved.bad_id,
+                quantity,
+                hint: BLOW_UP_HINT,
+            });
+        }
+        let new_speed = moved.max_speed2.sqrt();
+        let fraction = new_speed * dt / h;
+        if fraction.is_nan() || fraction > MAX_DISPLACEMENT {
+            return Err(SimError::CflViolation {
+                step: self.step,
+                time: self.time,
+                dt,
+                speed: new_speed,
+                fraction,
+                limit: MAX_DISPLACEMENT,
+                hint: BLOW_UP_HINT,
+            });
+        }
+        if moved.escaped > 0 {
+            let k = self.fluid.id.iter().position(|&id| id == moved.escaped_id).unwrap_or(0);
+            return Err(SimError::Escaped {
+                step: self.step,
+                time: self.time,
+                count: moved.escaped,
+                particle: moved.escaped_id,
+                position: self.fluid.position[k].to_xyz(),
+            });
+        }
+        Ok(new_speed)
+    }
+}

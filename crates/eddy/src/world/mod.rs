@@ -1,0 +1,401 @@
+//! The simulated world and its step loop.
+//!
+//! A step is a short list of phases ([`World::step`]): neighbours (re-sort and rebuild the lists
+//! when they are stale), density (the kernel sums, then the pressure solver's set-up), the
+//! solver's work on the last step's velocities, the accelerations before the step size is
+//! chosen (the solver's pair pass with the non-pressure forces' terms, then surface tension,
+//! adhesion and the shifting gradient), and [`World::advance`]: the step size, the pressure
+//! solve that needs it, the move and the checks.
+
+mod advance;
+mod state;
+
+pub use state::WorldState;
+
+use std::time::{Duration, Instant};
+
+use rayon::prelude::*;
+
+use crate::boundary::{BoundaryParticles, BoxWalls};
+use crate::context::StepContext;
+use crate::density::DensityPass;
+use crate::error::{SetupError, SimError};
+use crate::fluid::Fluid;
+use crate::forces::Forces;
+use crate::neighbors::{reorder, Grid, NeighborSearch, Neighborhoods, Periodicity};
+use crate::params::{Parameters, DEFAULT_SKIN};
+use crate::solver::{PressureSolver, SolverReport};
+use crate::vector::Vector;
+
+/// The largest displacement per step, in support radii, before the run is stopped as a CFL
+/// violation.
+pub const MAX_DISPLACEMENT: f32 = 0.5;
+
+/// Wall-clock time spent in each phase of the step, summed over all steps.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PhaseTimes {
+    /// Grid sort and reordering of the particle arrays.
+    pub neighbor_search: Duration,
+    /// Density and pressure (with the neighbour lists), and under DFSPH the pairs' gradients
+    /// and the solvers' factors.
+    pub density: Duration,
+    /// Forces and accelerations.
+    pub forces: Duration,
+    /// Time step choice, integration, walls and checks.
+    pub integration: Duration,
+    /// DFSPH's two pressure solvers (zero for the weakly compressible solver, whose pressure is
+    /// in `density` and `forces`).
+    pub pressure_solve: Duration,
+}
+
+impl PhaseTimes {
+    /// Sum of all phases.
+    pub fn total(&self) -> Duration {
+        self.neighbor_search + self.density + self.forces + self.integration + self.pressure_solve
+    }
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepReport {
+    /// Number of the step just taken (1 for the first).
+    pub step: u64,
+    /// Simulated time after the step (s).
+    pub time: f64,
+    /// The step size (s).
+    pub dt: f32,
+    /// Largest speed after the step (m/s).
+    pub max_speed: f32,
+    /// Largest acceleration of the step (m/s²).
+    pub max_acceleration: f32,
+    /// Largest (ρ − ρ0)/ρ0.
+    pub max_density_error: f32,
+    /// Mean over particles of max(ρ − ρ0, 0)/ρ0.
+    pub mean_density_error: f32,
+    /// Particles pushed back by the box walls in this step.
+    pub wall_contacts: usize,
+    /// Fluid–fluid pairs evaluated: those of the neighbour lists, within the support radius
+    /// plus the skin (self pairs included).
+    pub fluid_pairs: usize,
+    /// Fluid–boundary pairs evaluated (within the support radius plus the skin).
+    pub boundary_pairs: usize,
+    /// Whether this step rebuilt the neighbour lists.
+    pub rebuilt: bool,
+    /// The DFSPH solvers' iterations and errors (`None` for the weakly compressible solver).
+    pub pressure_solver: Option<SolverReport>,
+    /// Particles outside the neighbour grid's box (clamped into its border cells).
+    pub outside_grid: usize,
+}
+
+/// A fluid, its boundary, and everything needed to advance it.
+#[derive(Debug)]
+pub struct World<V: Vector> {
+    /// The fluid particles.
+    pub fluid: Fluid<V>,
+    /// The static boundary particles.
+    pub boundary: BoundaryParticles<V>,
+    /// The derived parameters.
+    pub params: Parameters,
+    /// The pressure solver.
+    pub solver: PressureSolver<V>,
+    /// The non-pressure forces.
+    pub forces: Forces<V>,
+    /// Gravity (m/s²).
+    pub gravity: V,
+    /// Gravity is ramped up smoothly over this many seconds, g(t) = g·½(sin(π(t/T − ½)) + 1)
+    /// (as PySPH's hydrostatic tank after Adami et al. 2012), so that a fluid at rest settles
+    /// without an acoustic jolt; 0 = full gravity from the start.
+    pub gravity_ramp: f64,
+    /// Müller's box walls, if the container has them; `None` means open sides, and a particle
+    /// leaving the grid's box stops the run.
+    pub walls: Option<BoxWalls<V>>,
+    /// Steps whose neighbour lists were rebuilt.
+    pub rebuilds: u64,
+    /// Simulated time (s).
+    pub time: f64,
+    /// Steps taken.
+    pub step: u64,
+    /// Time per phase, summed over the steps.
+    pub timings: PhaseTimes,
+    grid: Grid<V>,
+    boundary_grid: Grid<V>,
+    grid_lo: V,
+    grid_hi: V,
+    images: Periodicity<V>,
+    neighborhoods: Neighborhoods,
+    /// Positions at the last list build (in the current particle order); `None` = no lists yet.
+    reference: Option<Vec<V>>,
+    /// Time of this step's pressure solve inside [`World::advance`], for [`PhaseTimes`].
+    correction_time: Duration,
+    scratch_vectors: Vec<V>,
+    scratch_ids: Vec<u32>,
+}
+
+/// What a world is assembled from (by [`crate::Scene::build`]).
+#[derive(Debug)]
+pub(crate) struct WorldParts<V: Vector> {
+    pub fluid: Fluid<V>,
+    pub boundary: BoundaryParticles<V>,
+    pub params: Parameters,
+    pub gravity: V,
+    pub gravity_ramp: f64,
+    pub walls: Option<BoxWalls<V>>,
+    /// The neighbour grid's box (the domain with a margin).
+    pub grid_box: (V, V),
+    /// The domain, whose period the periodic axes take.
+    pub domain: (V, V),
+    /// Periodic axes.
+    pub periodic: [bool; 3],
+}
+
+impl<V: Vector> World<V> {
+    /// Assembles a world: the grids for the search radius h·(1 + skin), along periodic axes
+    /// exactly the domain (the box walls then act only along the others, and the positions are
+    /// wrapped into the domain), and the boundary sorted into its static grid once.
+    pub(crate) fn new(parts: WorldParts<V>) -> Result<Self, SetupError> {
+        let WorldParts {
+            mut fluid,
+            mut boundary,
+            params,
+            gravity,
+            gravity_ramp,
+            mut walls,
+            grid_box,
+            domain,
+            periodic,
+        } = parts;
+        let (mut grid_lo, mut grid_hi) = grid_box;
+        let periodic_any = periodic.iter().take(V::DIM).any(|&p| p);
+        let mut images = Periodicity::none();
+        if periodic_any {
+            for a in (0..V::DIM).filter(|&a| periodic[a]) {
+                grid_lo.set(a, domain.0.get(a));
+                grid_hi.set(a, domain.1.get(a));
+                if let Some(walls) = &mut walls {
+                    walls.lo.set(a, f32::NEG_INFINITY);
+                    walls.hi.set(a, f32::INFINITY);
+                }
+            }
+            images = Periodicity::new(domain.0, domain.1, periodic);
+            for x in &mut fluid.position {
+                *x = images.wrap(*x);
+            }
+        }
+        let h = params.support_radius;
+        let radius = h * (1.0 + params.neighbor_skin);
+        // The boundary's order: a stable counting sort along the grid of the default search
+        // radius without periodic axes, then along each grid that differs from it (the periodic
+        // one, the run's own radius). Its sums' rounding depends on this order, and every
+        // validated result was computed in it.
+        let mut boundary_grid = Grid::periodic(grid_box.0, grid_box.1, h * (1.0 + DEFAULT_SKIN), [false; 3])?;
+        sort_boundary(&mut boundary, &mut boundary_grid);
+        if periodic_any {
+            boundary_grid = Grid::periodic(grid_lo, grid_hi, h * (1.0 + DEFAULT_SKIN), periodic)?;
+            sort_boundary(&mut boundary, &mut boundary_grid);
+        }
+        if params.neighbor_skin != DEFAULT_SKIN {
+            boundary_grid = Grid::periodic(grid_lo, grid_hi, radius, periodic)?;
+            sort_boundary(&mut boundary, &mut boundary_grid);
+        }
+        boundary_grid.bind(&boundary.position);
+        let grid = Grid::periodic(grid_lo, grid_hi, radius, periodic)?;
+        Ok(Self {
+            solver: PressureSolver::new(&params),
+            forces: Forces::new(&params),
+            fluid,
+            boundary,
+            params,
+            gravity,
+            gravity_ramp,
+            walls,
+            rebuilds: 0,
+            time: 0.0,
+            step: 0,
+            timings: PhaseTimes::default(),
+            grid,
+            boundary_grid,
+            grid_lo,
+            grid_hi,
+            images,
+            neighborhoods: Neighborhoods::default(),
+            reference: None,
+            correction_time: Duration::ZERO,
+            scratch_vectors: Vec::new(),
+            scratch_ids: Vec::new(),
+        })
+    }
+
+    /// The periodic axes and their periods.
+    pub fn periodicity(&self) -> Periodicity<V> {
+        self.images
+    }
+
+    /// The Verlet skin of the neighbour lists (fraction of the support radius): they hold every
+    /// pair closer than h·(1 + skin), and they are rebuilt (with the particles re-sorted along
+    /// the grid) only when some particle has moved half the skin since the last build.
+    pub fn skin(&self) -> f32 {
+        self.params.neighbor_skin
+    }
+
+    /// The neighbour lists of the last step (fluid and boundary neighbours of each particle).
+    pub fn neighborhoods(&self) -> &Neighborhoods {
+        &self.neighborhoods
+    }
+
+    /// Advances the world by one time step, in the current rayon pool.
+    pub fn step(&mut self) -> Result<StepReport, SimError> {
+        let start = Instant::now();
+        let rebuilt = self.update_neighbors();
+        let sorted = Instant::now();
+        let gravity = self.current_gravity();
+        self.density(rebuilt, gravity);
+        let densities = Instant::now();
+        let mut solver_report = self.solver.begin(&mut self.fluid);
+        let begun = Instant::now();
+        self.accelerations(gravity);
+        let forces = Instant::now();
+        let report =
+            self.advance(&mut solver_report).map(|r| StepReport { rebuilt, pressure_solver: solver_report, ..r });
+        let done = Instant::now();
+        let correction = std::mem::take(&mut self.correction_time);
+        self.timings.neighbor_search += sorted - start;
+        self.timings.density += densities - sorted;
+        self.timings.forces += forces - begun;
+        self.timings.integration += (done - forces).saturating_sub(correction);
+        self.timings.pressure_solve += (begun - densities) + correction;
+        report
+    }
+
+    /// The neighbours phase: when the lists are stale, the fluid is re-sorted along the grid and
+    /// the positions of this build are kept. Returns whether the lists are rebuilt this step.
+    fn update_neighbors(&mut self) -> bool {
+        let rebuild = self.lists_stale();
+        if rebuild {
+            self.sort_fluid();
+            let mut reference = self.reference.take().unwrap_or_default();
+            reference.clear();
+            reference.extend_from_slice(&self.fluid.position);
+            self.reference = Some(reference);
+            self.rebuilds += 1;
+        }
+        rebuild
+    }
+
+    /// The density phase: the kernel sums (the lists rebuilt in the same scan when `rebuilt`),
+    /// then the solver's densities and set-up.
+    fn density(&mut self, rebuilt: bool, gravity: V) {
+        let from_grid = self.solver.pairs_from_grid(&self.params, &self.forces);
+        let pass = DensityPass {
+            params: &self.params,
+            boundary: &self.boundary,
+            images: &self.images,
+            search: rebuilt.then_some(Self::search(&self.grid, &self.boundary_grid, &self.params)),
+            fluid_pairs: !from_grid,
+        };
+        pass.kernel_sums(&mut self.fluid, &mut self.neighborhoods);
+        let (ctx, fluid, solver, _) = self.split(gravity);
+        solver.density(&ctx, fluid, from_grid);
+    }
+
+    /// The accelerations before the step size is chosen: the solver's pass over the pairs (its
+    /// pressure force, if explicit, with the viscous and XSPH terms and gravity), then surface
+    /// tension, adhesion and the shifting gradient.
+    fn accelerations(&mut self, gravity: V) {
+        let (ctx, fluid, solver, forces) = self.split(gravity);
+        solver.forces(&ctx, fluid, forces);
+        forces.add(&ctx, fluid);
+    }
+
+    /// The step's context and the parts the passes write to.
+    fn split(&mut self, gravity: V) -> (StepContext<'_, V>, &mut Fluid<V>, &mut PressureSolver<V>, &mut Forces<V>) {
+        let ctx = StepContext {
+            params: &self.params,
+            boundary: &self.boundary,
+            lists: &self.neighborhoods,
+            images: &self.images,
+            grid: &self.grid,
+            gravity,
+        };
+        (ctx, &mut self.fluid, &mut self.solver, &mut self.forces)
+    }
+
+    /// Where a rebuild searches: the fluid's and the boundary's grids, within h·(1 + skin).
+    fn search<'a>(grid: &'a Grid<V>, boundary_grid: &'a Grid<V>, params: &Parameters) -> NeighborSearch<'a, V> {
+        NeighborSearch {
+            fluid: grid,
+            boundary: boundary_grid,
+            radius: params.support_radius * (1.0 + params.neighbor_skin),
+        }
+    }
+
+    /// Sorts the fluid along the grid and reorders its arrays (positions, velocities, ids) and
+    /// the solver's per-particle state.
+    fn sort_fluid(&mut self) {
+        self.grid.sort(&self.fluid.position);
+        let order = self.grid.order();
+        reorder(&mut self.fluid.position, &mut self.scratch_vectors, order);
+        reorder(&mut self.fluid.velocity, &mut self.scratch_vectors, order);
+        reorder(&mut self.fluid.id, &mut self.scratch_ids, order);
+        self.solver.reorder(order);
+        self.grid.bind(&self.fluid.position);
+    }
+
+    /// Whether the neighbour lists must be rebuilt: none yet, a different particle count, or a
+    /// particle that moved half the skin since the last build (then a pair that was farther
+    /// apart than h·(1 + skin) may have come within h).
+    fn lists_stale(&self) -> bool {
+        let Some(reference) = &self.reference else { return true };
+        let skin = self.params.neighbor_skin;
+        if reference.len() != self.fluid.len() || skin == 0.0 {
+            return true;
+        }
+        let limit = 0.5 * skin * self.params.support_radius;
+        let images = self.images;
+        let drift2 = reference
+            .par_iter()
+            .zip(self.fluid.position.par_iter())
+            .with_min_len(4096)
+            .map(|(&a, &b)| images.min_image(b - a).length_squared())
+            .reduce(|| 0.0, f32::max);
+        drift2.is_nan() || drift2 >= limit * limit
+    }
+
+    /// Gravity at the current time, with the ramp applied.
+    pub fn current_gravity(&self) -> V {
+        if self.time >= self.gravity_ramp {
+            return self.gravity;
+        }
+        let phase = std::f64::consts::PI * (self.time / self.gravity_ramp - 0.5);
+        self.gravity * (0.5 * (phase.sin() + 1.0)) as f32
+    }
+
+    /// Steps until the simulated time reaches `end` (s); returns the last report.
+    pub fn run_until(&mut self, end: f64) -> Result<Option<StepReport>, SimError> {
+        let mut last = None;
+        while self.time < end {
+            last = Some(self.step()?);
+        }
+        Ok(last)
+    }
+
+    /// Kinetic plus potential energy of the fluid (J).
+    pub fn mechanical_energy(&self) -> f64 {
+        self.fluid.kinetic_energy() + self.fluid.potential_energy(self.gravity)
+    }
+}
+
+/// Sorts the boundary along `grid` and reorders its arrays.
+fn sort_boundary<V: Vector>(boundary: &mut BoundaryParticles<V>, grid: &mut Grid<V>) {
+    grid.sort(&boundary.position);
+    let order = grid.order().to_vec();
+    let mut scratch = Vec::new();
+    reorder(&mut boundary.position, &mut scratch, &order);
+    let mut psi_scratch = Vec::new();
+    reorder(&mut boundary.psi, &mut psi_scratch, &order);
+    reorder(&mut boundary.depth, &mut psi_scratch, &order);
+    reorder(&mut boundary.normal, &mut scratch, &order);
+    reorder(&mut boundary.velocity, &mut scratch, &order);
+}
+
+#[cfg(test)]
+mod tests;
