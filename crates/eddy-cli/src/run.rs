@@ -306,28 +306,7 @@ fn drive_in_pool<V: Vector>(
     let mut output_time = Duration::ZERO;
     let mut step_time = Duration::ZERO;
     if !report.quiet && !report.json {
-        let resumed = if book.resumed_from_step > 0 {
-            format!(", resuming at step {} (t = {:.4} s)", book.resumed_from_step, world.time)
-        } else {
-            String::new()
-        };
-        eprintln!(
-            "eddy: {}: {} fluid and {} boundary particles, spacing {:.4} m, {duration} s simulated, {threads} threads{resumed}",
-            book.preset.clone().or(book.scene.clone()).unwrap_or_default(),
-            world.fluid.len(),
-            world.boundary.len(),
-            world.params.spacing,
-        );
-        eprintln!("  output in {}", out.display());
-        if let eddy::params::TimeStep::Fixed(dt) = world.params.time_step {
-            let limit = world.params.step_limits(0.4, 0.0, 0.0).cfl;
-            if dt > limit {
-                eprintln!(
-                    "  warning: the fixed time step {dt:.3e} s is above the CFL limit 0.4·h/c0 = {limit:.3e} s; \
-                     expect a blow-up (`eddy params` lists the limits)"
-                );
-            }
-        }
+        announce(&world, &book, out, duration, threads);
     }
     let write = |world: &World<V>, book: &mut Book, output_time: &mut Duration| -> anyhow::Result<()> {
         let t0 = Instant::now();
@@ -434,37 +413,7 @@ fn drive_in_pool<V: Vector>(
     if status.is_ok() {
         save(&world, &book, phases, session.elapsed().as_secs_f64(), step_time.as_secs_f64())?;
     }
-    let steps = world.step;
-    let n = world.fluid.len();
-    let mut outputs: Vec<String> = book.outputs.iter().map(|p| out.join(p).display().to_string()).collect();
-    outputs.push(out.join("summary.json").display().to_string());
-    let summary = Summary {
-        preset: book.preset.clone(),
-        scene: book.scene.clone(),
-        dimension: V::DIM,
-        solver: world.solver.name().into(),
-        pressure_solver: book.pressure_solver.map(|p| p.means(steps)),
-        particles: n,
-        boundary_particles: world.boundary.len(),
-        steps,
-        simulated_time: world.time,
-        wall_time: wall,
-        step_time: stepping,
-        particle_steps_per_second: n as f64 * steps as f64 / wall.max(1e-9),
-        pair_interactions_per_second: book.pair_sum / stepping.max(1e-9),
-        boundary_pair_fraction: book.boundary_pair_sum / book.pair_sum.max(1.0),
-        max_density_error: book.max_density_error,
-        mean_density_error: book.density_error_sum / steps.max(1) as f64,
-        neighbor_rebuilds: world.rebuilds,
-        phases,
-        threads,
-        resumed_from_step: book.resumed_from_step,
-        outputs,
-        status: match &status {
-            Ok(()) => "ok".into(),
-            Err(e) => e.to_string(),
-        },
-    };
+    let summary = summary_of(&world, &book, out, threads, (wall, stepping, phases), &status);
     let json = serde_json::to_string_pretty(&summary).expect("the summary serialises");
     write_atomic(&out.join("summary.json"), |w| writeln!(w, "{json}"))
         .with_context(|| format!("writing {}", out.join("summary.json").display()))?;
@@ -491,5 +440,75 @@ fn phases_of<V: Vector>(book: &Book, world: &World<V>, start: eddy::world::Phase
         integration: book.phases.integration + (t.integration - start.integration).as_secs_f64(),
         output: book.phases.output + output.as_secs_f64(),
         pressure_solve: book.phases.pressure_solve + (t.pressure_solve - start.pressure_solve).as_secs_f64(),
+    }
+}
+
+/// The run's first lines: what runs, where its output goes, and a warning for a fixed step
+/// above the CFL limit.
+fn announce<V: Vector>(world: &World<V>, book: &Book, out: &Path, duration: f64, threads: usize) {
+    let resumed = if book.resumed_from_step > 0 {
+        format!(", resuming at step {} (t = {:.4} s)", book.resumed_from_step, world.time)
+    } else {
+        String::new()
+    };
+    eprintln!(
+        "eddy: {}: {} fluid and {} boundary particles, spacing {:.4} m, {duration} s simulated, {threads} threads{resumed}",
+        book.preset.clone().or(book.scene.clone()).unwrap_or_default(),
+        world.fluid.len(),
+        world.boundary.len(),
+        world.params.spacing,
+    );
+    eprintln!("  output in {}", out.display());
+    if let eddy::params::TimeStep::Fixed(dt) = world.params.time_step {
+        let limit = world.params.step_limits(0.4, 0.0, 0.0).cfl;
+        if dt > limit {
+            eprintln!(
+                "  warning: the fixed time step {dt:.3e} s is above the CFL limit 0.4·h/c0 = {limit:.3e} s; \
+                 expect a blow-up (`eddy params` lists the limits)"
+            );
+        }
+    }
+}
+
+/// The run's summary: `totals` are (wall time, stepping time, phases), `status` how it ended.
+fn summary_of<V: Vector>(
+    world: &World<V>,
+    book: &Book,
+    out: &Path,
+    threads: usize,
+    totals: (f64, f64, Phases),
+    status: &Result<(), eddy::SimError>,
+) -> Summary {
+    let (wall, stepping, phases) = totals;
+    let steps = world.step;
+    let n = world.fluid.len();
+    let mut outputs: Vec<String> = book.outputs.iter().map(|p| out.join(p).display().to_string()).collect();
+    outputs.push(out.join("summary.json").display().to_string());
+    Summary {
+        preset: book.preset.clone(),
+        scene: book.scene.clone(),
+        dimension: V::DIM,
+        solver: world.solver.name().into(),
+        pressure_solver: book.pressure_solver.map(|p| p.means(steps)),
+        particles: n,
+        boundary_particles: world.boundary.len(),
+        steps,
+        simulated_time: world.time,
+        wall_time: wall,
+        step_time: stepping,
+        particle_steps_per_second: n as f64 * steps as f64 / wall.max(1e-9),
+        pair_interactions_per_second: book.pair_sum / stepping.max(1e-9),
+        boundary_pair_fraction: book.boundary_pair_sum / book.pair_sum.max(1.0),
+        max_density_error: book.max_density_error,
+        mean_density_error: book.density_error_sum / steps.max(1) as f64,
+        neighbor_rebuilds: world.rebuilds,
+        phases,
+        threads,
+        resumed_from_step: book.resumed_from_step,
+        outputs,
+        status: match status {
+            Ok(()) => "ok".into(),
+            Err(e) => e.to_string(),
+        },
     }
 }

@@ -100,7 +100,11 @@ impl Parameters {
                 "fluid_height",
                 self.inputs.fluid_height as f64,
                 "m",
-                format!("H, which sets the fastest free-fall speed √(2gH) = {:.4} m/s", self.reference_speed),
+                if self.inputs.gravity > 0.0 {
+                    format!("H, which sets the fastest free-fall speed √(2gH) = {:.4} m/s", self.reference_speed)
+                } else {
+                    "H (without gravity the reference speed is 1 m/s)".to_string()
+                },
             ),
             Derivation::number(
                 "support_radius",
@@ -344,7 +348,6 @@ impl Parameters {
     }
 
     fn explain_time_step(&self) -> Vec<Derivation> {
-        let h = self.support_radius;
         let capillary = self.capillary_step();
         match self.time_step {
             TimeStep::Adaptive { cfl, min, max } => {
@@ -403,11 +406,7 @@ impl Parameters {
                         "  viscous limit",
                         limits.viscous as f64,
                         "s",
-                        format!(
-                            "0.125·(h/2)²/ν = {:.3e} s: {}",
-                            0.03125 * h * h / self.kinematic_viscosity(),
-                            verdict(limits.viscous)
-                        ),
+                        format!("0.125·(h/2)²/ν: {}", verdict(limits.viscous)),
                     ),
                 ]
             }

@@ -19,7 +19,7 @@
 pub mod dfsph;
 pub mod wcsph;
 
-pub use dfsph::Dfsph;
+pub use dfsph::{Dfsph, SolverReport};
 pub use wcsph::Wcsph;
 
 use rayon::prelude::*;
@@ -34,21 +34,6 @@ use crate::vector::Vector;
 
 /// A DFSPH density solve that stops above this mean density error (10 % of ρ0) has diverged.
 pub const DIVERGED_DENSITY_ERROR: f32 = 0.1;
-
-/// What the two solvers of one DFSPH step did.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct SolverReport {
-    /// Iterations of the constant-density solver.
-    pub density_iterations: u32,
-    /// The mean density error it reached, max(ρ* − ρ0, 0)/ρ0.
-    pub density_error: f32,
-    /// Iterations of the divergence-free solver.
-    pub divergence_iterations: u32,
-    /// The mean divergence error it reached, Δt·max(Dρ/Dt, 0)/ρ0.
-    pub divergence_error: f32,
-    /// Both reached their tolerances within the iteration limit.
-    pub converged: bool,
-}
 
 /// A world's pressure solver.
 #[derive(Debug, Clone)]

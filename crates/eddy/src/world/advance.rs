@@ -6,7 +6,10 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::{StepReport, World, MAX_DISPLACEMENT};
+use crate::boundary::BoxWalls;
 use crate::error::{SimError, BLOW_UP_HINT};
+use crate::forces::shifting::Shift;
+use crate::neighbors::Periodicity;
 use crate::params::TimeStep;
 use crate::solver::SolverReport;
 use crate::vector::Vector;
@@ -21,6 +24,9 @@ struct Maxima {
     excess: f64,
 }
 
+/// Particles per task of the move.
+const MOVE_CHUNK: usize = 1024;
+
 /// The reduction of the move.
 #[derive(Clone, Copy)]
 struct Moved {
@@ -33,6 +39,7 @@ struct Moved {
 
 impl Moved {
     const EMPTY: Self = Self { contacts: 0, max_speed2: 0.0, bad_id: u32::MAX, escaped: 0, escaped_id: u32::MAX };
+    #[inline(always)]
     fn merge(a: Self, b: Self) -> Self {
         Self {
             contacts: a.contacts + b.contacts,
@@ -41,6 +48,55 @@ impl Moved {
             escaped: a.escaped + b.escaped,
             escaped_id: a.escaped_id.min(b.escaped_id),
         }
+    }
+}
+
+/// What the move of one step applies to each particle.
+struct Mover<'a, V: Vector> {
+    dt: f32,
+    /// The solver already set the step's velocities (and put XSPH into them).
+    corrected: bool,
+    shift: Option<Shift>,
+    gradients: &'a [V],
+    eps: f32,
+    walls: Option<BoxWalls<V>>,
+    /// The grid's box: a particle outside it without walls has escaped.
+    lo: V,
+    hi: V,
+    images: Periodicity<V>,
+    periodic: bool,
+}
+
+impl<V: Vector> Mover<'_, V> {
+    /// Moves particle `k` (at `x` with velocity `v`, acceleration `a`, XSPH correction
+    /// `smooth`, id `id`) and reports what the checks need.
+    #[inline(always)]
+    fn particle(&self, k: usize, x: &mut V, v: &mut V, a: V, smooth: V, id: u32) -> Moved {
+        let dt = self.dt;
+        if !self.corrected {
+            *v += a * dt;
+        }
+        let displacement = match &self.shift {
+            Some(shift) => shift.of(self.gradients[k]),
+            None => V::ZERO,
+        };
+        let smooth = if self.corrected { V::ZERO } else { smooth * self.eps };
+        *x += (*v + smooth) * dt + displacement;
+        if self.periodic {
+            *x = self.images.wrap(*x);
+        }
+        let mut out = Moved::EMPTY;
+        if let Some(w) = &self.walls {
+            out.contacts = usize::from(w.collide(x, v));
+        } else if (0..V::DIM).any(|k| !(x.get(k) >= self.lo.get(k) && x.get(k) <= self.hi.get(k))) {
+            out.escaped = 1;
+            out.escaped_id = id;
+        }
+        if !(x.is_finite() && v.is_finite()) {
+            out.bad_id = id;
+        }
+        out.max_speed2 = v.length_squared();
+        out
     }
 }
 
@@ -79,14 +135,24 @@ impl<V: Vector> World<V> {
 
     fn maxima(&self) -> Maxima {
         let rest = self.params.rest_density;
-        let (max_speed2, max_accel2, max_rho, sum_excess) = self
-            .fluid
-            .velocity
-            .par_iter()
-            .zip(self.fluid.acceleration.par_iter())
-            .zip(self.fluid.density.par_iter())
-            .with_min_len(1024)
-            .map(|((v, a), &rho)| (v.length_squared(), a.length_squared(), rho, (rho - rest).max(0.0) as f64))
+        let (v, a, rho) = (&self.fluid.velocity, &self.fluid.acceleration, &self.fluid.density);
+        // In chunks with a plain loop inside (see `move_particles`).
+        let (max_speed2, max_accel2, max_rho, sum_excess) = v
+            .par_chunks(MOVE_CHUNK)
+            .zip(a.par_chunks(MOVE_CHUNK))
+            .zip(rho.par_chunks(MOVE_CHUNK))
+            .map(|((v, a), rho)| {
+                let mut out = (0.0f32, 0.0f32, f32::NEG_INFINITY, 0.0f64);
+                for ((v, a), &rho) in v.iter().zip(a).zip(rho) {
+                    out = (
+                        out.0.max(v.length_squared()),
+                        out.1.max(a.length_squared()),
+                        out.2.max(rho),
+                        out.3 + (rho - rest).max(0.0) as f64,
+                    );
+                }
+                out
+            })
             .reduce(
                 || (0.0, 0.0, f32::NEG_INFINITY, 0.0),
                 |x, y| (x.0.max(y.0), x.1.max(y.1), x.2.max(y.2), x.3 + y.3),
@@ -127,47 +193,34 @@ impl<V: Vector> World<V> {
     /// velocities, x += (v + ε v_xsph) dt, the XSPH term then already in v), the shift, the
     /// periodic wrap and the box walls.
     fn move_particles(&mut self, dt: f32, max_speed: f32, corrected: bool) -> Moved {
-        let shift = self.forces.shift(&self.params, max_speed, dt, self.fluid.len());
-        let eps = self.forces.options.xsph;
-        let (gradients, xsph) = (&self.forces.shift, &self.forces.xsph);
-        let walls = self.walls;
-        let (lo, hi) = (self.grid_lo, self.grid_hi);
-        let images = self.images;
-        let periodic = images.any();
+        let mover = Mover {
+            dt,
+            corrected,
+            shift: self.forces.shift(&self.params, max_speed, dt, self.fluid.len()),
+            gradients: &self.forces.shift,
+            eps: self.forces.options.xsph,
+            walls: self.walls,
+            lo: self.grid_lo,
+            hi: self.grid_hi,
+            images: self.images,
+            periodic: self.images.any(),
+        };
+        let xsph = &self.forces.xsph;
         let fluid = &mut self.fluid;
+        let (acceleration, id) = (&fluid.acceleration, &fluid.id);
+        // In chunks with a plain loop inside, so the per-particle body inlines; the reduction
+        // (sums of counts, maxima, minima) does not depend on how the particles are grouped.
         fluid
             .position
-            .par_iter_mut()
-            .zip(fluid.velocity.par_iter_mut())
-            .zip(fluid.acceleration.par_iter())
-            .zip(xsph.par_iter())
-            .zip(fluid.id.par_iter())
+            .par_chunks_mut(MOVE_CHUNK)
+            .zip(fluid.velocity.par_chunks_mut(MOVE_CHUNK))
             .enumerate()
-            .with_min_len(1024)
-            .map(|(k, ((((x, v), &a), &smooth), &id))| {
-                if !corrected {
-                    *v += a * dt;
-                }
-                let displacement = match &shift {
-                    Some(shift) => shift.of(gradients[k]),
-                    None => V::ZERO,
-                };
-                let smooth = if corrected { V::ZERO } else { smooth * eps };
-                *x += (*v + smooth) * dt + displacement;
-                if periodic {
-                    *x = images.wrap(*x);
-                }
+            .map(|(c, (xs, vs))| {
                 let mut out = Moved::EMPTY;
-                if let Some(w) = &walls {
-                    out.contacts = usize::from(w.collide(x, v));
-                } else if (0..V::DIM).any(|k| !(x.get(k) >= lo.get(k) && x.get(k) <= hi.get(k))) {
-                    out.escaped = 1;
-                    out.escaped_id = id;
+                for (o, (x, v)) in xs.iter_mut().zip(vs.iter_mut()).enumerate() {
+                    let k = c * MOVE_CHUNK + o;
+                    out = Moved::merge(out, mover.particle(k, x, v, acceleration[k], xsph[k], id[k]));
                 }
-                if !(x.is_finite() && v.is_finite()) {
-                    out.bad_id = id;
-                }
-                out.max_speed2 = v.length_squared();
                 out
             })
             .reduce(|| Moved::EMPTY, Moved::merge)

@@ -422,10 +422,10 @@ pub struct SolverSection {
     /// A fixed time step (s); default adaptive.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_step: Option<f32>,
-    /// CFL number of the adaptive step (default 0.2).
+    /// CFL number of the adaptive step (default 0.2; 0.25 under DFSPH).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cfl: Option<f32>,
-    /// Verlet skin of the neighbour lists, fraction of h (default 0.1).
+    /// Verlet skin of the neighbour lists, fraction of h (default 0.1; 0 under DFSPH).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub neighbor_skin: Option<f32>,
 }

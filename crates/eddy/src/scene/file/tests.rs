@@ -286,3 +286,34 @@ fn paths_parse_both_ways() {
     assert_eq!(parse_path("fluid[1].max"), parse_path("fluid.1.max"));
     assert_eq!(line_column("a\nbc", 3), (2, 2));
 }
+
+#[test]
+fn parameter_ranges_are_checked_by_params_and_located_in_the_file() {
+    // The ranges are `Parameters::derive`'s; the error still names the file's field and line.
+    let cases = [
+        (
+            "[particles]\nspacing = 0.05",
+            "[particles]\nspacing = 0.05\nsupport_ratio = 7.0",
+            "particles.support_ratio",
+            "between 1.5 and 5",
+        ),
+        ("[[fluid]]", "[solver]\ncfl = 1.5\n\n[[fluid]]", "solver.cfl", "between 0 and 1"),
+        ("[[fluid]]", "[solver]\nxsph = 2.0\n\n[[fluid]]", "solver.xsph", "between 0 and 1"),
+        ("[[fluid]]", "[physics]\nrest_density = -1.0\n\n[[fluid]]", "physics.rest_density", "positive density"),
+        ("[[fluid]]", "[solver]\nsound_speed_factor = 0.5\n\n[[fluid]]", "solver.sound_speed_factor", "at least 1"),
+        (
+            "[[fluid]]",
+            "[solver]\nmethod = \"dfsph\"\nmax_iterations = 0\n\n[[fluid]]",
+            "solver.max_iterations",
+            "1 to 10000",
+        ),
+    ];
+    for (from, to, field, says) in cases {
+        let text = TANK.replacen(from, to, 1);
+        let e = SceneFile::parse("tank.toml", &text, &[]).unwrap_err();
+        assert_eq!(e.field, field, "{e}");
+        assert!(e.message.contains(says) && e.location.is_some(), "{e}");
+        // The message names the value once, beside the field, not as `name = value`.
+        assert!(!e.message.contains(" = "), "{e}");
+    }
+}

@@ -81,9 +81,23 @@ use crate::density::combine;
 use crate::fluid::Fluid;
 use crate::neighbors::{Neighborhoods, BLOCK};
 use crate::params::{Parameters, DFSPH_BUSY_ITERATIONS, DFSPH_IDLE_ITERATIONS, DFSPH_MAX_STEP};
-use crate::solver::SolverReport;
 use crate::vector::Vector;
 use pairs::{add_spill, add_spills, deposit, gather, pair_divergence, scatter, Layout, Moments, Pair, Viscous};
+
+/// What the two solvers of one DFSPH step did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SolverReport {
+    /// Iterations of the constant-density solver.
+    pub density_iterations: u32,
+    /// The mean density error it reached, max(ρ* − ρ0, 0)/ρ0.
+    pub density_error: f32,
+    /// Iterations of the divergence-free solver.
+    pub divergence_iterations: u32,
+    /// The mean divergence error it reached, Δt·max(Dρ/Dt, 0)/ρ0.
+    pub divergence_error: f32,
+    /// Both reached their tolerances within the iteration limit.
+    pub converged: bool,
+}
 
 /// A pair as the tests compare them: (i, j, g_ij).
 #[cfg(test)]
