@@ -488,7 +488,7 @@ fn summary_of<V: Vector>(
         preset: book.preset.clone(),
         scene: book.scene.clone(),
         dimension: V::DIM,
-        solver: world.solver.name().into(),
+        solver: world.params.solver.name().into(),
         pressure_solver: book.pressure_solver.map(|p| p.means(steps)),
         particles: n,
         boundary_particles: world.boundary.len(),

@@ -20,8 +20,8 @@ use viscosity::ViscousTerms;
 /// The non-pressure forces of a world and their per-particle results.
 #[derive(Debug, Clone)]
 pub struct Forces<V: Vector> {
-    /// The options.
-    pub options: ForceOptions,
+    /// The particle-shifting coefficient A (0 = off).
+    particle_shifting: f32,
     /// The viscous terms' constants.
     pub(crate) viscous: ViscousTerms,
     /// Surface tension and adhesion, when the scene has them.
@@ -38,7 +38,7 @@ impl<V: Vector> Forces<V> {
     pub fn new(params: &Parameters) -> Self {
         let options = params.forces;
         Self {
-            options,
+            particle_shifting: options.particle_shifting,
             viscous: ViscousTerms::new(params),
             surface_tension: options.surface_tension.map(|o| SurfaceTension::new(o, params)),
             xsph: Vec::new(),
@@ -49,7 +49,7 @@ impl<V: Vector> Forces<V> {
     /// Whether a pass needs each particle's fluid neighbour lists (otherwise DFSPH takes its
     /// pairs straight from the grid and builds none).
     pub(crate) fn need_fluid_lists(&self) -> bool {
-        self.surface_tension.is_some() || self.options.particle_shifting > 0.0
+        self.surface_tension.is_some() || self.particle_shifting > 0.0
     }
 
     /// The passes after the solver's pair pass: surface tension and adhesion added to the
@@ -58,7 +58,7 @@ impl<V: Vector> Forces<V> {
         if let Some(tension) = &mut self.surface_tension {
             tension.add(ctx, fluid);
         }
-        if self.options.particle_shifting > 0.0 {
+        if self.particle_shifting > 0.0 {
             shifting::gradient(ctx, fluid, &mut self.shift);
         }
     }
@@ -66,7 +66,7 @@ impl<V: Vector> Forces<V> {
     /// The shift of this step for largest speed `max_speed` and step `dt` (`None` while
     /// shifting is off or before its first gradient).
     pub(crate) fn shift(&self, params: &Parameters, max_speed: f32, dt: f32, n: usize) -> Option<Shift> {
-        let a = self.options.particle_shifting;
+        let a = self.particle_shifting;
         (a > 0.0 && self.shift.len() == n).then(|| Shift::new(a, params.support_radius, max_speed, dt, params.spacing))
     }
 

@@ -150,8 +150,7 @@ impl Parameters {
                 ("tait", format!("Tait's p = B((ρ/ρ0)^{gamma} − 1), B = ρ0·c0²/{gamma} = {stiffness:.6e} Pa"))
             }
         };
-        let artificial = options.artificial_viscosity * self.cfl_sound_speed() * 0.5 * self.support_radius
-            / (2.0 * (self.dimension as f32 + 2.0));
+        let artificial = self.artificial_kinematic_viscosity().unwrap_or(0.0);
         vec![
             Derivation::name(
                 "method",

@@ -375,14 +375,20 @@ impl Parameters {
     /// compressible solver the artificial viscosity's α·c0·h̃/(2(D+2)) (h̃ = h/2).
     pub fn kinematic_viscosity(&self) -> f32 {
         let physical = self.forces.viscosity / self.rest_density;
-        match self.solver {
-            Solver::Wcsph(options) => {
-                let artificial = options.artificial_viscosity * self.cfl_sound_speed() * 0.5 * self.support_radius
-                    / (2.0 * (self.dimension as f32 + 2.0));
-                physical + artificial
-            }
-            Solver::Dfsph(_) => physical,
+        match self.artificial_kinematic_viscosity() {
+            Some(artificial) => physical + artificial,
+            None => physical,
         }
+    }
+
+    /// The kinematic viscosity Monaghan's artificial viscosity acts like, α·c0·h̃/(2(D+2))
+    /// (h̃ = h/2); `None` under DFSPH, which has none.
+    pub fn artificial_kinematic_viscosity(&self) -> Option<f32> {
+        let Solver::Wcsph(options) = self.solver else { return None };
+        Some(
+            options.artificial_viscosity * self.cfl_sound_speed() * 0.5 * self.support_radius
+                / (2.0 * (self.dimension as f32 + 2.0)),
+        )
     }
 
     /// The capillary-wave step limit 0.25·√(ρ0 h̃³/(2πσ)) with h̃ = h/2 (Brackbill et al. 1992;

@@ -53,14 +53,6 @@ impl<V: Vector> PressureSolver<V> {
         }
     }
 
-    /// The name scene files and reports use: `muller2003` or `dfsph`.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Wcsph(_) => "muller2003",
-            Self::Dfsph(_) => "dfsph",
-        }
-    }
-
     /// The DFSPH solver, if this is it.
     pub fn dfsph(&self) -> Option<&Dfsph<V>> {
         match self {
@@ -150,7 +142,7 @@ impl<V: Vector> PressureSolver<V> {
         (time_step, step, time): (TimeStep, u64, f64),
     ) -> Result<bool, SimError> {
         let Self::Dfsph(dfsph) = self else { return Ok(false) };
-        let eps = forces.options.xsph;
+        let eps = forces.viscous.xsph;
         fluid
             .velocity
             .par_iter_mut()

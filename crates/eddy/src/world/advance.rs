@@ -163,9 +163,9 @@ impl<V: Vector> World<V> {
     /// The step size: the fixed one, or the adaptive rule's (the stability limits of
     /// [`crate::params::Parameters::step_limits`], the capillary limit, the solver's cap).
     fn time_step(&self, maxima: &Maxima) -> Result<f32, SimError> {
-        let TimeStep::Adaptive { cfl, min, max } = self.params.time_step else {
-            let TimeStep::Fixed(dt) = self.params.time_step else { unreachable!() };
-            return Ok(dt);
+        let (cfl, min, max) = match self.params.time_step {
+            TimeStep::Fixed(dt) => return Ok(dt),
+            TimeStep::Adaptive { cfl, min, max } => (cfl, min, max),
         };
         let mut bound = self.params.step_limits(cfl, maxima.speed, maxima.acceleration).min();
         let capillary = self.params.capillary_step();
@@ -198,7 +198,7 @@ impl<V: Vector> World<V> {
             corrected,
             shift: self.forces.shift(&self.params, max_speed, dt, self.fluid.len()),
             gradients: &self.forces.shift,
-            eps: self.forces.options.xsph,
+            eps: self.params.forces.xsph,
             walls: self.walls,
             lo: self.grid_lo,
             hi: self.grid_hi,

@@ -41,7 +41,7 @@ fn dfsph_pair_forces_match_the_two_sided_force_pass() {
         // compressible pass has none; the tank cases check the push).
         let options = DfsphOptions { wall_hydrostatic: false, ..Default::default() };
         let mut world = dfsph_world(scene, options, 20);
-        assert!(world.forces.options.xsph > 0.0);
+        assert!(world.params.forces.xsph > 0.0);
         let gravity = world.current_gravity();
         let params = world.params;
         let mut wcsph = Wcsph::new(
