@@ -26,8 +26,10 @@ use crate::summary::{Phases, PressureSolver, Summary};
 use crate::{LoadedScene, ReportArgs};
 
 /// The run's bookkeeping, kept in checkpoints so a resumed run continues its outputs and its
-/// summary.
+/// summary. Every field has a default, so a checkpoint written by the Python package (whose
+/// extra data holds the scene instead) resumes too.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(default)]
 struct Book {
     preset: Option<String>,
     scene: Option<String>,
@@ -213,6 +215,13 @@ fn resume_with<V: Vector>(
         );
     }
     book.resumed_from_step = state.step;
+    if book.frame_index == 0 && state.step > 0 {
+        // A checkpoint without the CLI's bookkeeping: the next frame and checkpoint are the
+        // first multiples of their intervals after the checkpoint's time.
+        let after = |every: f64| ((state.time + 1e-9 * every) / every).floor() as u64;
+        book.frame_index = after(file.frame_interval()) + 1;
+        book.checkpoint_index = file.output.checkpoint_every.map_or(0, after);
+    }
     world.restore(state).with_context(|| format!("the checkpoint {} does not fit the scene", path.display()))?;
     drive(file, world, book, dir, report)
 }

@@ -12,7 +12,10 @@
 
 pub mod frame2d;
 pub mod frame3d;
+mod scene;
 pub mod video;
+
+pub use scene::{geometry_of, style_of};
 
 use std::io::Write;
 

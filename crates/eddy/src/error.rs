@@ -54,6 +54,15 @@ pub enum SetupError {
     /// The neighbour grid cannot be built.
     #[error(transparent)]
     Grid(#[from] GridError),
+    /// Per-particle values given from outside (positions, velocities) that do not fit the
+    /// fluid: a wrong count, a non-finite value, a position outside the domain.
+    #[error("{quantity}: {message}")]
+    InvalidState {
+        /// What was given ("positions", "velocities").
+        quantity: &'static str,
+        /// What is wrong and what is allowed.
+        message: String,
+    },
 }
 
 /// A simulation that stopped because its state became invalid. Each variant says what happened,

@@ -243,7 +243,24 @@ impl<V: Vector> World<V> {
     }
 
     /// Advances the world by one time step, in the current rayon pool.
+    ///
+    /// The step is compiled once, in this crate, for each dimension ([`step_2d`],
+    /// [`step_3d`]): every program that steps a world (the CLI, the benchmark harness, the
+    /// Python module) runs the same machine code, instead of an instantiation of its own whose
+    /// inlining differs (the Python module's ran 4.5 % more instructions than the CLI's).
+    #[inline]
     pub fn step(&mut self) -> Result<StepReport, SimError> {
+        if let Some(world) = (self as &mut dyn std::any::Any).downcast_mut::<World<glam::Vec2>>() {
+            return step_2d(world);
+        }
+        if let Some(world) = (self as &mut dyn std::any::Any).downcast_mut::<World<glam::Vec3A>>() {
+            return step_3d(world);
+        }
+        self.step_here()
+    }
+
+    /// The step, instantiated where it is called.
+    fn step_here(&mut self) -> Result<StepReport, SimError> {
         let start = Instant::now();
         let rebuilt = self.update_neighbors();
         let sorted = Instant::now();
@@ -382,6 +399,18 @@ impl<V: Vector> World<V> {
     pub fn mechanical_energy(&self) -> f64 {
         self.fluid.kinetic_energy() + self.fluid.potential_energy(self.gravity)
     }
+}
+
+/// [`World::step`] of a 2D world, compiled here.
+#[inline(never)]
+pub fn step_2d(world: &mut World<glam::Vec2>) -> Result<StepReport, SimError> {
+    world.step_here()
+}
+
+/// [`World::step`] of a 3D world, compiled here.
+#[inline(never)]
+pub fn step_3d(world: &mut World<glam::Vec3A>) -> Result<StepReport, SimError> {
+    world.step_here()
 }
 
 /// Sorts the boundary along `grid` and reorders its arrays.

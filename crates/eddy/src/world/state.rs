@@ -95,4 +95,61 @@ impl<V: Vector> World<V> {
         }
         Ok(())
     }
+
+    /// Sets the fluid's positions, given in id order (`positions[i]` for the particle of id
+    /// `i`, as [`crate::Fluid::positions_by_id`] returns them). Each must be finite and inside the
+    /// grid's box (the domain, widened by the boundary's layers); the neighbour lists are
+    /// rebuilt at the next step, and the densities and pressures are those of the last step
+    /// until then.
+    pub fn set_positions_by_id(&mut self, positions: &[V]) -> Result<(), SetupError> {
+        self.check_by_id("positions", positions)?;
+        let (lo, hi) = (self.grid_lo, self.grid_hi);
+        if let Some((id, x)) = positions
+            .iter()
+            .enumerate()
+            .find(|(_, x)| (0..V::DIM).any(|a| x.get(a) < lo.get(a) || x.get(a) > hi.get(a)))
+        {
+            return Err(SetupError::InvalidState {
+                quantity: "positions",
+                message: format!(
+                    "particle {id} at {:?} is outside the domain {:?} to {:?}",
+                    &x.to_xyz()[..V::DIM],
+                    &lo.to_xyz()[..V::DIM],
+                    &hi.to_xyz()[..V::DIM]
+                ),
+            });
+        }
+        for (k, &id) in self.fluid.id.iter().enumerate() {
+            self.fluid.position[k] = positions[id as usize];
+        }
+        self.reference = None;
+        Ok(())
+    }
+
+    /// Sets the fluid's velocities, given in id order; each must be finite.
+    pub fn set_velocities_by_id(&mut self, velocities: &[V]) -> Result<(), SetupError> {
+        self.check_by_id("velocities", velocities)?;
+        for (k, &id) in self.fluid.id.iter().enumerate() {
+            self.fluid.velocity[k] = velocities[id as usize];
+        }
+        Ok(())
+    }
+
+    /// One value per particle, every one finite.
+    fn check_by_id(&self, quantity: &'static str, values: &[V]) -> Result<(), SetupError> {
+        let n = self.fluid.len();
+        if values.len() != n {
+            return Err(SetupError::InvalidState {
+                quantity,
+                message: format!("{} given for {n} particles: one per particle, in id order", values.len()),
+            });
+        }
+        if let Some(id) = values.iter().position(|x| !x.is_finite()) {
+            return Err(SetupError::InvalidState {
+                quantity,
+                message: format!("particle {id} has a non-finite value: every value must be finite"),
+            });
+        }
+        Ok(())
+    }
 }

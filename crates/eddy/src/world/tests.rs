@@ -153,3 +153,33 @@ fn world_is_send_and_sync() {
     is_send_sync::<World<glam::Vec2>>();
     is_send_sync::<World<glam::Vec3A>>();
 }
+
+#[test]
+fn state_set_by_id_lands_on_the_right_particles_and_is_checked() {
+    let mut world = crate::Scene::<glam::Vec2>::dam_break(300).build().unwrap();
+    for _ in 0..40 {
+        world.step().unwrap();
+    }
+    // Re-sorted by now: the storage order is not the id order.
+    assert!(world.fluid.id.iter().enumerate().any(|(k, &id)| id as usize != k));
+    let shifted: Vec<glam::Vec2> =
+        world.fluid.positions_by_id().iter().map(|x| *x + glam::Vec2::new(0.01, 0.0)).collect();
+    world.set_positions_by_id(&shifted).unwrap();
+    assert_eq!(world.fluid.positions_by_id(), shifted);
+    let velocities: Vec<glam::Vec2> = (0..world.fluid.len()).map(|i| glam::Vec2::new(i as f32 * 1e-3, 0.0)).collect();
+    world.set_velocities_by_id(&velocities).unwrap();
+    assert_eq!(world.fluid.velocities_by_id(), velocities);
+    // The lists are rebuilt for the new positions.
+    assert!(world.step().unwrap().rebuilt);
+
+    let n = world.fluid.len();
+    let short = vec![glam::Vec2::ZERO; n - 1];
+    assert!(matches!(world.set_positions_by_id(&short), Err(SetupError::InvalidState { quantity: "positions", .. })));
+    let mut bad = world.fluid.positions_by_id();
+    bad[3] = glam::Vec2::new(f32::NAN, 1.0);
+    let e = world.set_velocities_by_id(&bad).unwrap_err().to_string();
+    assert!(e.contains("particle 3 has a non-finite value"), "{e}");
+    bad[3] = glam::Vec2::new(1.0e3, 1.0);
+    let e = world.set_positions_by_id(&bad).unwrap_err().to_string();
+    assert!(e.contains("particle 3 at [1000.0, 1.0] is outside the domain"), "{e}");
+}

@@ -175,6 +175,7 @@ pub fn setup_field(error: SetupError) -> FieldError {
         SetupError::OverlappingFluid { second, .. } => format!("fluid[{second}]"),
         SetupError::TooManyParticles { .. } => "particles".to_string(),
         SetupError::Grid(_) => "domain".to_string(),
+        SetupError::InvalidState { quantity, .. } => quantity.to_string(),
     };
     let message = match error {
         // The field is named beside the message.

@@ -1,0 +1,62 @@
+//! The geometry and style of a scene's frames, from its world and scene file: what `eddy run`
+//! draws, and what the Python package's `Simulation.image` draws.
+
+use eddy::scene::file::{ColorName, SceneFile};
+use eddy::surface::SurfaceOptions;
+use eddy::{Vector, World};
+
+use crate::{ColorBy, FrameStyle, Geometry};
+
+/// The geometry the renderer needs, from the world.
+pub fn geometry_of<V: Vector>(world: &World<V>, file: &SceneFile) -> Geometry {
+    Geometry {
+        lo: V::from_fn(|a| file.domain.min[a]).to_xyz(),
+        hi: V::from_fn(|a| file.domain.max[a]).to_xyz(),
+        spacing: world.params.spacing,
+        support_radius: world.params.support_radius,
+        mass: world.params.mass,
+        solids: world.boundary.position.iter().map(|p| p.to_xyz()).collect(),
+    }
+}
+
+/// How the frames are drawn: the scene's `[output]` choices, and a colour range fixed for the
+/// whole run (so colours compare between frames): speed 0 to √(2gH), pressure 0 to ρ0·g·H,
+/// density ρ0 ± 2 %; without gravity but with surface tension, the capillary speed and twice
+/// the Laplace pressure of a drop of the fluid's volume.
+pub fn style_of<V: Vector>(world: &World<V>, file: &SceneFile) -> FrameStyle {
+    let color_by = match file.output.color_by {
+        None | Some(ColorName::Speed) => ColorBy::Speed,
+        Some(ColorName::Pressure) => ColorBy::Pressure,
+        Some(ColorName::Density) => ColorBy::Density,
+    };
+    // The scene's fluid height, not the current one: a resumed run draws as the first did.
+    let height = file.scene::<V>().map(|s| s.fluid_top()).unwrap_or(1.0).max(world.params.spacing);
+    let g = world.gravity.length();
+    let rho = world.params.rest_density;
+    // Weightless with surface tension: the scales of a drop of the fluid's volume, its
+    // capillary speed √(σ/(ρ0 r)) and twice its Laplace pressure (D − 1)σ/r.
+    let sigma = world.params.forces.surface_tension.map_or(0.0, |t| t.sigma);
+    let dim = V::DIM as i32;
+    let volume = world.fluid.len() as f32 * world.params.spacing.powi(dim);
+    let r =
+        if dim == 2 { (volume / std::f32::consts::PI).sqrt() } else { (0.75 * volume / std::f32::consts::PI).cbrt() };
+    let capillary = g == 0.0 && sigma > 0.0 && r > 0.0;
+    let range = match color_by {
+        ColorBy::Speed if capillary => (0.0, (sigma / (rho * r)).sqrt()),
+        ColorBy::Pressure if capillary => (0.0, 2.0 * (dim - 1) as f32 * sigma / r),
+        ColorBy::Speed => (0.0, if g > 0.0 { (2.0 * g * height).sqrt() } else { 1.0 }),
+        ColorBy::Pressure => (0.0, if g > 0.0 { rho * g * height } else { rho }),
+        ColorBy::Density => (0.98 * rho, 1.02 * rho),
+    };
+    FrameStyle {
+        width: file.output.image_width.unwrap_or(800),
+        color_by,
+        range,
+        surface: file.output.surface.unwrap_or(V::DIM == 3),
+        legend: true,
+        surface_options: SurfaceOptions {
+            grid_ratio: file.output.surface_grid_ratio.unwrap_or(0.5),
+            iso: file.output.surface_iso.unwrap_or(0.5),
+        },
+    }
+}
