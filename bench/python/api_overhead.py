@@ -9,7 +9,12 @@ Three ways over the same scene (the default 2D dam break, --particles, --duratio
              gather into id order per step).
 Every way takes the same steps (the test suite checks the positions are byte-identical). The
 Python ways are timed from the first step to the last, the CLI by its summary's step time (the
-loop without the frames) — the same span. Needs the package installed (pip install
+loop without the frames) — the same span.
+
+Then, because a loaded machine moves whole runs by tens of per cent, the three Python ways
+again within one process, interleaved in slices of 0.01 simulated seconds (each way advances
+its own simulation through the same slice in turn), so that they share the machine's load;
+the ratios to `sim.run()` are per repeat, and their medians are printed. Needs the package installed (pip install
 ./crates/eddy-python) and a release build of the CLI.
 
     python bench/python/api_overhead.py --particles 10000 --duration 0.5 --repeats 5
@@ -60,6 +65,30 @@ def python_steps(particles, duration, threads):
     return time.perf_counter() - start, sim.steps
 
 
+def interleaved(particles, duration, threads, slice_=0.01):
+    """Seconds of run(), of the step loop and of the step loop reading positions, advanced
+    slice by slice in turn."""
+    sims = [scene(particles, duration, threads) for _ in range(3)]
+    times = [0.0, 0.0, 0.0]
+    t = 0.0
+    while t < duration - 1e-12:
+        t = min(t + slice_, duration)
+        start = time.perf_counter()
+        sims[0].run(until=t)
+        times[0] += time.perf_counter() - start
+        start = time.perf_counter()
+        while sims[1].time < t:
+            sims[1].step()
+        times[1] += time.perf_counter() - start
+        start = time.perf_counter()
+        while sims[2].time < t:
+            sims[2].step()
+            sims[2].positions
+        times[2] += time.perf_counter() - start
+    assert sims[0].steps == sims[1].steps == sims[2].steps
+    return times
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--eddy", default="target/release/eddy")
@@ -87,6 +116,16 @@ def main():
         ratios = [t / c for t, c in zip(times, rows["cli"])]
         median = statistics.median(times)
         print(f"| {name} | {median:.3f} | {n * steps / median:.3e} | {statistics.median(ratios):.4f} |")
+    print("\nInterleaved in one process (ratios to sim.run() per repeat):")
+    ratios = {"step loop": [], "step loop + positions": []}
+    for r in range(args.repeats):
+        run_time, loop_time, read_time = interleaved(*a)
+        ratios["step loop"].append(loop_time / run_time)
+        ratios["step loop + positions"].append(read_time / run_time)
+        print(f"  repeat {r + 1}: run {run_time:.3f} s, step loop {loop_time / run_time:.4f}, "
+              f"+ positions {read_time / run_time:.4f}", flush=True)
+    for name, values in ratios.items():
+        print(f"| {name} | median ratio to sim.run() {statistics.median(values):.4f} |")
 
 
 if __name__ == "__main__":
