@@ -228,6 +228,23 @@ impl Simulation {
         Ok(stretch)
     }
 
+    /// This step's array in `slot` of the views, made by `make` on first access.
+    fn cached<'py, T>(
+        &self,
+        py: Python<'py>,
+        slot: impl FnOnce(&mut Views) -> &mut Option<Py<T>>,
+        make: impl FnOnce(&Self) -> PyResult<Bound<'py, T>>,
+    ) -> PyResult<Bound<'py, T>> {
+        let mut views = self.views.lock().unwrap_or_else(|e| e.into_inner());
+        let slot = slot(&mut views);
+        if let Some(array) = slot {
+            return Ok(array.bind(py).clone());
+        }
+        let array = make(self)?;
+        *slot = Some(array.clone().unbind());
+        Ok(array)
+    }
+
     fn forget_views(&self) {
         *self.views.lock().unwrap_or_else(|e| e.into_inner()) = Views::default();
     }
@@ -589,49 +606,25 @@ impl Simulation {
     /// step on first access (an array kept across steps keeps its step's values).
     #[getter]
     fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let mut views = self.views.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(a) = &views.positions {
-            return Ok(a.bind(py).clone());
-        }
-        let a = self.vectors(py, self.world.positions())?;
-        views.positions = Some(a.clone().unbind());
-        Ok(a)
+        self.cached(py, |v| &mut v.positions, |s| s.vectors(py, s.world.positions()))
     }
 
     /// Velocities (m/s), read-only (N, D) float32 in id order, as `positions`.
     #[getter]
     fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let mut views = self.views.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(a) = &views.velocities {
-            return Ok(a.bind(py).clone());
-        }
-        let a = self.vectors(py, self.world.velocities())?;
-        views.velocities = Some(a.clone().unbind());
-        Ok(a)
+        self.cached(py, |v| &mut v.velocities, |s| s.vectors(py, s.world.velocities()))
     }
 
     /// Densities (kg/m³) of the last step, read-only (N,) float32 in id order.
     #[getter]
     fn density<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        let mut views = self.views.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(a) = &views.density {
-            return Ok(a.bind(py).clone());
-        }
-        let a = self.scalars(py, self.world.densities())?;
-        views.density = Some(a.clone().unbind());
-        Ok(a)
+        self.cached(py, |v| &mut v.density, |s| s.scalars(py, s.world.densities()))
     }
 
     /// Pressures (Pa) of the last step, read-only (N,) float32 in id order.
     #[getter]
     fn pressure<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        let mut views = self.views.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(a) = &views.pressure {
-            return Ok(a.bind(py).clone());
-        }
-        let a = self.scalars(py, self.world.pressures())?;
-        views.pressure = Some(a.clone().unbind());
-        Ok(a)
+        self.cached(py, |v| &mut v.pressure, |s| s.scalars(py, s.world.pressures()))
     }
 
     /// The particle id of each row of the state arrays (uint32, ascending; today 0 to N−1).
