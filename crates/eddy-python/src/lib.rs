@@ -51,14 +51,7 @@ fn validate<'py>(
         PyValueError::new_err(format!("there is no validation case `{name}`; the cases are: {}", names.join(", ")))
     })?;
     let settings = eddy_validate::Settings { quick, out: out.unwrap_or_else(|| PathBuf::from("out/validation")) };
-    let mut builder = rayon::ThreadPoolBuilder::new();
-    if let Some(threads) = threads {
-        if threads == 0 {
-            return Err(PyValueError::new_err("threads=0 is not allowed: at least 1 (None: all cores)"));
-        }
-        builder = builder.num_threads(threads);
-    }
-    let pool = builder.build().map_err(|e| PyValueError::new_err(format!("starting the thread pool: {e}")))?;
+    let pool = simulation::thread_pool(threads)?;
     let outcome = py
         .detach(|| std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| pool.install(|| (case.run)(&settings)))))
         .map_err(|p| errors::internal_error(py, p))?;

@@ -15,6 +15,7 @@ use eddy::io::{checkpoint, write_atomic};
 use eddy::scene::file::{ColorName, SceneFile};
 use eddy::scene::presets;
 use eddy::{SimError, StepReport};
+use eddy_render::{FrameStyle, Image};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -142,7 +143,8 @@ fn toml_value(value: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
     )))
 }
 
-fn thread_pool(threads: Option<usize>) -> PyResult<rayon::ThreadPool> {
+/// A rayon pool of `threads` workers (None: all cores); 0 is refused.
+pub(crate) fn thread_pool(threads: Option<usize>) -> PyResult<rayon::ThreadPool> {
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(threads) = threads {
         if threads == 0 {
@@ -264,7 +266,7 @@ impl Simulation {
     }
 
     /// `array` as `dimension` floats per particle, checked for shape.
-    fn rows(&self, py: Python<'_>, array: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f32>> {
+    fn rows(&self, py: Python<'_>, array: &Bound<'_, PyAny>, what: &'static str) -> PyResult<Vec<f32>> {
         let numpy = py.import("numpy")?;
         let kwargs = PyDict::new(py);
         kwargs.set_item("dtype", numpy.getattr("float32")?)?;
@@ -277,7 +279,7 @@ impl Simulation {
             return Err(value_error(
                 py,
                 &eddy::SetupError::InvalidState {
-                    quantity: if what == "positions" { "positions" } else { "velocities" },
+                    quantity: what,
                     message: format!(
                         "an array of shape {shape:?} given: ({n}, {d}) is needed, one row per particle in id order"
                     ),
@@ -315,18 +317,26 @@ impl Simulation {
                 }
             });
         }
-        let (geometry, mut style) = self.world.look(&file);
-        if let Some(surface) = surface {
-            style.surface = surface;
-        }
-        style.legend = legend;
-        let frame = self.world.frame();
-        let pool = &self.pool;
-        let image = released(py, || pool.install(|| eddy_render::render(&frame, &geometry, &style)))?;
+        let image = self.render(py, &file, |style| {
+            if let Some(surface) = surface {
+                style.surface = surface;
+            }
+            style.legend = legend;
+        })?;
         let (w, h) = (image.width as usize, image.height as usize);
         let array = Array3::from_shape_vec((h, w, 3), image.pixels).expect("h·w·3 bytes").into_pyarray(py);
         let class = py.import("eddy")?.getattr("Image")?;
         array.call_method1("view", (class,))
+    }
+
+    /// The current frame drawn as `eddy run` draws `file`'s frames (with `adjust` applied to the
+    /// style), with the GIL released.
+    fn render(&self, py: Python<'_>, file: &SceneFile, adjust: impl FnOnce(&mut FrameStyle)) -> PyResult<Image> {
+        let (geometry, mut style) = self.world.look(file);
+        adjust(&mut style);
+        let frame = self.world.frame();
+        let pool = &self.pool;
+        released(py, || pool.install(|| eddy_render::render(&frame, &geometry, &style)))
     }
 
     fn write_checkpoint(&self, py: Python<'_>, path: &Path) -> PyResult<()> {
@@ -491,6 +501,7 @@ impl Simulation {
     /// their errors and converged). Raises eddy.SimulationError (with .step and .hint) when the
     /// simulation blows up.
     fn step<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        // A callback time already passed: the stretch ends after its first step.
         match self.stretch(py, f64::INFINITY, Some((f64::NEG_INFINITY, 1.0)))? {
             Stretch::Stepped(_, Some(r)) => report_dict(py, &r),
             Stretch::Stepped(_, None) => unreachable!("a stretch towards an infinite time steps once"),
@@ -681,7 +692,7 @@ impl Simulation {
     /// Number of boundary particles.
     #[getter]
     fn boundary_count(&self) -> usize {
-        self.world.boundary_positions().len() / self.world.dimension()
+        self.world.boundary_len()
     }
 
     /// 2 or 3.
@@ -789,9 +800,7 @@ impl Simulation {
             "ply" => write_atomic(&path, |w| frame.write_ply(w)),
             "csv" => write_atomic(&path, |w| frame.write_csv(w)),
             "png" => {
-                let (geometry, style) = self.world.look(&self.source.file);
-                let pool = &self.pool;
-                let image = released(py, || pool.install(|| eddy_render::render(&frame, &geometry, &style)))?;
+                let image = self.render(py, &self.source.file, |_| {})?;
                 write_atomic(&path, |w| image.write_png(w))
             }
             other => {
@@ -876,10 +885,7 @@ impl Simulation {
 
     /// The current frame as PNG bytes, so that Jupyter shows a simulation inline.
     fn _repr_png_<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
-        let (geometry, style) = self.world.look(&self.source.file);
-        let frame = self.world.frame();
-        let pool = &self.pool;
-        let image = released(py, || pool.install(|| eddy_render::render(&frame, &geometry, &style)))?;
+        let image = self.render(py, &self.source.file, |_| {})?;
         let mut bytes = Vec::new();
         image.write_png(&mut bytes).map_err(|e| PyValueError::new_err(e.to_string()))?;
         Ok(PyBytes::new(py, &bytes))

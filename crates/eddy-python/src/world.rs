@@ -109,6 +109,11 @@ impl AnyWorld {
         with_world!(self, w => flat(&w.boundary.position))
     }
 
+    /// The boundary particles' count.
+    pub fn boundary_len(&self) -> usize {
+        with_world!(self, w => w.boundary.len())
+    }
+
     /// Sets the positions from `dimension` floats per particle in id order.
     pub fn set_positions(&mut self, values: &[f32]) -> Result<(), SetupError> {
         with_world!(self, w => w.set_positions_by_id(&vectors(values)))

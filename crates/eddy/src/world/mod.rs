@@ -247,7 +247,7 @@ impl<V: Vector> World<V> {
     /// The step is compiled once, in this crate, for each dimension ([`step_2d`],
     /// [`step_3d`]): every program that steps a world (the CLI, the benchmark harness, the
     /// Python module) runs the same machine code, instead of an instantiation of its own whose
-    /// inlining differs (the Python module's ran 4.5 % more instructions than the CLI's).
+    /// inlining differs (BENCHMARKS.md, "Driving eddy from Python").
     #[inline]
     pub fn step(&mut self) -> Result<StepReport, SimError> {
         if let Some(world) = (self as &mut dyn std::any::Any).downcast_mut::<World<glam::Vec2>>() {
