@@ -671,12 +671,29 @@ fn a_run_split_between_ranks_writes_the_same_frames_byte_for_byte() {
 }
 
 #[test]
-fn what_a_split_run_cannot_do_yet_is_refused() {
+fn a_dfsph_run_split_between_ranks_converges_and_agrees_with_one_process() {
     let tmp = tempfile::tempdir().unwrap();
-    let out = run(&["run", "--preset", "dam-break-dfsph-2d", "--out", "d", "--ranks", "2", "--quiet"], tmp.path());
-    assert!(!out.status.success());
-    let err = text(&out.stderr);
-    assert!(err.contains("DFSPH") && err.contains("one process"), "{err}");
+    let args = |out: &str| -> Vec<String> {
+        ["run", "--preset", "dam-break-dfsph-2d", "--out", out, "--quiet", "--threads", "1"]
+            .into_iter()
+            .chain(["--set", "particles.count=1500", "--set", "duration=0.2", "--set", "output.video=false"])
+            .map(String::from)
+            .collect()
+    };
+    let one = eddy().args(args("one")).current_dir(tmp.path()).output().unwrap();
+    assert!(one.status.success(), "{}", text(&one.stderr));
+    let split = eddy().args(args("split")).args(["--ranks", "2"]).current_dir(tmp.path()).output().unwrap();
+    assert!(split.status.success(), "{}", text(&split.stderr));
+    let (a, b) = (summary(&tmp.path().join("one")), summary(&tmp.path().join("split")));
+    assert_eq!(b["ranks"].as_array().map(Vec::len), Some(2));
+    assert_eq!(b["pressure_solver"]["unconverged_steps"], 0, "{b}");
+    assert_eq!(b["particles"], a["particles"]);
+    // Within the solver's tolerance of one process (the library's tests hold the particles to
+    // it): the mean errors below the tolerance, the iterations per step within 5 %.
+    let solver = |s: &serde_json::Value, k: &str| s["pressure_solver"][k].as_f64().unwrap();
+    assert!(solver(&b, "density_error") <= 0.0005, "{b}");
+    let (ia, ib) = (solver(&a, "density_iterations"), solver(&b, "density_iterations"));
+    assert!((ia - ib).abs() <= 0.05 * ia, "{ib} iterations per step against {ia}");
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! The `mpi` feature under `mpirun` (Open MPI): 2 and 3 processes write the same files as one,
-//! byte for byte, in 2D and 3D; ranks that built different scenes stop with the reason instead
-//! of hanging; a world of one behaves as the ordinary run. Built only with `--features mpi`;
-//! needs `mpirun` on the PATH.
+//! byte for byte, in 2D and 3D; DFSPH converges on 2 and 3; ranks that built different scenes
+//! stop with the reason instead of hanging; a world of one behaves as the ordinary run. Built
+//! only with `--features mpi`; needs `mpirun` on the PATH.
 #![cfg(feature = "mpi")]
 
 use std::path::Path;
@@ -142,4 +142,17 @@ fn a_run_checkpointed_by_two_processes_resumes_on_three() {
     let out = mpirun(3, &resume, tmp.path());
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert!(file(&tmp.path().join("whole"), "final.vtu") == file(&tmp.path().join("split"), "final.vtu"));
+}
+
+#[test]
+fn dfsph_on_two_and_three_processes_converges_every_step() {
+    let tmp = tempfile::tempdir().unwrap();
+    for np in [2, 3] {
+        let out = format!("np{np}");
+        let split = mpirun(np, &run_args("dam-break-dfsph-2d", 1500, 0.1, &out), tmp.path());
+        assert!(split.status.success(), "{np} ranks: {}{}", text(&split.stdout), text(&split.stderr));
+        let summary: serde_json::Value = serde_json::from_slice(&file(&tmp.path().join(&out), "summary.json")).unwrap();
+        assert_eq!(summary["ranks"].as_array().map(Vec::len), Some(np));
+        assert_eq!(summary["pressure_solver"]["unconverged_steps"], 0, "{summary}");
+    }
 }

@@ -13,7 +13,9 @@
 //! local grid has the run's geometry, so a particle's list holds the same neighbours in the same
 //! order as in one process, and every per-particle sum rounds the same. Reductions over the
 //! ranks are maxima and minima (exact in any order) and counts; the mean density error's sum
-//! is grouped by rank, so the report's mean may differ in its last bits.
+//! is grouped by rank, so the report's mean may differ in its last bits. This holds for the
+//! weakly compressible solver, with every force, obstacle and moving wall (the boundary is the
+//! same on every rank).
 //!
 //! **Ghosts, two layers deep.** The lists are built at a rebuild and kept until some particle
 //! has moved half the skin (the Verlet scheme of [`crate::World`]). A rank's owned particles
@@ -35,8 +37,18 @@
 //! **Periodic axes**: the ghost layers wrap around them as the stencil does, and ghosts keep
 //! their wrapped positions (the passes take the nearest image).
 //!
-//! Not yet across ranks: DFSPH (each Jacobi iteration would exchange what its pair passes
-//! read); [`Distributed::new`] refuses it.
+//! **DFSPH.** Both solvers' iterations read π and the pressure accelerations a(π) of each
+//! particle's neighbours, and a neighbour's a(π) reads π of its own neighbours: two layers,
+//! as above. So the ghosts' π comes from their owners before a solve and after each Jacobi
+//! update, in the one message per rank that also carries the rank's error sum, peak and
+//! count ([`Halo::iteration`]); every rank stops at the same iteration, on the errors of all
+//! the run's particles. The predicted velocities v* (whose viscous terms a ghost cannot
+//! complete) come from the owners before the density solve, the carried densities when
+//! `continuity_density` is on, and the warm starts travel with a particle when it migrates.
+//! The pair passes group their sums in chunks of the rank's particles, which are a part of the
+//! run's, so DFSPH on several ranks rounds differently from one process and agrees with it
+//! within the solver's tolerance (the tests hold it to what the tolerance and rounding allow;
+//! on one rank it is bit-identical).
 
 pub mod comm;
 mod partition;
@@ -49,9 +61,8 @@ use std::time::{Duration, Instant};
 use crate::error::{SetupError, SimError};
 use crate::fluid::Fluid;
 use crate::neighbors::X_SPLIT;
-use crate::solver::PressureSolver;
 use crate::vector::Vector;
-use crate::world::{Halo, Maxima, Moved, StepReport, World, WorldState};
+use crate::world::{Halo, Maxima, Moved, StepReport, Totals, World, WorldState};
 use comm::{join_u64, split_u64};
 
 /// The imbalance, max/mean − 1 of the ranks' particle counts, above which a rebuild splits the
@@ -104,24 +115,23 @@ struct Exchange<C: Communicator> {
     stats: ExchangeStats,
 }
 
-/// Words of a particle record: key (2), id, position, velocity.
-fn record_words<V: Vector>() -> usize {
-    3 + 2 * V::DIM
+/// Words of a particle record: key (2), id, position, velocity, and the solver's `carried`
+/// words.
+fn record_words<V: Vector>(carried: usize) -> usize {
+    3 + 2 * V::DIM + carried
 }
 
 impl<V: Vector, C: Communicator> Distributed<V, C> {
     /// This rank's part of the run of `world`: every rank passes the same world, as built from
     /// the same scene (checked), and keeps the particles of its cells.
     pub fn new(mut world: World<V>, mut comm: C) -> Result<Self, SetupError> {
-        let refuse = |what: &str| SetupError::Distribution {
-            message: format!("{what} cannot be split between ranks yet; run it in one process"),
-        };
-        if matches!(world.solver, PressureSolver::Dfsph(_)) {
-            return Err(refuse("the DFSPH solver"));
-        }
         let restored = world.step > 0;
         if restored && world.reference().is_none() {
-            return Err(refuse("a checkpoint without the positions of its last list build"));
+            return Err(SetupError::Distribution {
+                message: "a checkpoint without the positions of its last list build cannot be split between \
+                          ranks; resume it in one process"
+                    .into(),
+            });
         }
         // The same world on every rank: a checksum of the particles and the parameters.
         let mut hash = crc32fast::Hasher::new();
@@ -182,6 +192,12 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
             }
         }
         let keys: Vec<u64> = local.iter().map(|&k| k as u64).collect();
+        let carried = world.solver.carried();
+        let mut rows = Vec::with_capacity(local.len() * carried);
+        for &k in &local {
+            world.solver.carry(k, &mut rows);
+        }
+        world.solver.set_carried(rows.chunks_exact(carried.max(1)));
         let fluid = &mut world.fluid;
         fluid.position = local.iter().map(|&k| fluid.position[k]).collect();
         fluid.velocity = local.iter().map(|&k| fluid.velocity[k]).collect();
@@ -227,6 +243,11 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
         &mut self.halo.comm
     }
 
+    /// The communicator back, when the run is done with it.
+    pub fn into_comm(self) -> C {
+        self.halo.comm
+    }
+
     /// What the exchanges cost so far.
     pub fn stats(&self) -> ExchangeStats {
         self.halo.stats
@@ -254,6 +275,10 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
                 boundary_pairs += lists.boundary.of(k).len() as u64;
             }
         }
+        if let (true, Some(dfsph)) = (lists.fluid.is_empty(), self.world.solver.dfsph()) {
+            // DFSPH's pairs straight from the grid, without fluid lists.
+            fluid_pairs = dfsph.owned_pair_ends(ghost);
+        }
         let start = Instant::now();
         let [a, b] = split_u64(fluid_pairs);
         let [c, d] = split_u64(boundary_pairs);
@@ -280,13 +305,14 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
     pub fn state(&mut self, root: usize) -> Result<Option<WorldState<V>>, CommError> {
         let d = V::DIM;
         let reference = self.world.reference().map(<[V]>::to_vec);
-        let fluid = &self.world.fluid;
-        let words = 3 + 3 * d;
+        let (fluid, solver) = (&self.world.fluid, &self.world.solver);
+        let words = 3 + 3 * d + solver.carried();
         let encode = |k: usize, out: &mut Vec<u32>| {
             let r = reference.as_ref().map_or(fluid.position[k], |r| r[k]);
             for v in [fluid.position[k], fluid.velocity[k], r] {
                 out.extend((0..d).map(|a| v.get(a).to_bits()));
             }
+            solver.carry(k, out);
         };
         let Some(rows) = owned_rows_on(&self.world, &mut self.halo, root, words, encode)? else { return Ok(None) };
         let vector = |r: &[u32], at: usize| V::from_fn(|a| f32::from_bits(r[at + a]));
@@ -298,7 +324,7 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
             velocity: rows.iter().map(|r| vector(r, 3 + d)).collect(),
             id: rows.iter().map(|r| r[2]).collect(),
             reference: reference.map(|_| rows.iter().map(|r| vector(r, 3 + 2 * d)).collect()),
-            solver_state: self.world.solver.state(),
+            solver_state: self.world.solver.state_of(rows.iter().map(|r| &r[3 + 3 * d..])),
         }))
     }
 
@@ -470,38 +496,62 @@ impl<C: Communicator> Exchange<C> {
         out
     }
 
-    /// The ghosts' positions and velocities from their owners.
-    fn refresh<V: Vector>(&mut self, world: &mut World<V>) -> Result<(), SimError> {
-        let d = V::DIM;
-        let fluid = &world.fluid;
+    /// Sends every rank `header`, then the words `encode(slot, out)` appends for each of the
+    /// ghosts it holds of this rank's particles; returns what each rank sent this one, checked
+    /// to hold its header and `per` words per ghost.
+    fn send_to_ghosts(
+        &mut self,
+        header: &[u32],
+        per: usize,
+        encode: impl Fn(usize, &mut Vec<u32>),
+    ) -> Result<Vec<Vec<u32>>, SimError> {
         let send = self
             .send
             .iter()
             .map(|slots| {
-                let mut words = Vec::with_capacity(slots.len() * 2 * d);
+                let mut words = Vec::with_capacity(header.len() + slots.len() * per);
+                words.extend_from_slice(header);
                 for &k in slots {
-                    let (x, v) = (fluid.position[k as usize], fluid.velocity[k as usize]);
-                    words.extend((0..d).map(|a| x.get(a).to_bits()));
-                    words.extend((0..d).map(|a| v.get(a).to_bits()));
+                    encode(k as usize, &mut words);
                 }
                 words
             })
             .collect();
         let received = self.exchange(send)?;
-        let fluid = &mut world.fluid;
         for (slots, words) in self.recv.iter().zip(&received) {
-            if words.len() != slots.len() * 2 * d {
-                return Err(self.fail(self.comm.error(format!(
-                    "expected {} ghost values, got {}",
-                    slots.len() * 2 * d,
-                    words.len()
-                ))));
-            }
-            for (&k, w) in slots.iter().zip(words.chunks_exact(2 * d)) {
-                fluid.position[k as usize] = V::from_fn(|a| f32::from_bits(w[a]));
-                fluid.velocity[k as usize] = V::from_fn(|a| f32::from_bits(w[d + a]));
+            let expected = header.len() + slots.len() * per;
+            if words.len() != expected {
+                let message = format!("expected {expected} words of ghost values, got {}", words.len());
+                return Err(self.fail(self.comm.error(message)));
             }
         }
+        Ok(received)
+    }
+
+    /// Writes what [`Exchange::send_to_ghosts`] received (less `header` words per rank) into the
+    /// ghosts, `per` words each, with `decode(slot, words)`.
+    fn write_ghosts(&self, received: &[Vec<u32>], header: usize, per: usize, mut decode: impl FnMut(usize, &[u32])) {
+        for (slots, words) in self.recv.iter().zip(received) {
+            for (&k, w) in slots.iter().zip(words[header..].chunks_exact(per)) {
+                decode(k as usize, w);
+            }
+        }
+    }
+
+    /// The ghosts' positions and velocities from their owners.
+    fn refresh<V: Vector>(&mut self, world: &mut World<V>) -> Result<(), SimError> {
+        let d = V::DIM;
+        let fluid = &world.fluid;
+        let received = self.send_to_ghosts(&[], 2 * d, |k, words| {
+            let (x, v) = (fluid.position[k], fluid.velocity[k]);
+            words.extend((0..d).map(|a| x.get(a).to_bits()));
+            words.extend((0..d).map(|a| v.get(a).to_bits()));
+        })?;
+        let fluid = &mut world.fluid;
+        self.write_ghosts(&received, 0, 2 * d, |k, w| {
+            fluid.position[k] = V::from_fn(|a| f32::from_bits(w[a]));
+            fluid.velocity[k] = V::from_fn(|a| f32::from_bits(w[d + a]));
+        });
         Ok(())
     }
 
@@ -509,8 +559,8 @@ impl<C: Communicator> Exchange<C> {
     /// into the run's order, number them, and exchange the ghost layers anew.
     fn rebuild<V: Vector>(&mut self, world: &mut World<V>) -> Result<(), SimError> {
         let (me, size) = (self.comm.rank(), self.comm.size());
-        let d = V::DIM;
-        let words = record_words::<V>();
+        let carried = world.solver.carried();
+        let words = record_words::<V>(carried);
         // This rank's owned particles as records, with their cells.
         let owned: Vec<usize> = (0..world.fluid.len()).filter(|&k| !world.ghost[k]).collect();
         let positions: Vec<V> = owned.iter().map(|&k| world.fluid.position[k]).collect();
@@ -544,16 +594,13 @@ impl<C: Communicator> Exchange<C> {
             let (cell, inside) = cells[o];
             outside += u64::from(!inside);
             let buffer = &mut outgoing[partition.owner(cell)];
-            buffer.extend_from_slice(&split_u64(self.keys[k]));
-            buffer.push(fluid.id[k]);
-            let (x, v) = (fluid.position[k], fluid.velocity[k]);
-            buffer.extend((0..d).map(|a| x.get(a).to_bits()));
-            buffer.extend((0..d).map(|a| v.get(a).to_bits()));
+            encode_record(buffer, self.keys[k], fluid.id[k], fluid.position[k], fluid.velocity[k]);
+            world.solver.carry(k, buffer);
         }
         self.stats.migrated +=
             outgoing.iter().enumerate().filter(|&(r, _)| r != me).map(|(_, b)| (b.len() / words) as u64).sum::<u64>();
         let arrived = self.exchange(outgoing)?;
-        let mut mine = Records::<V>::decode(&arrived);
+        let mut mine = Records::<V>::decode(&arrived, carried);
         // The run's order among this rank's particles: by cell, then by the old order.
         let mine_cells = cells_of(world, &mine.position);
         let mut order: Vec<usize> = (0..mine.len()).collect();
@@ -579,7 +626,7 @@ impl<C: Communicator> Exchange<C> {
             }
         }
         let ghost_in = self.exchange(ghosts_out)?;
-        let ghosts = Records::<V>::decode(&ghost_in);
+        let ghosts = Records::<V>::decode(&ghost_in, carried);
         // Which rank sent each ghost, in its order.
         let mut source = Vec::with_capacity(ghosts.len());
         for (r, w) in ghost_in.iter().enumerate() {
@@ -599,8 +646,10 @@ impl<C: Communicator> Exchange<C> {
         fluid.id.clear();
         self.keys.clear();
         world.ghost.clear();
+        let from = |is_ghost: bool| if is_ghost { &ghosts } else { &mine };
+        world.solver.set_carried(slots.iter().map(|&(_, g, i)| from(g).extra(i as usize)));
         for (slot, &(key, is_ghost, i)) in slots.iter().enumerate() {
-            let (from, i) = (if is_ghost { &ghosts } else { &mine }, i as usize);
+            let (from, i) = (from(is_ghost), i as usize);
             fluid.position.push(from.position[i]);
             fluid.velocity.push(from.velocity[i]);
             fluid.id.push(from.id[i]);
@@ -703,32 +752,73 @@ impl<V: Vector, C: Communicator> Halo<V> for Exchange<C> {
             Moved::merge(acc, other)
         }))
     }
+
+    fn ghost_scalars(&mut self, values: &mut [f32]) -> Result<(), SimError> {
+        let received = self.send_to_ghosts(&[], 1, |k, words| words.push(values[k].to_bits()))?;
+        self.write_ghosts(&received, 0, 1, |k, w| values[k] = f32::from_bits(w[0]));
+        Ok(())
+    }
+
+    fn ghost_vectors(&mut self, values: &mut [V]) -> Result<(), SimError> {
+        let d = V::DIM;
+        let received =
+            self.send_to_ghosts(&[], d, |k, words| words.extend((0..d).map(|a| values[k].get(a).to_bits())))?;
+        self.write_ghosts(&received, 0, d, |k, w| values[k] = V::from_fn(|a| f32::from_bits(w[a])));
+        Ok(())
+    }
+
+    fn totals(&mut self, local: Totals) -> Result<Totals, SimError> {
+        let all = self.gather(&local.words())?;
+        Ok(Totals::sum_of(all.iter().map(|w| &w[..])))
+    }
+
+    fn iteration(&mut self, next: &mut [f32], local: Totals) -> Result<Totals, SimError> {
+        let header = local.words();
+        let received = self.send_to_ghosts(&header, 1, |k, words| words.push(next[k].to_bits()))?;
+        self.write_ghosts(&received, header.len(), 1, |k, w| next[k] = f32::from_bits(w[0]));
+        Ok(Totals::sum_of(received.iter().map(|w| &w[..header.len()])))
+    }
 }
 
-/// Particle records in transit: key, id, position, velocity.
+/// A particle record in transit: key, id, position, velocity (the solver's carried words
+/// follow).
+fn encode_record<V: Vector>(out: &mut Vec<u32>, key: u64, id: u32, x: V, v: V) {
+    out.extend_from_slice(&split_u64(key));
+    out.push(id);
+    out.extend((0..V::DIM).map(|a| x.get(a).to_bits()));
+    out.extend((0..V::DIM).map(|a| v.get(a).to_bits()));
+}
+
+/// Particle records in transit: key, id, position, velocity, and `per` words of the solver's
+/// carried state each.
 struct Records<V: Vector> {
     key: Vec<u64>,
     id: Vec<u32>,
     position: Vec<V>,
     velocity: Vec<V>,
+    extra: Vec<u32>,
+    per: usize,
 }
 
 impl<V: Vector> Records<V> {
-    /// The records of every buffer, in buffer order.
-    fn decode(buffers: &[Vec<u32>]) -> Self {
-        let (d, words) = (V::DIM, record_words::<V>());
+    /// The records of every buffer, in buffer order, with `per` carried words each.
+    fn decode(buffers: &[Vec<u32>], per: usize) -> Self {
+        let (d, words) = (V::DIM, record_words::<V>(per));
         let n: usize = buffers.iter().map(|b| b.len() / words).sum();
         let mut out = Records {
             key: Vec::with_capacity(n),
             id: Vec::with_capacity(n),
             position: Vec::with_capacity(n),
             velocity: Vec::with_capacity(n),
+            extra: Vec::with_capacity(n * per),
+            per,
         };
         for r in buffers.iter().flat_map(|b| b.chunks_exact(words)) {
             out.key.push(join_u64(r[0], r[1]));
             out.id.push(r[2]);
             out.position.push(V::from_fn(|a| f32::from_bits(r[3 + a])));
             out.velocity.push(V::from_fn(|a| f32::from_bits(r[3 + d + a])));
+            out.extra.extend_from_slice(&r[3 + 2 * d..]);
         }
         out
     }
@@ -737,21 +827,42 @@ impl<V: Vector> Records<V> {
         self.key.len()
     }
 
+    /// Record `i`'s carried words.
+    fn extra(&self, i: usize) -> &[u32] {
+        &self.extra[i * self.per..(i + 1) * self.per]
+    }
+
     fn permute(&mut self, order: &[usize]) {
         self.key = order.iter().map(|&i| self.key[i]).collect();
         self.id = order.iter().map(|&i| self.id[i]).collect();
         self.position = order.iter().map(|&i| self.position[i]).collect();
         self.velocity = order.iter().map(|&i| self.velocity[i]).collect();
+        self.extra = order.iter().flat_map(|&i| self.extra(i).iter().copied()).collect();
     }
 
     fn encode_into(&self, i: usize, out: &mut Vec<u32>) {
-        out.extend_from_slice(&split_u64(self.key[i]));
-        out.push(self.id[i]);
-        let (x, v) = (self.position[i], self.velocity[i]);
-        out.extend((0..V::DIM).map(|a| x.get(a).to_bits()));
-        out.extend((0..V::DIM).map(|a| v.get(a).to_bits()));
+        encode_record(out, self.key[i], self.id[i], self.position[i], self.velocity[i]);
+        out.extend_from_slice(self.extra(i));
     }
 }
 
 #[cfg(test)]
 mod tests;
+
+impl Totals {
+    /// The words of a [`Totals`] in transit.
+    fn words(&self) -> [u32; 5] {
+        let [a, b] = split_u64(self.sum.to_bits());
+        let [c, d] = split_u64(self.count as u64);
+        [a, b, self.peak.to_bits(), c, d]
+    }
+
+    /// The totals of every rank's words, summed in rank order.
+    fn sum_of<'a>(words: impl Iterator<Item = &'a [u32]>) -> Self {
+        words.fold(Totals { sum: 0.0, peak: 0.0, count: 0 }, |acc, w| Totals {
+            sum: acc.sum + f64::from_bits(join_u64(w[0], w[1])),
+            peak: acc.peak.max(f32::from_bits(w[2])),
+            count: acc.count + join_u64(w[3], w[4]) as usize,
+        })
+    }
+}

@@ -1,5 +1,6 @@
 use super::*;
 use crate::Scene;
+use crate::StepReport;
 use glam::{Vec2, Vec3A};
 
 #[test]
@@ -117,13 +118,200 @@ fn the_split_follows_the_fluid_as_it_moves() {
     assert!(counts.iter().all(|&c| (c as f64) < mean * 1.5), "balanced after the moves: {counts:?}");
 }
 
+/// One DFSPH run in one process and on `ranks` ranks (threads) for `steps` steps: each step's
+/// reports from both, and rank 0's gathered fluid beside the single process's.
+fn dfsph_side_by_side<V: Vector>(
+    scene: &Scene<V>,
+    steps: usize,
+    ranks: usize,
+) -> (Vec<StepReport>, Vec<StepReport>, Fluid<V>, Fluid<V>) {
+    let mut alone = scene.build().unwrap();
+    let reports: Vec<StepReport> = (0..steps).map(|_| alone.step().unwrap()).collect();
+    let comms = ThreadComm::group(ranks);
+    let mut results: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = comms
+            .into_iter()
+            .map(|comm| {
+                s.spawn(move || {
+                    let mut run = Distributed::new(scene.build().unwrap(), comm).unwrap();
+                    let reports: Vec<StepReport> = (0..steps).map(|_| run.step().unwrap()).collect();
+                    (reports, run.gather(0).unwrap())
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let (split, gathered) = results.swap_remove(0);
+    (reports, split, alone.fluid, gathered.unwrap())
+}
+
+/// The surge front along x of `fluid` (the liquid's largest x, as [`crate::measure::surge_front`]
+/// takes it) and its centre of mass.
+fn front_and_centre<V: Vector>(fluid: &Fluid<V>, rest: f32) -> (f32, V) {
+    let front = fluid
+        .position
+        .iter()
+        .zip(&fluid.density)
+        .filter(|(_, &rho)| rho >= 0.6 * rest)
+        .map(|(p, _)| p.get(0))
+        .fold(f32::NEG_INFINITY, f32::max);
+    let centre = fluid.position.iter().fold(V::ZERO, |acc, &x| acc + x) * (1.0 / fluid.len() as f32);
+    (front, centre)
+}
+
+/// A world as every rank builds it.
+type Make<'a, V> = dyn Fn() -> World<V> + Sync + 'a;
+
+/// The run of `make()` in one process for `steps` steps, its reports, and its positions (by id)
+/// after `at` steps; with `nudge`, every seventh particle starts one ulp further along x.
+fn one_process<V: Vector>(
+    make: &Make<'_, V>,
+    steps: usize,
+    at: usize,
+    nudge: bool,
+) -> (World<V>, Vec<StepReport>, Vec<V>) {
+    let mut world = make();
+    if nudge {
+        let mut start = world.fluid.positions_by_id();
+        for x in start.iter_mut().step_by(7) {
+            x.set(0, f32::from_bits(x.get(0).to_bits() + 1));
+        }
+        world.set_positions_by_id(&start).unwrap();
+    }
+    let mut reports = Vec::new();
+    let mut early = Vec::new();
+    for n in 0..steps {
+        reports.push(world.step().unwrap());
+        if n + 1 == at {
+            early = world.fluid.positions_by_id();
+        }
+    }
+    (world, reports, early)
+}
+
+/// The largest distance between the same particles of two position sets (by id).
+fn largest_distance<V: Vector>(a: &[V], b: &[V]) -> f32 {
+    a.iter().zip(b).map(|(x, y)| (*x - *y).length()).fold(0.0, f32::max)
+}
+
+/// DFSPH on `ranks` ranks against one process, held to what the solver's tolerance η
+/// (`max_density_error`) and rounding allow. Both runs stop each solve at a mean density error
+/// ≤ η, but their pair sums are grouped by different chunks (a rank's particles are a part of
+/// the run's), so they round differently, and a solve may stop at another iteration:
+/// - every step converges, and the two mean density errors differ by at most η (each lies in
+///   [0, η]);
+/// - the density solves' iterations over the run agree within 5 %;
+/// - for the first `early` steps no particle is farther from its single-process position than
+///   4 times the farthest between two single-process runs that start one ulp apart: the flow
+///   itself amplifies a rounding difference (with the iteration counts held fixed too), and
+///   the split run may differ from one process by rounding, not more;
+/// - after `steps`, as the splash makes the flow chaotic, the surge front agrees within a
+///   spacing and the centre of mass within `steps`·η·h (a solve that stops with a residual of
+///   η may leave a compression of ηρ0 spread over the support radius h: up to ηh a step).
+fn dfsph_agrees<V: Vector>(make: &Make<'_, V>, steps: usize, early: usize, ranks: usize) {
+    let world = make();
+    let eta = world.solver.dfsph().unwrap().options.max_density_error;
+    let (h, spacing, rest) = (world.params.support_radius, world.params.spacing, world.params.rest_density);
+    let (alone, alone_reports, alone_early) = one_process(make, steps, early, false);
+    let (_, _, nudged_early) = one_process(make, early, early, true);
+    let rounding = largest_distance(&alone_early, &nudged_early);
+    let comms = ThreadComm::group(ranks);
+    let mut results: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = comms
+            .into_iter()
+            .map(|comm| {
+                s.spawn(move || {
+                    let mut run = Distributed::new(make(), comm).unwrap();
+                    let mut reports = Vec::new();
+                    let mut at_early = None;
+                    for n in 0..steps {
+                        reports.push(run.step().unwrap());
+                        if n + 1 == early {
+                            at_early = run.gather(0).unwrap();
+                        }
+                    }
+                    (reports, at_early, run.gather(0).unwrap())
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let (reports, at_early, last) = results.swap_remove(0);
+    let solver = |r: &StepReport| r.pressure_solver.unwrap();
+    for (a, b) in alone_reports.iter().zip(&reports) {
+        assert!(solver(a).converged && solver(b).converged, "{ranks} ranks: step {} converges", b.step);
+        let (ea, eb) = (solver(a).density_error, solver(b).density_error);
+        assert!((ea - eb).abs() <= eta, "{ranks} ranks: step {}: mean density errors {ea} and {eb}", b.step);
+    }
+    let iterations = |r: &[StepReport]| r.iter().map(|r| solver(r).density_iterations as f64).sum::<f64>();
+    let (ia, ib) = (iterations(&alone_reports), iterations(&reports));
+    assert!((ia - ib).abs() <= 0.05 * ia, "{ranks} ranks: {ib} density iterations against {ia}");
+    let off = largest_distance(&alone_early, &at_early.unwrap().positions_by_id());
+    eprintln!("{ranks} ranks: {off:e} m off after {early} steps; one ulp apart: {rounding:e}");
+    assert!(off <= 4.0 * rounding, "{ranks} ranks: {off} m off after {early} steps; one ulp apart: {rounding} m");
+    let last = last.unwrap();
+    let ((front_a, centre_a), (front_b, centre_b)) =
+        (front_and_centre(&alone.fluid, rest), front_and_centre(&last, rest));
+    eprintln!("front {front_a} {front_b} centre {}", (centre_a - centre_b).length());
+    assert!((front_a - front_b).abs() <= spacing, "{ranks} ranks: surge front {front_b} against {front_a}");
+    let centre = (centre_a - centre_b).length();
+    assert!(centre <= steps as f32 * eta * h, "{ranks} ranks: centre of mass {centre} m off");
+}
+
 #[test]
-fn what_cannot_be_split_is_refused() {
-    let mut scene = Scene::<Vec2>::dam_break(200);
+fn dfsph_on_one_rank_is_bit_identical() {
+    // One rank holds no ghosts, so its pair chunks are the single process's: the exchanges'
+    // plumbing (the solver's state carried through the rebuilds, the reductions) changes no
+    // bit.
+    let mut scene = Scene::<Vec2>::dam_break(2000);
     scene.solver = crate::Solver::Dfsph(Default::default());
-    let comm = ThreadComm::group(1).pop().unwrap();
-    let err = Distributed::new(scene.build().unwrap(), comm).unwrap_err();
-    assert!(err.to_string().contains("DFSPH") && err.to_string().contains("one process"), "{err}");
+    let (_, _, alone, split) = dfsph_side_by_side(&scene, 150, 1);
+    let bits = |v: &[Vec2]| v.iter().flat_map(|x| [x.x.to_bits(), x.y.to_bits()]).collect::<Vec<_>>();
+    let scalars = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert!(bits(&alone.position) == bits(&split.position), "positions differ");
+    assert!(bits(&alone.velocity) == bits(&split.velocity), "velocities differ");
+    assert!(scalars(&alone.pressure) == scalars(&split.pressure), "pressures differ");
+    // The checkpoint state, the solver's warm starts included, is the single process's.
+    let mut one = scene.build().unwrap();
+    while one.step < 150 {
+        one.step().unwrap();
+    }
+    let (state, _) = split_run(&|| scene.build().unwrap(), 1, 150);
+    assert!(scalars(&state.solver_state) == scalars(&one.state().solver_state), "solver states differ");
+}
+
+#[test]
+fn dfsph_checkpoint_of_two_ranks_resumes_on_three() {
+    let mut scene = Scene::<Vec2>::dam_break(4000);
+    scene.solver = crate::Solver::Dfsph(Default::default());
+    let (state, _) = split_run(&|| scene.build().unwrap(), 2, 40);
+    let bytes = crate::io::checkpoint::encode(&state, b"{}");
+    let restore = || {
+        let (decoded, _) = crate::io::checkpoint::decode::<Vec2>(&bytes).unwrap();
+        let mut world = scene.build().unwrap();
+        world.restore(decoded).unwrap();
+        world
+    };
+    // Resumed on three ranks against resumed in one process.
+    dfsph_agrees(&restore, 80, 20, 3);
+}
+
+#[test]
+fn dfsph_3d_dam_break_agrees_with_one_process_on_two_and_three_ranks() {
+    let mut scene = Scene::<Vec3A>::dam_break(3000);
+    scene.solver = crate::Solver::Dfsph(Default::default());
+    for ranks in [2, 3] {
+        dfsph_agrees(&|| scene.build().unwrap(), 150, 40, ranks);
+    }
+}
+
+#[test]
+fn dfsph_2d_dam_break_agrees_with_one_process_on_two_and_three_ranks() {
+    let mut scene = Scene::<Vec2>::dam_break(4000);
+    scene.solver = crate::Solver::Dfsph(Default::default());
+    for ranks in [2, 3] {
+        dfsph_agrees(&|| scene.build().unwrap(), 300, 60, ranks);
+    }
 }
 
 #[test]
@@ -219,4 +407,63 @@ fn periodic_axes_across_rank_borders_are_bit_identical() {
     let mut scene = Scene::<Vec3A>::dam_break(3000);
     scene.periodic = [false, false, true];
     same_as_one_process(&scene, 80, 3);
+}
+
+#[test]
+fn dfsph_options_agree_with_one_process() {
+    let base = crate::DfsphOptions::default();
+    let mut skin = Scene::<Vec2>::dam_break(4000);
+    skin.solver = crate::Solver::Dfsph(base);
+    skin.neighbor_skin = Some(0.1);
+    let mut continuity = Scene::<Vec2>::dam_break(4000);
+    continuity.solver = crate::Solver::Dfsph(crate::DfsphOptions { continuity_density: true, ..base });
+    // Two-sided pressures are for closed domains: a box of fluid, periodic both ways, with a
+    // Taylor–Green vortex's velocities and no gravity.
+    let mut two_sided = Scene::<Vec2>::new(Vec2::ZERO, Vec2::ONE, 1.0 / 64.0, (Vec2::ZERO, Vec2::ONE));
+    two_sided.periodic = [true, true, false];
+    two_sided.gravity = Vec2::ZERO;
+    two_sided.kernel = crate::kernel::KernelChoice::WendlandC2;
+    two_sided.support_ratio = 4.0;
+    two_sided.solver = crate::Solver::Dfsph(crate::DfsphOptions { negative_pressure: true, relaxation: 0.25, ..base });
+    let vortex = || {
+        let mut world = two_sided.build().unwrap();
+        let tau = std::f32::consts::TAU;
+        for (x, v) in world.fluid.position.iter().zip(&mut world.fluid.velocity) {
+            *v = Vec2::new(-(tau * x.x).cos() * (tau * x.y).sin(), (tau * x.x).sin() * (tau * x.y).cos()) * 0.5;
+        }
+        world
+    };
+    let mut tension = Scene::<Vec2>::dam_break(4000);
+    tension.solver = crate::Solver::Dfsph(base);
+    tension.forces.surface_tension = Some(crate::params::SurfaceTensionOptions {
+        sigma: 0.0728,
+        model: crate::params::SurfaceTensionModel::Akinci2013,
+        adhesion: 0.5,
+    });
+    let build = |scene: &Scene<Vec2>| scene.build().unwrap();
+    let cases: [(&str, &Make<'_, Vec2>); 4] = [
+        ("skin", &|| build(&skin)),
+        ("continuity", &|| build(&continuity)),
+        ("two-sided", &vortex),
+        ("tension", &|| build(&tension)),
+    ];
+    for (name, make) in cases {
+        eprintln!("{name}");
+        dfsph_agrees(make, 120, 30, 3);
+    }
+}
+
+#[test]
+fn obstacles_and_moving_walls_are_bit_identical() {
+    // A block in the surge's path, and the floor moving along itself (no slip at its speed).
+    let mut scene = Scene::<Vec2>::dam_break(1500);
+    scene.obstacles.push(crate::boundary::Shape::Box { lo: Vec2::new(1.05, 0.0), hi: Vec2::new(1.25, 0.3) });
+    scene.forces.viscosity_model = crate::params::ViscosityModel::Morris1997;
+    scene.moving_walls.push((1, false, Vec2::new(0.5, 0.0)));
+    for ranks in [2, 3] {
+        same_as_one_process(&scene, 300, ranks);
+    }
+    let mut scene = Scene::<Vec3A>::dam_break(3000);
+    scene.obstacles.push(crate::boundary::Shape::Sphere { center: Vec3A::new(0.62, 0.0, 0.5), radius: 0.1 });
+    same_as_one_process(&scene, 100, 3);
 }

@@ -31,6 +31,7 @@ use crate::forces::Forces;
 use crate::neighbors::Neighborhoods;
 use crate::params::{Parameters, Solver, TimeStep};
 use crate::vector::Vector;
+use crate::world::{Halo, Peers};
 
 /// A DFSPH density solve that stops above this mean density error (10 % of ρ0) has diverged.
 pub const DIVERGED_DENSITY_ERROR: f32 = 0.1;
@@ -97,17 +98,21 @@ impl<V: Vector> PressureSolver<V> {
 
     /// The work on the last step's velocities at this step's positions: DFSPH's divergence
     /// solve (its report; `None` for WCSPH).
-    pub(crate) fn begin(&mut self, fluid: &mut Fluid<V>) -> Option<SolverReport> {
+    pub(crate) fn begin<H: Halo<V>>(
+        &mut self,
+        fluid: &mut Fluid<V>,
+        peers: &mut Peers<'_, H>,
+    ) -> Result<Option<SolverReport>, SimError> {
         match self {
-            Self::Wcsph(_) => None,
+            Self::Wcsph(_) => Ok(None),
             Self::Dfsph(dfsph) => {
-                let (iterations, error, converged) = dfsph.divergence(fluid);
-                Some(SolverReport {
+                let (iterations, error, converged) = dfsph.divergence(fluid, peers)?;
+                Ok(Some(SolverReport {
                     divergence_iterations: iterations,
                     divergence_error: error,
                     converged,
                     ..SolverReport::default()
-                })
+                }))
             }
         }
     }
@@ -133,13 +138,14 @@ impl<V: Vector> PressureSolver<V> {
     /// corrects v* into the step's velocities (its counts into `report`; the step cap steered
     /// by them under an adaptive `time_step`). Returns whether the velocities are updated.
     /// `step` and `time` are the world's before the step, for the error.
-    pub(crate) fn correct(
+    pub(crate) fn correct<H: Halo<V>>(
         &mut self,
         fluid: &mut Fluid<V>,
         forces: &Forces<V>,
         dt: f32,
         report: &mut Option<SolverReport>,
         (time_step, step, time): (TimeStep, u64, f64),
+        peers: &mut Peers<'_, H>,
     ) -> Result<bool, SimError> {
         let Self::Dfsph(dfsph) = self else { return Ok(false) };
         let eps = forces.viscous.xsph;
@@ -149,7 +155,9 @@ impl<V: Vector> PressureSolver<V> {
             .zip(fluid.acceleration.par_iter())
             .zip(forces.xsph.par_iter())
             .for_each(|((v, &a), &smooth)| *v += a * dt + smooth * eps);
-        let (iterations, error, converged) = dfsph.density(fluid, dt);
+        // A ghost's v* reads the viscous terms of neighbours it may lack: its owner's.
+        peers.halo.ghost_vectors(&mut fluid.velocity)?;
+        let (iterations, error, converged) = dfsph.density(fluid, dt, peers)?;
         // An unconverged solve is reported and the step cap halves; one that ends far from any
         // tolerance has diverged and its velocities are garbage: stop.
         if !converged && (error > DIVERGED_DENSITY_ERROR || error.is_nan()) {
@@ -182,6 +190,40 @@ impl<V: Vector> PressureSolver<V> {
         match self {
             Self::Dfsph(dfsph) if lists.fluid.is_empty() => 2 * dfsph.pair_count() + n,
             _ => lists.fluid.pair_count(),
+        }
+    }
+
+    /// Words per particle of the solver's state that travels with a particle between ranks
+    /// (DFSPH's warm starts, and its continuity density when on; none for WCSPH).
+    pub(crate) fn carried(&self) -> usize {
+        match self {
+            Self::Wcsph(_) => 0,
+            Self::Dfsph(dfsph) => dfsph.carried(),
+        }
+    }
+
+    /// Appends particle `k`'s carried state (as a fresh solver holds it before the first step,
+    /// when it holds none yet).
+    pub(crate) fn carry(&self, k: usize, out: &mut Vec<u32>) {
+        if let Self::Dfsph(dfsph) = self {
+            dfsph.carry(k, out);
+        }
+    }
+
+    /// The per-particle state anew: one row of [`PressureSolver::carried`] words per particle,
+    /// in the particles' order.
+    pub(crate) fn set_carried<'a>(&mut self, rows: impl Iterator<Item = &'a [u32]>) {
+        if let Self::Dfsph(dfsph) = self {
+            dfsph.set_carried(rows);
+        }
+    }
+
+    /// The checkpoint state [`PressureSolver::state`] gives, for the run's particles whose
+    /// carried rows are `rows`, in the run's order.
+    pub(crate) fn state_of<'a>(&self, rows: impl Iterator<Item = &'a [u32]>) -> Vec<f32> {
+        match self {
+            Self::Wcsph(_) => Vec::new(),
+            Self::Dfsph(dfsph) => dfsph.state_of(rows),
         }
     }
 

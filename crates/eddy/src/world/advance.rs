@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::{Halo, StepReport, World, MAX_DISPLACEMENT};
+use super::{Halo, Peers, StepReport, World, MAX_DISPLACEMENT};
 use crate::boundary::BoxWalls;
 use crate::error::{SimError, BLOW_UP_HINT};
 use crate::forces::shifting::Shift;
@@ -132,7 +132,8 @@ impl<V: Vector> World<V> {
         let dt = self.time_step(&maxima)?;
         let solve_start = Instant::now();
         let context = (self.params.time_step, self.step, self.time);
-        let corrected = self.solver.correct(&mut self.fluid, &self.forces, dt, solver_report, context);
+        let peers = &mut Peers { halo, ghost: &self.ghost };
+        let corrected = self.solver.correct(&mut self.fluid, &self.forces, dt, solver_report, context, peers);
         self.correction_time = solve_start.elapsed();
         let moved = halo.moved(self.move_particles(dt, maxima.speed, corrected?))?;
         self.step += 1;

@@ -147,6 +147,49 @@ pub(crate) trait Halo<V: Vector> {
     fn maxima(&mut self, local: Maxima) -> Result<Maxima, SimError>;
     /// The move's counts and extrema over every rank, from this rank's.
     fn moved(&mut self, local: Moved) -> Result<Moved, SimError>;
+    /// The owners' values of a per-particle field into their ghosts (DFSPH's warm-started π).
+    fn ghost_scalars(&mut self, values: &mut [f32]) -> Result<(), SimError>;
+    /// The owners' values of a per-particle vector field into their ghosts (DFSPH's predicted
+    /// velocities).
+    fn ghost_vectors(&mut self, values: &mut [V]) -> Result<(), SimError>;
+    /// The sums, maximum and count over every rank, from this rank's.
+    fn totals(&mut self, local: Totals) -> Result<Totals, SimError>;
+    /// One Jacobi iteration's exchange, in one message per rank: the error totals over every
+    /// rank from this rank's, and the owners' `next` values into their ghosts.
+    fn iteration(&mut self, next: &mut [f32], local: Totals) -> Result<Totals, SimError>;
+}
+
+/// A sum over particles, their largest value and their count: what the DFSPH solvers reduce
+/// over the ranks (the error's sum, its peak, the owned particles).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Totals {
+    pub sum: f64,
+    pub peak: f32,
+    pub count: usize,
+}
+
+/// What a step's solver needs of the other ranks: the halo, and which particles are ghosts
+/// (empty when none are).
+pub(crate) struct Peers<'a, H> {
+    pub halo: &'a mut H,
+    pub ghost: &'a [bool],
+}
+
+impl<H> Peers<'_, H> {
+    /// Whether particle `k` is a ghost.
+    #[inline(always)]
+    pub fn is_ghost(&self, k: usize) -> bool {
+        !self.ghost.is_empty() && self.ghost[k]
+    }
+
+    /// The particles this rank owns, of `n`.
+    pub fn owned(&self, n: usize) -> usize {
+        if self.ghost.is_empty() {
+            n
+        } else {
+            self.ghost.iter().filter(|&&g| !g).count()
+        }
+    }
 }
 
 /// The halo of a world that is the whole run.
@@ -163,6 +206,22 @@ impl<V: Vector> Halo<V> for Alone {
     }
     #[inline(always)]
     fn moved(&mut self, local: Moved) -> Result<Moved, SimError> {
+        Ok(local)
+    }
+    #[inline(always)]
+    fn ghost_scalars(&mut self, _: &mut [f32]) -> Result<(), SimError> {
+        Ok(())
+    }
+    #[inline(always)]
+    fn ghost_vectors(&mut self, _: &mut [V]) -> Result<(), SimError> {
+        Ok(())
+    }
+    #[inline(always)]
+    fn totals(&mut self, local: Totals) -> Result<Totals, SimError> {
+        Ok(local)
+    }
+    #[inline(always)]
+    fn iteration(&mut self, _: &mut [f32], local: Totals) -> Result<Totals, SimError> {
         Ok(local)
     }
 }
@@ -310,7 +369,7 @@ impl<V: Vector> World<V> {
         let gravity = self.current_gravity();
         self.density(rebuilt, gravity);
         let densities = Instant::now();
-        let mut solver_report = self.solver.begin(&mut self.fluid);
+        let mut solver_report = self.solver.begin(&mut self.fluid, &mut Peers { halo, ghost: &self.ghost })?;
         let begun = Instant::now();
         self.accelerations(gravity);
         let forces = Instant::now();

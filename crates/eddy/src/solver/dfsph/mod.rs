@@ -78,10 +78,12 @@ use rayon::prelude::*;
 pub use crate::params::DfsphOptions;
 
 use crate::density::combine;
+use crate::error::SimError;
 use crate::fluid::Fluid;
 use crate::neighbors::{Neighborhoods, BLOCK};
 use crate::params::{Parameters, DFSPH_BUSY_ITERATIONS, DFSPH_IDLE_ITERATIONS, DFSPH_MAX_STEP};
 use crate::vector::Vector;
+use crate::world::{Halo, Peers, Totals};
 use pairs::{add_spill, add_spills, deposit, gather, pair_divergence, scatter, Layout, Moments, Pair, Viscous};
 
 /// What the two solvers of one DFSPH step did.
@@ -297,6 +299,47 @@ impl<V: Vector> Dfsph<V> {
         }
     }
 
+    /// Words per particle that travel with it between ranks: the warm starts [π, π^v Δt], and
+    /// the continuity density when on.
+    pub(crate) fn carried(&self) -> usize {
+        2 + usize::from(self.options.continuity_density)
+    }
+
+    /// Appends particle `k`'s carried words: a cold start and ρ0 before the first step.
+    pub(crate) fn carry(&self, k: usize, out: &mut Vec<u32>) {
+        let warm = self.warm.get(k).copied().unwrap_or([0.0; 2]);
+        out.extend(warm.map(f32::to_bits));
+        if self.options.continuity_density {
+            out.push(self.continuity.get(k).copied().unwrap_or(self.rest_density).to_bits());
+        }
+    }
+
+    /// The per-particle state anew from one row of [`Dfsph::carried`] words per particle.
+    pub(crate) fn set_carried<'a>(&mut self, rows: impl Iterator<Item = &'a [u32]>) {
+        self.warm.clear();
+        self.continuity.clear();
+        for r in rows {
+            self.warm.push([f32::from_bits(r[0]), f32::from_bits(r[1])]);
+            if self.options.continuity_density {
+                self.continuity.push(f32::from_bits(r[2]));
+            }
+        }
+    }
+
+    /// [`Dfsph::state`] for the particles whose carried rows are `rows`, in order.
+    pub(crate) fn state_of<'a>(&self, rows: impl Iterator<Item = &'a [u32]>) -> Vec<f32> {
+        let mut state = vec![self.last_dt, self.step_cap];
+        let mut continuity = Vec::new();
+        for r in rows {
+            state.extend([f32::from_bits(r[0]), f32::from_bits(r[1])]);
+            if self.options.continuity_density {
+                continuity.push(f32::from_bits(r[2]));
+            }
+        }
+        state.extend(continuity);
+        state
+    }
+
     /// Steers the step cap by the solvers' work (SPlisHSPlasH's "CFL with iterations" rule in
     /// spirit): a step that did not converge halves it, one that needed more than
     /// [`DFSPH_BUSY_ITERATIONS`] iterations shrinks it by 10 %, one that needed fewer than
@@ -335,6 +378,21 @@ impl<V: Vector> Dfsph<V> {
         self.pairs.iter().map(Vec::len).sum()
     }
 
+    /// The ends of this step's pairs that are not ghosts (`ghost` marks them), plus the
+    /// particles that are not (their self pairs): a rank's share of the pairs a step
+    /// evaluates, 2·pairs + n over the ranks.
+    pub(crate) fn owned_pair_ends(&self, ghost: &[bool]) -> u64 {
+        let own = |k: usize| u64::from(!ghost.get(k).copied().unwrap_or(false));
+        self.spans
+            .iter()
+            .enumerate()
+            .map(|(i, &[start, end])| {
+                let pairs = &self.pairs[i / BLOCK][start as usize..end as usize];
+                own(i) * (1 + pairs.len() as u64) + pairs.iter().map(|p| own(p.j())).sum::<u64>()
+            })
+            .sum()
+    }
+
     /// This step's pairs (i, j, g_ij) in order, and α.
     #[cfg(test)]
     pub(crate) fn pairs_and_alpha(&self) -> (Vec<PairRecord>, Vec<f32>) {
@@ -350,7 +408,11 @@ impl<V: Vector> Dfsph<V> {
     /// After [`Dfsph::prepare`] and the densities: the divergence-free solver on the current
     /// velocities with the last step's Δt (0 on the first step, which skips it).
     /// Returns (iterations, error, converged).
-    pub(crate) fn divergence(&mut self, fluid: &mut Fluid<V>) -> (u32, f32, bool) {
+    pub(crate) fn divergence<H: Halo<V>>(
+        &mut self,
+        fluid: &mut Fluid<V>,
+        peers: &mut Peers<'_, H>,
+    ) -> Result<(u32, f32, bool), SimError> {
         let n = fluid.len();
         let dt = self.last_dt;
         if self.warm.len() != n {
@@ -365,6 +427,7 @@ impl<V: Vector> Dfsph<V> {
                 self.continuity.resize(n, self.rest_density);
             }
             fluid.density.copy_from_slice(&self.continuity);
+            peers.halo.ghost_scalars(&mut fluid.density)?;
         }
         self.impulse.clear();
         self.impulse.resize(n, 0.0);
@@ -372,7 +435,7 @@ impl<V: Vector> Dfsph<V> {
             for w in &mut self.warm {
                 w[1] = 0.0;
             }
-            return (0, 0.0, true);
+            return Ok((0, 0.0, true));
         }
         let rest = self.rest_density;
         // Dρ/Dt of the current velocities, compression only, none for sparse particles, less
@@ -406,18 +469,23 @@ impl<V: Vector> Dfsph<V> {
         let tolerance = self.options.max_divergence_error;
         let stop = Stop { tolerance, peak_tolerance: f32::INFINITY, min_iterations: 1 };
         let (iterations, error) =
-            self.solve(fluid, dt, dt, |change, rate| (rate + change).max(floor) * dt / rest, stop);
+            self.solve(fluid, dt, dt, |change, rate| (rate + change).max(floor) * dt / rest, stop, peers)?;
         self.apply(fluid, dt);
         for ((w, &pi), impulse) in self.warm.iter_mut().zip(&self.pi).zip(&mut self.impulse) {
             w[1] = if warm_start { pi * dt } else { 0.0 };
             *impulse = pi * dt;
         }
-        (iterations, error, error <= tolerance)
+        Ok((iterations, error, error <= tolerance))
     }
 
     /// The constant-density solver on the predicted velocities (`fluid.velocity` = v*) for a
     /// step of `dt`; sets `fluid.pressure` to π_i ρ_i². Returns (iterations, error, converged).
-    pub(crate) fn density(&mut self, fluid: &mut Fluid<V>, dt: f32) -> (u32, f32, bool) {
+    pub(crate) fn density<H: Halo<V>>(
+        &mut self,
+        fluid: &mut Fluid<V>,
+        dt: f32,
+        peers: &mut Peers<'_, H>,
+    ) -> Result<(u32, f32, bool), SimError> {
         let n = fluid.len();
         let rest = self.rest_density;
         self.rate(fluid, WALL);
@@ -438,14 +506,21 @@ impl<V: Vector> Dfsph<V> {
             // (the change 2 Σ_i a_i·Σ_j g_ij is zero on a lattice): the solvable part of the
             // error is the deviation from the mean, which differs from ρ0 by the kernel sum's
             // bias on a disordered set (with ρ0 as the target the error stalls).
-            let mean = self.source.iter().map(|&s| s as f64).sum::<f64>() / n.max(1) as f64;
+            let sum = if peers.ghost.is_empty() {
+                self.source.iter().map(|&s| s as f64).sum::<f64>()
+            } else {
+                self.source.iter().enumerate().filter(|&(k, _)| !peers.is_ghost(k)).map(|(_, &s)| s as f64).sum()
+            };
+            let local = Totals { sum, peak: 0.0, count: peers.owned(n) };
+            let all = peers.halo.totals(local)?;
+            let mean = all.sum / all.count.max(1) as f64;
             (f32::NEG_INFINITY, mean as f32)
         } else {
             (0.0, rest)
         };
         let stop = Stop { tolerance, peak_tolerance: self.options.max_peak_density_error, min_iterations: 2 };
         let (iterations, error) =
-            self.solve(fluid, dt, dt2, |change, adv| (adv + change - target).max(floor) / rest, stop);
+            self.solve(fluid, dt, dt2, |change, adv| (adv + change - target).max(floor) / rest, stop, peers)?;
         self.apply(fluid, dt);
         for (w, &pi) in self.warm.iter_mut().zip(&self.pi) {
             w[0] = if warm_start { pi } else { 0.0 };
@@ -464,7 +539,7 @@ impl<V: Vector> Dfsph<V> {
             .zip(&self.pi)
             .zip(&self.impulse)
             .for_each(|(((p, &rho), &pi), &impulse)| *p = (pi + impulse / dt) * rho * rho);
-        (iterations, error, error <= tolerance)
+        Ok((iterations, error, error <= tolerance))
     }
 
     /// Dρ/Dt of the current velocities into `source`, the walls' term weighted by `walls`
@@ -518,19 +593,24 @@ impl<V: Vector> Dfsph<V> {
     /// the continuity density the final update stays (and a(π) is recomputed): without it the
     /// carried density drifts (VALIDATION.md, the square droplet).
     /// Returns (iterations, mean error).
-    fn solve(
+    fn solve<H: Halo<V>>(
         &mut self,
         fluid: &Fluid<V>,
         dt: f32,
         scale: f32,
         error: impl Fn(f32, f32) -> f32 + Sync,
         stop: Stop,
-    ) -> (u32, f32) {
+        peers: &mut Peers<'_, H>,
+    ) -> Result<(u32, f32), SimError> {
         let Stop { tolerance, peak_tolerance, min_iterations } = stop;
         let n = fluid.len();
+        let owned = peers.owned(n);
         let rest = self.rest_density;
         let gain = self.options.relaxation * rest / (dt * dt);
         let mut iterations = 0;
+        // The ghosts' starting π (their warm start) from their owners.
+        peers.halo.ghost_scalars(&mut self.pi)?;
+        let ghost = peers.ghost;
         loop {
             self.accelerations();
             // c_i/scale = Σ_j (a_i − a_j)·g_ij + 2 a_i·Σ_b g_ib, the same pair term for both.
@@ -558,14 +638,22 @@ impl<V: Vector> Dfsph<V> {
                         let i = c * size + k;
                         let e = error(scale * change, source[i]);
                         *next = pi[i] + alpha[i] * e * gain;
-                        let e = e.abs();
+                        // A ghost's error is its owner's to count.
+                        let e = if ghost.is_empty() || !ghost[i] { e.abs() } else { 0.0 };
                         sum += e as f64;
                         peak = peak.max(e);
                     }
                     *partial = (sum, peak);
                 });
-            let mean = (self.partials.iter().map(|s| s.0).sum::<f64>() / n.max(1) as f64) as f32;
-            let peak = self.partials.iter().map(|s| s.1).fold(0.0f32, f32::max);
+            let local = Totals {
+                sum: self.partials.iter().map(|s| s.0).sum::<f64>(),
+                peak: self.partials.iter().map(|s| s.1).fold(0.0f32, f32::max),
+                count: owned,
+            };
+            // The totals over the ranks, and the ghosts' next π from their owners.
+            let all = peers.halo.iteration(&mut self.next, local)?;
+            let mean = (all.sum / all.count.max(1) as f64) as f32;
+            let peak = all.peak;
             iterations += 1;
             // A mean error of 100 % is a diverging iteration (a converging one starts below a
             // few percent): stop while π is finite, so that the caller can say so.
@@ -574,13 +662,13 @@ impl<V: Vector> Dfsph<V> {
                 || mean >= DIVERGING
                 || mean.is_nan();
             if stop && !self.options.continuity_density {
-                return (iterations, mean);
+                return Ok((iterations, mean));
             }
             std::mem::swap(&mut self.pi, &mut self.next);
             if stop {
                 // The continuity density keeps the last update (see the doc above).
                 self.accelerations();
-                return (iterations, mean);
+                return Ok((iterations, mean));
             }
         }
     }
