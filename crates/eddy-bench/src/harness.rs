@@ -19,7 +19,8 @@ use std::time::Instant;
 
 use eddy::glam::{Vec2, Vec3A};
 
-use eddy::{Scene, SetupError, SimError, Solver, Vector};
+use eddy::distributed::{Communicator, Distributed, ExchangeStats};
+use eddy::{Scene, SetupError, SimError, Solver, StepReport, Vector, World};
 
 /// Why a case could not be timed.
 #[derive(Debug, thiserror::Error)]
@@ -145,23 +146,55 @@ pub fn status_mb(field: &str) -> f64 {
         .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
-fn time<V: Vector>(case: &Case) -> Result<Measured, BenchError> {
+/// What the timed loop steps: a whole world, or one rank's part of a split run.
+trait Stepper<V: Vector> {
+    fn step(&mut self) -> Result<StepReport, SimError>;
+    fn world(&self) -> &World<V>;
+}
+
+impl<V: Vector> Stepper<V> for World<V> {
+    fn step(&mut self) -> Result<StepReport, SimError> {
+        World::step(self)
+    }
+    fn world(&self) -> &World<V> {
+        self
+    }
+}
+
+impl<V: Vector, C: Communicator> Stepper<V> for Distributed<V, C> {
+    fn step(&mut self) -> Result<StepReport, SimError> {
+        Distributed::step(self)
+    }
+    fn world(&self) -> &World<V> {
+        &self.world
+    }
+}
+
+/// The case's world, as every rank builds it.
+fn world_of<V: Vector>(case: &Case) -> Result<World<V>, BenchError> {
     let mut scene = Scene::<V>::dam_break(case.particles);
     if case.dfsph {
         scene.solver = Solver::Dfsph(Default::default());
     }
-    let mut world = scene.build()?;
-    world.run_until(case.from)?;
-    for _ in 0..case.warmup {
-        world.step()?;
+    Ok(scene.build()?)
+}
+
+/// Runs `stepper` to the case's start, then times its steps; the fluid particles are the
+/// world's (this rank's owned ones and ghosts in a split run: the caller counts them).
+fn time<V: Vector>(case: &Case, stepper: &mut impl Stepper<V>) -> Result<Measured, BenchError> {
+    while stepper.world().time < case.from {
+        stepper.step()?;
     }
-    let (before, rebuilds) = (world.timings, world.rebuilds);
+    for _ in 0..case.warmup {
+        stepper.step()?;
+    }
+    let (before, rebuilds) = (stepper.world().timings, stepper.world().rebuilds);
     let (mut pairs, mut simulated, mut steps) = (0usize, 0.0f64, 0usize);
     let mut iterations = [0.0f64; 2];
     let start = Instant::now();
-    let end = world.time + case.window;
-    while if case.window > 0.0 { world.time < end } else { steps < case.steps } {
-        let report = world.step()?;
+    let end = stepper.world().time + case.window;
+    while if case.window > 0.0 { stepper.world().time < end } else { steps < case.steps } {
+        let report = stepper.step()?;
         pairs += report.fluid_pairs + report.boundary_pairs;
         simulated += report.dt as f64;
         steps += 1;
@@ -171,6 +204,7 @@ fn time<V: Vector>(case: &Case) -> Result<Measured, BenchError> {
         }
     }
     let seconds = start.elapsed().as_secs_f64();
+    let world = stepper.world();
     let t = world.timings;
     Ok(Measured {
         case: case.clone(),
@@ -195,8 +229,166 @@ fn time<V: Vector>(case: &Case) -> Result<Measured, BenchError> {
     })
 }
 
+/// One rank's share of a split case's timed steps.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RankShare {
+    /// The rank.
+    pub rank: usize,
+    /// Fluid particles it owns at the end.
+    pub particles: usize,
+    /// Ghosts it holds at the end.
+    pub ghosts: usize,
+    /// Bytes it sent per timed step (the ghosts' exchanges, migration, the reductions' words).
+    pub bytes_per_step: f64,
+    /// Seconds of the timed steps it spent in the exchanges (waiting for the others included).
+    pub communication: f64,
+    /// Wall time of its timed steps (s).
+    pub seconds: f64,
+    /// Particles that moved to another rank during the timed steps.
+    pub migrated: u64,
+    /// Rebuilds that split the cells anew during the timed steps.
+    pub rebalances: u64,
+    /// Its peak resident memory (MB).
+    pub peak_mb: f64,
+}
+
+impl RankShare {
+    /// Ghosts per owned particle.
+    pub fn ghost_fraction(&self) -> f64 {
+        self.ghosts as f64 / self.particles.max(1) as f64
+    }
+
+    /// The `RANK …` line that follows a split case's `RESULT` line.
+    pub fn line(&self) -> String {
+        format!(
+            "RANK rank={} particles={} ghosts={} ghost_fraction={:.4} bytes_per_step={:.0} comm_s={:.6} \
+             comm_fraction={:.4} migrated={} rebalances={} rss_mb={:.1}",
+            self.rank,
+            self.particles,
+            self.ghosts,
+            self.ghost_fraction(),
+            self.bytes_per_step,
+            self.communication,
+            self.communication / self.seconds.max(f64::MIN_POSITIVE),
+            self.migrated,
+            self.rebalances,
+            self.peak_mb,
+        )
+    }
+}
+
+/// A split case's measures and every rank's share.
+pub type SplitMeasured = (Measured, Vec<RankShare>);
+
+/// Times `case` split between the ranks of `comm`, every rank calling it together (each in its
+/// own thread pool): on rank 0 the whole run's measures (its particles the whole fluid, its
+/// phases rank 0's) and every rank's share; `None` on the others. Gives the communicator back.
+pub fn measure_split<C: Communicator>(case: &Case, comm: C) -> Result<(Option<SplitMeasured>, C), BenchError> {
+    check(case)?;
+    match case.scene.as_str() {
+        "dam2d" => time_split::<Vec2, C>(case, comm),
+        "dam3d" => time_split::<Vec3A, C>(case, comm),
+        other => Err(unknown_scene(other)),
+    }
+}
+
+fn time_split<V: Vector, C: Communicator>(case: &Case, comm: C) -> Result<(Option<SplitMeasured>, C), BenchError> {
+    let mut run = Distributed::new(world_of::<V>(case)?, comm)?;
+    // The exchanges of the timed steps only: the statistics at their start.
+    let mut before = None;
+    let mut counted = Counted { run: &mut run, before: &mut before, warmup: case.warmup, from: case.from, taken: 0 };
+    let mut measured = time(case, &mut counted)?;
+    let before = before.unwrap_or_default();
+    let after = run.stats();
+    let words = |x: u64| split(x);
+    let mut mine = Vec::new();
+    mine.extend(words(after.owned as u64));
+    mine.extend(words(after.ghosts as u64));
+    mine.extend(words(4 * (after.words_sent - before.words_sent)));
+    mine.extend(words((after.time - before.time).as_secs_f64().to_bits()));
+    mine.extend(words(measured.seconds.to_bits()));
+    mine.extend(words(after.migrated - before.migrated));
+    mine.extend(words(after.rebalances - before.rebalances));
+    mine.extend(words(measured.peak_mb.to_bits()));
+    let rank = run.rank();
+    let all = run.comm().all_gather(&mine).map_err(|e| BenchError::Invalid(e.to_string()))?;
+    let comm = run.into_comm();
+    if rank != 0 {
+        return Ok((None, comm));
+    }
+    let steps = measured.steps.max(1) as f64;
+    let shares: Vec<RankShare> = all
+        .iter()
+        .enumerate()
+        .map(|(r, w)| {
+            let at = |k: usize| join(w[2 * k], w[2 * k + 1]);
+            RankShare {
+                rank: r,
+                particles: at(0) as usize,
+                ghosts: at(1) as usize,
+                bytes_per_step: at(2) as f64 / steps,
+                communication: f64::from_bits(at(3)),
+                seconds: f64::from_bits(at(4)),
+                migrated: at(5),
+                rebalances: at(6),
+                peak_mb: f64::from_bits(at(7)),
+            }
+        })
+        .collect();
+    measured.particles = shares.iter().map(|s| s.particles).sum();
+    measured.peak_mb = shares.iter().map(|s| s.peak_mb).fold(0.0, f64::max);
+    Ok((Some((measured, shares)), comm))
+}
+
+/// A split run that notes its exchange statistics when the timed steps begin: after the
+/// untimed steps to `from` and the warm-up.
+struct Counted<'a, V: Vector, C: Communicator> {
+    run: &'a mut Distributed<V, C>,
+    before: &'a mut Option<ExchangeStats>,
+    warmup: usize,
+    from: f64,
+    taken: usize,
+}
+
+impl<V: Vector, C: Communicator> Stepper<V> for Counted<'_, V, C> {
+    fn step(&mut self) -> Result<StepReport, SimError> {
+        if self.before.is_none() && self.run.world.time >= self.from && self.taken >= self.warmup {
+            *self.before = Some(self.run.stats());
+        }
+        if self.run.world.time >= self.from {
+            self.taken += 1;
+        }
+        self.run.step()
+    }
+    fn world(&self) -> &World<V> {
+        &self.run.world
+    }
+}
+
+fn split(x: u64) -> [u32; 2] {
+    [x as u32, (x >> 32) as u32]
+}
+
+fn join(lo: u32, hi: u32) -> u64 {
+    lo as u64 | (hi as u64) << 32
+}
+
+fn unknown_scene(other: &str) -> BenchError {
+    BenchError::Invalid(format!("there is no bench scene `{other}`: dam2d or dam3d (the peers' dam breaks)"))
+}
+
 /// Times `case` in the current thread pool.
 pub fn measure(case: &Case) -> Result<Measured, BenchError> {
+    check(case)?;
+    match case.scene.as_str() {
+        "dam2d" => time::<Vec2>(case, &mut world_of::<Vec2>(case)?),
+        "dam3d" => time::<Vec3A>(case, &mut world_of::<Vec3A>(case)?),
+        other => Err(unknown_scene(other)),
+    }
+}
+
+/// The case's arguments checked: what is allowed.
+fn check(case: &Case) -> Result<(), BenchError> {
     let limit = eddy::params::MAX_PARTICLES as usize;
     if !(100..=limit).contains(&case.particles) {
         return Err(BenchError::Invalid(format!(
@@ -213,13 +405,7 @@ pub fn measure(case: &Case) -> Result<Measured, BenchError> {
     if !(case.from >= 0.0 && case.from.is_finite()) {
         return Err(BenchError::Invalid(format!("--from {} is not allowed: simulated seconds ≥ 0", case.from)));
     }
-    match case.scene.as_str() {
-        "dam2d" => time::<Vec2>(case),
-        "dam3d" => time::<Vec3A>(case),
-        other => Err(BenchError::Invalid(format!(
-            "there is no bench scene `{other}`: dam2d or dam3d (the peers' dam breaks)"
-        ))),
-    }
+    Ok(())
 }
 
 /// The machine in one line: cores and CPU model.

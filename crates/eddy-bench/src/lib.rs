@@ -5,4 +5,4 @@
 pub mod harness;
 pub mod surface;
 
-pub use harness::{machine, measure, BenchError, Case, Measured, STANDARD};
+pub use harness::{machine, measure, measure_split, BenchError, Case, Measured, RankShare, STANDARD};

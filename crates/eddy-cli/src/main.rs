@@ -99,6 +99,10 @@ struct BenchArgs {
     /// size varies; SPlisHSPlasH's figure is over the first 0.2 s).
     #[arg(long, requires = "scene")]
     window: Option<f64>,
+    /// Split each case between this many ranks, threads of this process standing for them (what
+    /// `mpirun` does with processes; for tests).
+    #[arg(long, hide = true)]
+    ranks: Option<usize>,
 }
 
 #[derive(Args)]
@@ -378,7 +382,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
                     })
                     .collect(),
             };
-            bench::run(&cases, args.threads).map(|_| ())
+            bench::run(&cases, args.threads, args.ranks)
         }
         Some(Command::Render(args)) => {
             let options = post::RenderOptions {

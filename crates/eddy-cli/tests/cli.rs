@@ -573,6 +573,48 @@ fn bench_prints_one_result_line_per_case_whose_phases_add_up() {
 }
 
 #[test]
+fn bench_split_between_ranks_prints_each_ranks_share() {
+    let dir = tempfile::tempdir().unwrap();
+    for method in ["muller2003", "dfsph"] {
+        let args = [
+            "bench",
+            "--scene",
+            "dam2d",
+            "--particles",
+            "3000",
+            "--steps",
+            "8",
+            "--warmup",
+            "2",
+            "--threads",
+            "1",
+            "--method",
+            method,
+            "--ranks",
+            "3",
+        ];
+        let output = run(&args, dir.path());
+        assert!(output.status.success(), "{}", text(&output.stderr));
+        let out = text(&output.stdout);
+        let results: Vec<&str> = out.lines().filter(|l| l.starts_with("RESULT ")).collect();
+        assert_eq!(results.len(), 1, "rank 0 alone prints: {out}");
+        let f = fields(results[0]);
+        assert_eq!((&*f["ranks"], &*f["steps"], &*f["method"]), ("3", "8", method), "{}", results[0]);
+        let ranks: Vec<_> = out.lines().filter(|l| l.starts_with("RANK ")).map(fields).collect();
+        assert_eq!(ranks.len(), 3, "{out}");
+        let number = |f: &std::collections::HashMap<String, String>, k: &str| f[k].parse::<f64>().unwrap();
+        let owned: f64 = ranks.iter().map(|r| number(r, "particles")).sum();
+        assert_eq!(owned, f["n"].parse::<f64>().unwrap(), "the ranks own the whole fluid");
+        for r in &ranks {
+            assert!(number(r, "ghosts") > 0.0 && number(r, "bytes_per_step") > 0.0, "{r:?}");
+            let fraction = number(r, "ghost_fraction");
+            assert!((fraction - number(r, "ghosts") / number(r, "particles")).abs() < 1e-3, "{r:?}");
+            assert!(number(r, "comm_s") >= 0.0 && number(r, "comm_fraction") <= 1.0, "{r:?}");
+        }
+    }
+}
+
+#[test]
 fn profile_reports_phases_that_add_up_to_the_step_loop() {
     let dir = tempfile::tempdir().unwrap();
     let args = [

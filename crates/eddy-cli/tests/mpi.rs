@@ -1,7 +1,7 @@
 //! The `mpi` feature under `mpirun` (Open MPI): 2 and 3 processes write the same files as one,
-//! byte for byte, in 2D and 3D; DFSPH converges on 2 and 3; ranks that built different scenes
-//! stop with the reason instead of hanging; a world of one behaves as the ordinary run. Built
-//! only with `--features mpi`; needs `mpirun` on the PATH.
+//! byte for byte, in 2D and 3D; DFSPH converges on 2 and 3; `eddy bench` prints each rank's
+//! share; ranks that built different scenes stop with the reason instead of hanging; a world of
+//! one behaves as the ordinary run. Built only with `--features mpi`; needs `mpirun` on the PATH.
 #![cfg(feature = "mpi")]
 
 use std::path::Path;
@@ -155,4 +155,17 @@ fn dfsph_on_two_and_three_processes_converges_every_step() {
         assert_eq!(summary["ranks"].as_array().map(Vec::len), Some(np));
         assert_eq!(summary["pressure_solver"]["unconverged_steps"], 0, "{summary}");
     }
+}
+
+#[test]
+fn bench_under_mpirun_prints_each_ranks_share_from_rank_0() {
+    let tmp = tempfile::tempdir().unwrap();
+    let args = ["bench", "--scene", "dam3d", "--particles", "3000", "--steps", "5", "--threads", "1"].map(String::from);
+    let out = mpirun(2, &args, tmp.path());
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert_eq!(stdout.lines().filter(|l| l.starts_with("RESULT ") && l.ends_with(" ranks=2")).count(), 1, "{stdout}");
+    let ranks: Vec<&str> = stdout.lines().filter(|l| l.starts_with("RANK ")).collect();
+    assert_eq!(ranks.len(), 2, "{stdout}");
+    assert!(ranks.iter().all(|l| l.contains(" ghost_fraction=") && l.contains(" bytes_per_step=")), "{stdout}");
 }

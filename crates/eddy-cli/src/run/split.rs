@@ -35,7 +35,13 @@ impl Launch {
     /// The launch `report` asks for: threads standing for ranks, MPI's ranks when this is
     /// one of several processes of `mpirun`, or one process.
     pub fn of(report: &ReportArgs) -> anyhow::Result<Self> {
-        if let Some(n) = report.ranks {
+        Self::with_ranks(report.ranks)
+    }
+
+    /// The launch for `--ranks` (`ranks`; threads standing for ranks), or else MPI's ranks
+    /// under `mpirun`, or one process.
+    pub fn with_ranks(ranks: Option<usize>) -> anyhow::Result<Self> {
+        if let Some(n) = ranks {
             if n == 0 {
                 bail!("--ranks 0 is not allowed: at least one rank");
             }
