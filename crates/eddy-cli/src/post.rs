@@ -1,12 +1,12 @@
 //! `eddy render DIR` and `eddy mesh DIR`: pictures, video and surfaces from a saved run (its
 //! `scene.toml` and `frames/frame_NNNNN.vtu`), frames in parallel.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context};
 use eddy::glam::{Vec2, Vec3A};
-use eddy::io::particles::ParticleFrame;
+use eddy::io::particles::{pvtu_pieces, ParticleFrame};
 use eddy::io::write_atomic;
 use eddy::scene::file::{locate_field, setup_field, ColorName, SceneFile};
 use eddy::surface::SurfaceOptions;
@@ -34,9 +34,36 @@ fn geometry_and_style<V: Vector>(file: &SceneFile, label: &str, text: &str) -> a
     Ok((geometry_of(&world, file), style_of(&world, file)))
 }
 
+/// A saved frame: a `.vtu`, or a split run's `.pvtu` with its pieces assembled by id.
 fn read_frame(path: &Path) -> anyhow::Result<ParticleFrame> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    if path.extension().is_some_and(|e| e == "pvtu") {
+        let text = String::from_utf8_lossy(&bytes);
+        let folder = path.parent().unwrap_or(Path::new("."));
+        let pieces = pvtu_pieces(&text)
+            .iter()
+            .map(|name| {
+                let piece = folder.join(name);
+                let bytes = std::fs::read(&piece).with_context(|| format!("reading {}", piece.display()))?;
+                match ParticleFrame::read_vtu_piece(&bytes) {
+                    Ok((frame, Some(ids))) => Ok((frame, ids)),
+                    Ok((_, None)) => bail!("reading {}: a piece without the particles' ids", piece.display()),
+                    Err(e) => bail!("reading {}: {e}", piece.display()),
+                }
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        return ParticleFrame::assemble(&pieces).map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()));
+    }
     ParticleFrame::read_vtu(&bytes).map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()))
+}
+
+/// The saved VTK frames of a run, in order: `frames/frame_NNNNN.vtu`, and a split run's
+/// `frame_NNNNN.pvtu`.
+fn vtk_frames(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let mut frames = frame_files(dir, "vtu")?;
+    frames.extend(frame_files(dir, "pvtu")?);
+    frames.sort_by_key(|p| p.file_stem().map(|s| s.to_os_string()));
+    Ok(frames)
 }
 
 /// Options of `eddy render`.
@@ -76,9 +103,12 @@ pub fn render(dir: &Path, options: &RenderOptions) -> anyhow::Result<()> {
         2 => geometry_and_style::<Vec2>(&file, &label, &text)?,
         _ => geometry_and_style::<Vec3A>(&file, &label, &text)?,
     };
-    let frames = frame_files(dir, "vtu")?;
+    let frames = vtk_frames(dir)?;
     if frames.is_empty() {
-        bail!("{} has no frames/frame_NNNNN.vtu to render (the run must write the \"vtk\" format)", dir.display());
+        bail!(
+            "{} has no frames/frame_NNNNN.vtu (or .pvtu) to render (the run must write the \"vtk\" format)",
+            dir.display()
+        );
     }
     frames.par_iter().try_for_each(|path| -> anyhow::Result<()> {
         let frame = read_frame(path)?;
@@ -119,9 +149,9 @@ pub fn mesh(dir: &Path, grid_ratio: Option<f32>, iso: Option<f32>, quiet: bool) 
         2 => geometry_and_style::<Vec2>(&file, &label, &text)?,
         _ => geometry_and_style::<Vec3A>(&file, &label, &text)?,
     };
-    let frames = frame_files(dir, "vtu")?;
+    let frames = vtk_frames(dir)?;
     if frames.is_empty() {
-        bail!("{} has no frames/frame_NNNNN.vtu to reconstruct", dir.display());
+        bail!("{} has no frames/frame_NNNNN.vtu (or .pvtu) to reconstruct", dir.display());
     }
     let triangles: usize = frames
         .par_iter()

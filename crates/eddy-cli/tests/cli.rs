@@ -6,6 +6,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+use eddy::io::particles::{pvtu_pieces, ParticleFrame};
+
 fn eddy() -> Command {
     Command::new(env!("CARGO_BIN_EXE_eddy"))
 }
@@ -650,15 +652,19 @@ fn profile_reports_phases_that_add_up_to_the_step_loop() {
     assert!(fraction > 0.0 && fraction < 1.0, "{fraction}");
 }
 
-/// The files of a run's output folder that a split run writes too (all but the checkpoint),
-/// by name.
+/// The files of a run's output folder that a split run writes the same (all but the
+/// checkpoint, the summary, the VTK frames and their series), by name.
 fn outputs(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut found = Vec::new();
     for folder in [dir.to_path_buf(), dir.join("frames")] {
         for entry in std::fs::read_dir(&folder).unwrap() {
             let path = entry.unwrap().path();
             let name = path.file_name().unwrap().to_string_lossy().into_owned();
-            if path.is_file() && name != "summary.json" && name != "checkpoint.bin" {
+            let vtk_frame = name.starts_with("frame_") && (name.ends_with(".vtu") || name.ends_with(".pvtu"));
+            if path.is_file()
+                && !vtk_frame
+                && !matches!(name.as_str(), "summary.json" | "checkpoint.bin" | "particles.pvd")
+            {
                 found.push((name, std::fs::read(&path).unwrap()));
             }
         }
@@ -667,8 +673,23 @@ fn outputs(dir: &Path) -> Vec<(String, Vec<u8>)> {
     found
 }
 
+/// A split run's VTK frame `frames/frame_NNNNN.pvtu` with its pieces (each with the
+/// particles' ids) assembled: the same particles, by id, as one process's `.vtu`.
+fn assembled(dir: &Path, frame: usize) -> ParticleFrame {
+    let folder = dir.join("frames");
+    let pvtu = std::fs::read_to_string(folder.join(format!("frame_{frame:05}.pvtu"))).unwrap();
+    let pieces: Vec<(ParticleFrame, Vec<u32>)> = pvtu_pieces(&pvtu)
+        .iter()
+        .map(|name| {
+            let (piece, ids) = ParticleFrame::read_vtu_piece(&std::fs::read(folder.join(name)).unwrap()).unwrap();
+            (piece, ids.expect("a piece has the particles' ids"))
+        })
+        .collect();
+    ParticleFrame::assemble(&pieces).unwrap()
+}
+
 #[test]
-fn a_run_split_between_ranks_writes_the_same_frames_byte_for_byte() {
+fn a_run_split_between_ranks_writes_the_same_frames_and_the_vtk_frames_in_pieces() {
     let tmp = tempfile::tempdir().unwrap();
     let args = |out: &str| -> Vec<String> {
         [
@@ -703,6 +724,24 @@ fn a_run_split_between_ranks_writes_the_same_frames_byte_for_byte() {
     for ((name, x), (_, y)) in a.iter().zip(&b) {
         assert!(x == y, "{name} differs between one process and three ranks");
     }
+    // The VTK frames: parallel, one piece per rank, and the same particles bit for bit.
+    let (one, split) = (tmp.path().join("one"), tmp.path().join("split"));
+    for k in 0..=3 {
+        let whole =
+            ParticleFrame::read_vtu(&std::fs::read(one.join(format!("frames/frame_{k:05}.vtu"))).unwrap()).unwrap();
+        assert!(assembled(&split, k) == whole, "frame {k}: the pieces differ from one process's frame");
+        for r in 0..3 {
+            assert!(split.join(format!("frames/frame_{k:05}_{r}.vtu")).is_file(), "frame {k}, rank {r}'s piece");
+        }
+    }
+    let pvd = std::fs::read_to_string(split.join("particles.pvd")).unwrap();
+    assert!(pvd.contains("file=\"frames/frame_00003.pvtu\"") && !pvd.contains(".vtu\""), "{pvd}");
+    let render = run(&["render", "split", "--no-video", "--quiet"], tmp.path());
+    assert!(render.status.success(), "eddy render reads the pieces: {}", text(&render.stderr));
+    assert!(
+        std::fs::read(split.join("frames/frame_00003.png")).unwrap()
+            == std::fs::read(one.join("frames/frame_00003.png")).unwrap()
+    );
     let s = summary(&tmp.path().join("split"));
     let ranks = s["ranks"].as_array().expect("the ranks' shares");
     assert_eq!(ranks.len(), 3);

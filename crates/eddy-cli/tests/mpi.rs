@@ -1,11 +1,14 @@
 //! The `mpi` feature under `mpirun` (Open MPI): 2 and 3 processes write the same files as one,
-//! byte for byte, in 2D and 3D; DFSPH converges on 2 and 3; `eddy bench` prints each rank's
-//! share; ranks that built different scenes stop with the reason instead of hanging; a world of
-//! one behaves as the ordinary run. Built only with `--features mpi`; needs `mpirun` on the PATH.
+//! byte for byte, in 2D and 3D, and the VTK frames in one piece per rank with the same
+//! particles; DFSPH converges on 2 and 3; `eddy bench` prints each rank's share; ranks that
+//! built different scenes stop with the reason instead of hanging; a world of one behaves as
+//! the ordinary run. Built only with `--features mpi`; needs `mpirun` on the PATH.
 #![cfg(feature = "mpi")]
 
 use std::path::Path;
 use std::process::{Command, Output};
+
+use eddy::io::particles::{pvtu_pieces, ParticleFrame};
 
 fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
@@ -65,9 +68,23 @@ fn same_files(preset: &str, particles: usize, duration: f64) {
         let split = mpirun(np, &run_args(preset, particles, duration, &out), tmp.path());
         assert!(split.status.success(), "{np} ranks: {}{}", text(&split.stdout), text(&split.stderr));
         let dir = tmp.path().join(&out);
-        for name in ["final.vtu", "final.csv", "frames/frame_00001.vtu", "particles.pvd"] {
+        for name in ["final.vtu", "final.csv", "frames/frame_00001.csv"] {
             assert!(file(&tmp.path().join("one"), name) == file(&dir, name), "{preset}, {np} ranks: {name} differs");
         }
+        // The VTK frame in one piece per rank, the same particles bit for bit.
+        let pvtu = text(&file(&dir, "frames/frame_00001.pvtu"));
+        let names = pvtu_pieces(&pvtu);
+        assert_eq!(names.len(), np);
+        let pieces: Vec<(ParticleFrame, Vec<u32>)> = names
+            .iter()
+            .map(|n| {
+                let (piece, ids) = ParticleFrame::read_vtu_piece(&file(&dir.join("frames"), n)).unwrap();
+                (piece, ids.unwrap())
+            })
+            .collect();
+        let whole = ParticleFrame::read_vtu(&file(&tmp.path().join("one"), "frames/frame_00001.vtu")).unwrap();
+        assert!(ParticleFrame::assemble(&pieces).unwrap() == whole, "{preset}, {np} ranks: the pieces differ");
+        assert!(text(&file(&dir, "particles.pvd")).contains("frames/frame_00001.pvtu"));
         let summary: serde_json::Value = serde_json::from_slice(&file(&dir, "summary.json")).unwrap();
         assert_eq!(summary["ranks"].as_array().map(Vec::len), Some(np));
     }

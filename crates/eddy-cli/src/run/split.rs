@@ -1,16 +1,19 @@
 //! A run split between ranks ([`eddy::distributed`]): the processes of `mpirun` (the `mpi`
 //! feature) or threads standing for them (the hidden `--ranks N`, which tests the
-//! decomposition without MPI). Every rank steps its part; the fluid is gathered on rank 0 at
-//! the frame times, and rank 0 alone writes the output folder: the frames, `final.*`, the
-//! video, the checkpoint (in the single-process format: any number of ranks resumes it) and
-//! `summary.json` — the files a single process writes, from the same state.
+//! decomposition without MPI). Every rank steps its part. At the frame times each rank writes
+//! its piece of the VTK frame (`frames/frame_NNNNN_R.vtu`, listed by rank 0's
+//! `frame_NNNNN.pvtu`, which `particles.pvd` lists); the fluid is gathered on rank 0 for the
+//! other formats, and rank 0 alone writes the rest of the output folder: those frames,
+//! `final.*` (whole), the video, the checkpoint (in the single-process format: any number of
+//! ranks resumes it) and `summary.json` — the files a single process writes, from the same
+//! state.
 
 use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context};
 use eddy::distributed::{Communicator, Distributed, ThreadComm};
-use eddy::io::particles::{write_pvd, ParticleFrame};
+use eddy::io::particles::{write_pvd, write_pvtu, ParticleFrame};
 use eddy::io::write_atomic;
 use eddy::scene::file::{Format, SceneFile};
 use eddy::{Vector, World};
@@ -135,30 +138,57 @@ fn rank_loop<V: Vector, C: Communicator>(
         );
         eprintln!("  output in {}", out.display());
     }
-    // Frame k at t ≥ k·every, gathered on rank 0, which writes it; every rank learns whether it
-    // could.
+    // Frame k at t ≥ k·every. Its VTK file is parallel: each rank writes its piece
+    // (`frame_NNNNN_R.vtu`, its particles by id with their ids), then rank 0 the `.pvtu` that
+    // lists them, in the `.pvd` series. The other formats (and `final.*`, whole) are gathered
+    // on rank 0, which writes them. Every rank learns whether every rank could.
     let write =
         |run: &mut Distributed<V, C>, book: &mut Book, stem: &str, output_time: &mut Duration| -> anyhow::Result<()> {
             let t0 = Instant::now();
-            let gathered = run.gather(0)?;
-            let written = match gathered {
-                Some(fluid) => {
-                    let frame = ParticleFrame::from_fluid(&fluid, run.world.time);
-                    let written =
-                        write_frame(&frame, &file.output.formats, out, stem, &geometry, &style).and_then(|w| {
-                            if stem != "final" && file.output.formats.contains(&Format::Vtk) {
-                                book.vtk_frames.push((run.world.time, format!("{stem}.vtu")));
-                                let frames = &book.vtk_frames;
-                                write_atomic(&out.join("particles.pvd"), |w| write_pvd(w, frames))
-                                    .with_context(|| format!("writing {}", out.join("particles.pvd").display()))?;
-                                book.outputs.insert("particles.pvd".into());
-                            }
-                            Ok(w)
-                        });
-                    Some(written)
+            let parallel = stem != "final" && file.output.formats.contains(&Format::Vtk);
+            let pieces: Vec<String> = (0..ranks).map(|r| format!("{stem}_{r}.vtu")).collect();
+            if parallel {
+                let (piece, ids) = run.piece();
+                let path = out.join(&pieces[run.rank()]);
+                let written = write_atomic(&path, |w| piece.write_vtu_piece(&ids, w))
+                    .with_context(|| format!("writing {}", path.display()));
+                let all = run.comm().all_gather(&[u32::from(written.is_ok())])?;
+                written?;
+                if let Some(r) = all.iter().position(|w| w[0] == 0) {
+                    bail!("rank {r} could not write its piece of {stem} in {} (its message says why)", out.display());
                 }
-                None => None,
+            }
+            let rest: Vec<Format> = if stem == "final" {
+                file.output.formats.clone()
+            } else {
+                file.output.formats.iter().copied().filter(|&f| f != Format::Vtk).collect()
             };
+            let gathered = if rest.is_empty() { None } else { run.gather(0)? };
+            let written = root.then(|| -> anyhow::Result<Vec<String>> {
+                let mut written = Vec::new();
+                if let Some(fluid) = gathered {
+                    let frame = ParticleFrame::from_fluid(&fluid, run.world.time);
+                    written = write_frame(&frame, &rest, out, stem, &geometry, &style)?;
+                }
+                if parallel {
+                    let pvtu = format!("{stem}.pvtu");
+                    let names: Vec<String> = pieces
+                        .iter()
+                        .map(|p| Path::new(p).file_name().expect("a file").to_string_lossy().into_owned())
+                        .collect();
+                    let (time, dimension) = (run.world.time, V::DIM);
+                    write_atomic(&out.join(&pvtu), |w| write_pvtu(w, time, dimension, &names))
+                        .with_context(|| format!("writing {}", out.join(&pvtu).display()))?;
+                    written.extend(pieces.iter().cloned());
+                    written.push(pvtu.clone());
+                    book.vtk_frames.push((run.world.time, pvtu));
+                    let frames = &book.vtk_frames;
+                    write_atomic(&out.join("particles.pvd"), |w| write_pvd(w, frames))
+                        .with_context(|| format!("writing {}", out.join("particles.pvd").display()))?;
+                    written.push("particles.pvd".into());
+                }
+                Ok(written)
+            });
             let ok = written.as_ref().is_none_or(|w| w.is_ok());
             let all = run.comm().all_gather(&[u32::from(ok)])?;
             if let Some(w) = written {

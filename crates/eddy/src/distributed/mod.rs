@@ -60,6 +60,7 @@ use std::time::{Duration, Instant};
 
 use crate::error::{SetupError, SimError};
 use crate::fluid::Fluid;
+use crate::io::particles::ParticleFrame;
 use crate::neighbors::X_SPLIT;
 use crate::vector::Vector;
 use crate::world::{Halo, Maxima, Moved, StepReport, Totals, World, WorldState};
@@ -326,6 +327,13 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
             reference: reference.map(|_| rows.iter().map(|r| vector(r, 3 + 2 * d)).collect()),
             solver_state: self.world.solver.state_of(rows.iter().map(|r| &r[3 + 3 * d..])),
         }))
+    }
+
+    /// This rank's particles as a piece of the run's frame, by id, with their ids: what a
+    /// rank writes of a parallel VTU frame ([`crate::io::particles::write_pvtu`]).
+    pub fn piece(&self) -> (ParticleFrame, Vec<u32>) {
+        let ghost = &self.world.ghost;
+        ParticleFrame::piece_of(&self.world.fluid, self.world.time, |k| !ghost.get(k).copied().unwrap_or(false))
     }
 
     /// The whole run's fluid on rank `root`, in the order one process would hold it (`None` on
@@ -618,8 +626,13 @@ impl<C: Communicator> Exchange<C> {
         let mut ghosts_out = vec![Vec::new(); size];
         let mut send_owned: Vec<Vec<u32>> = vec![Vec::new(); size];
         let mut targets = vec![false; size];
+        // The particles are sorted by cell: the targets change only with the cell.
+        let mut targets_of = usize::MAX;
         for (i, &cell) in mine_cells.iter().enumerate() {
-            ghost_targets(&partition, dims, periodic, self.layers, cell, me, &mut targets);
+            if cell != targets_of {
+                ghost_targets(&partition, dims, periodic, self.layers, cell, me, &mut targets);
+                targets_of = cell;
+            }
             for (r, _) in targets.iter().enumerate().filter(|&(_, &t)| t) {
                 mine.encode_into(i, &mut ghosts_out[r]);
                 send_owned[r].push(i as u32);

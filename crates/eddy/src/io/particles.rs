@@ -56,11 +56,69 @@ impl ParticleFrame {
         self.position.is_empty()
     }
 
+    /// The particles of `fluid` that `keep(slot)` selects, by id: a piece of a frame split
+    /// between ranks ([`write_pvtu`]), and the ids of its particles (ascending).
+    pub fn piece_of<V: Vector>(fluid: &Fluid<V>, time: f64, keep: impl Fn(usize) -> bool) -> (Self, Vec<u32>) {
+        let mut slots: Vec<usize> = (0..fluid.len()).filter(|&k| keep(k)).collect();
+        slots.sort_unstable_by_key(|&k| fluid.id[k]);
+        let frame = Self {
+            dimension: V::DIM,
+            time,
+            position: slots.iter().map(|&k| fluid.position[k].to_xyz()).collect(),
+            velocity: slots.iter().map(|&k| fluid.velocity[k].to_xyz()).collect(),
+            density: slots.iter().map(|&k| fluid.density[k]).collect(),
+            pressure: slots.iter().map(|&k| fluid.pressure[k]).collect(),
+        };
+        (frame, slots.iter().map(|&k| fluid.id[k]).collect())
+    }
+
+    /// The whole frame from its pieces and their particles' ids: vertex i is particle i again.
+    /// Every id from 0 to the total count must appear once.
+    pub fn assemble(pieces: &[(ParticleFrame, Vec<u32>)]) -> Result<Self, String> {
+        let n: usize = pieces.iter().map(|p| p.1.len()).sum();
+        let first = pieces.first().ok_or("no pieces")?;
+        let mut out = Self {
+            dimension: first.0.dimension,
+            time: first.0.time,
+            position: vec![[0.0; 3]; n],
+            velocity: vec![[0.0; 3]; n],
+            density: vec![0.0; n],
+            pressure: vec![0.0; n],
+        };
+        let mut seen = vec![false; n];
+        for (piece, ids) in pieces {
+            if ids.len() != piece.len() {
+                return Err(format!("a piece has {} ids for {} particles", ids.len(), piece.len()));
+            }
+            for (k, &id) in ids.iter().enumerate() {
+                let i = id as usize;
+                if i >= n || std::mem::replace(&mut seen[i], true) {
+                    return Err(format!("particle id {id} is out of range or in two pieces ({n} particles)"));
+                }
+                out.position[i] = piece.position[k];
+                out.velocity[i] = piece.velocity[k];
+                out.density[i] = piece.density[k];
+                out.pressure[i] = piece.pressure[k];
+            }
+        }
+        Ok(out)
+    }
+
     /// VTK XML unstructured grid (`.vtu`), one VTK_VERTEX cell per particle, raw appended
     /// little-endian binary data; point data `velocity`, `speed`, `density`, `pressure`.
     pub fn write_vtu(&self, out: &mut dyn Write) -> std::io::Result<()> {
+        self.write_vtu_with(None, out)
+    }
+
+    /// A piece of a split frame as `.vtu`: [`ParticleFrame::write_vtu`] with the point array
+    /// `id` (UInt32), the particles' ids.
+    pub fn write_vtu_piece(&self, ids: &[u32], out: &mut dyn Write) -> std::io::Result<()> {
+        self.write_vtu_with(Some(ids), out)
+    }
+
+    fn write_vtu_with(&self, ids: Option<&[u32]>, out: &mut dyn Write) -> std::io::Result<()> {
         let n = self.len();
-        let arrays: [(&str, &str, usize, usize); 8] = [
+        let mut arrays: Vec<(&str, &str, usize, usize)> = vec![
             ("velocity", "Float32", 3, 4),
             ("speed", "Float32", 1, 4),
             ("density", "Float32", 1, 4),
@@ -70,7 +128,10 @@ impl ParticleFrame {
             ("offsets", "Int64", 1, 8),
             ("types", "UInt8", 1, 1),
         ];
-        let mut offsets = [0usize; 8];
+        if ids.is_some() {
+            arrays.push(("id", "UInt32", 1, 4));
+        }
+        let mut offsets = vec![0usize; arrays.len()];
         let mut offset = 0;
         for (k, &(_, _, components, size)) in arrays.iter().enumerate() {
             offsets[k] = offset;
@@ -99,6 +160,9 @@ impl ParticleFrame {
         writeln!(out, "<PointData Scalars=\"density\" Vectors=\"velocity\">")?;
         for k in 0..4 {
             writeln!(out, "{}", tag(k))?;
+        }
+        if ids.is_some() {
+            writeln!(out, "{}", tag(8))?;
         }
         writeln!(out, "</PointData>")?;
         writeln!(out, "<Points>{}</Points>", tag(4))?;
@@ -133,6 +197,12 @@ impl ParticleFrame {
         }
         block(out, n)?;
         out.write_all(&vec![1u8; n])?;
+        if let Some(ids) = ids {
+            block(out, n * 4)?;
+            for id in ids {
+                out.write_all(&id.to_le_bytes())?;
+            }
+        }
         writeln!(out, "\n</AppendedData>")?;
         writeln!(out, "</VTKFile>")
     }
@@ -140,6 +210,12 @@ impl ParticleFrame {
     /// Reads a `.vtu` written by [`ParticleFrame::write_vtu`] (raw appended data, UInt64
     /// headers).
     pub fn read_vtu(bytes: &[u8]) -> Result<Self, String> {
+        Self::read_vtu_piece(bytes).map(|(frame, _)| frame)
+    }
+
+    /// Reads a `.vtu` as [`ParticleFrame::read_vtu`], with the particles' ids when it is a
+    /// piece ([`ParticleFrame::write_vtu_piece`]).
+    pub fn read_vtu_piece(bytes: &[u8]) -> Result<(Self, Option<Vec<u32>>), String> {
         let marker = b"<AppendedData encoding=\"raw\">_";
         let start = bytes
             .windows(marker.len())
@@ -173,14 +249,20 @@ impl ParticleFrame {
             Ok(data.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
         };
         let triples = |v: Vec<f32>| v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect::<Vec<_>>();
-        Ok(Self {
+        let ids = if header.contains("Name=\"id\"") {
+            Some(array("id", 1)?.into_iter().map(f32::to_bits).collect())
+        } else {
+            None
+        };
+        let frame = Self {
             dimension,
             time,
             position: triples(array("points", 3)?),
             velocity: triples(array("velocity", 3)?),
             density: array("density", 1)?,
             pressure: array("pressure", 1)?,
-        })
+        };
+        Ok((frame, ids))
     }
 
     /// Binary little-endian PLY: vertices with x y z, vx vy vz, density, pressure (floats).
@@ -282,6 +364,49 @@ impl ParticleFrame {
     }
 }
 
+/// A parallel VTK unstructured grid (`.pvtu`) of `pieces` (paths relative to it, each written
+/// by [`ParticleFrame::write_vtu_piece`]): ParaView reads it as one frame of all the pieces.
+pub fn write_pvtu(out: &mut dyn Write, time: f64, dimension: usize, pieces: &[String]) -> std::io::Result<()> {
+    writeln!(out, "<?xml version=\"1.0\"?>")?;
+    writeln!(
+        out,
+        "<VTKFile type=\"PUnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">"
+    )?;
+    writeln!(out, "<PUnstructuredGrid GhostLevel=\"0\">")?;
+    writeln!(
+        out,
+        "<FieldData><DataArray type=\"Float64\" Name=\"TimeValue\" NumberOfTuples=\"1\" format=\"ascii\">{time}</DataArray>\
+         <DataArray type=\"Int32\" Name=\"Dimension\" NumberOfTuples=\"1\" format=\"ascii\">{dimension}</DataArray></FieldData>"
+    )?;
+    writeln!(out, "<PPointData Scalars=\"density\" Vectors=\"velocity\">")?;
+    for (name, ty, components) in [
+        ("velocity", "Float32", 3),
+        ("speed", "Float32", 1),
+        ("density", "Float32", 1),
+        ("pressure", "Float32", 1),
+        ("id", "UInt32", 1),
+    ] {
+        writeln!(out, "<PDataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{components}\"/>")?;
+    }
+    writeln!(out, "</PPointData>")?;
+    writeln!(out, "<PPoints><PDataArray type=\"Float32\" Name=\"points\" NumberOfComponents=\"3\"/></PPoints>")?;
+    for piece in pieces {
+        writeln!(out, "<Piece Source=\"{piece}\"/>")?;
+    }
+    writeln!(out, "</PUnstructuredGrid>")?;
+    writeln!(out, "</VTKFile>")
+}
+
+/// The pieces a `.pvtu` lists (its `Piece Source` paths, relative to it).
+pub fn pvtu_pieces(text: &str) -> Vec<String> {
+    text.match_indices("<Piece Source=\"")
+        .filter_map(|(at, key)| {
+            let rest = &text[at + key.len()..];
+            rest.find('"').map(|end| rest[..end].to_string())
+        })
+        .collect()
+}
+
 /// A ParaView collection (`.pvd`) listing `(time, file)` frames, so ParaView opens the whole
 /// sequence with its times.
 pub fn write_pvd(out: &mut dyn Write, frames: &[(f64, String)]) -> std::io::Result<()> {
@@ -308,6 +433,40 @@ mod tests {
             density: vec![1000.0, 1001.0],
             pressure: vec![0.0, 5.0],
         }
+    }
+
+    #[test]
+    fn pieces_with_ids_assemble_into_the_frame() {
+        let whole = frame();
+        let mut fluid = crate::Fluid::new(vec![glam::Vec2::new(2.0, 3.0), glam::Vec2::new(0.0, 1.0)], 1.0, 0.0);
+        fluid.id = vec![1, 0];
+        fluid.velocity = vec![glam::Vec2::ZERO, glam::Vec2::new(3.0, 4.0)];
+        fluid.density = vec![1001.0, 1000.0];
+        fluid.pressure = vec![5.0, 0.0];
+        let pieces: Vec<(ParticleFrame, Vec<u32>)> =
+            (0..2).map(|r| ParticleFrame::piece_of(&fluid, 0.5, |k| k == r)).collect();
+        assert_eq!(pieces[0].1, vec![1]);
+        // Each piece through its file and back.
+        let read: Vec<(ParticleFrame, Vec<u32>)> = pieces
+            .iter()
+            .map(|(piece, ids)| {
+                let mut bytes = Vec::new();
+                piece.write_vtu_piece(ids, &mut bytes).unwrap();
+                let (back, back_ids) = ParticleFrame::read_vtu_piece(&bytes).unwrap();
+                (back, back_ids.expect("a piece has ids"))
+            })
+            .collect();
+        assert_eq!(ParticleFrame::assemble(&read).unwrap(), whole);
+        assert!(ParticleFrame::assemble(&[read[0].clone(), read[0].clone()]).is_err(), "an id twice");
+        // A whole frame's file has no ids, and reads as before.
+        let mut bytes = Vec::new();
+        whole.write_vtu(&mut bytes).unwrap();
+        assert_eq!(ParticleFrame::read_vtu_piece(&bytes).unwrap(), (whole, None));
+        let mut pvtu = Vec::new();
+        write_pvtu(&mut pvtu, 0.5, 2, &["a_0.vtu".into(), "a_1.vtu".into()]).unwrap();
+        let text = String::from_utf8(pvtu).unwrap();
+        assert!(text.contains("PUnstructuredGrid") && text.contains("Name=\"id\""));
+        assert_eq!(pvtu_pieces(&text), vec!["a_0.vtu", "a_1.vtu"]);
     }
 
     #[test]

@@ -384,8 +384,9 @@ impl<V: Vector> Dfsph<V> {
     pub(crate) fn owned_pair_ends(&self, ghost: &[bool]) -> u64 {
         let own = |k: usize| u64::from(!ghost.get(k).copied().unwrap_or(false));
         self.spans
-            .iter()
+            .par_iter()
             .enumerate()
+            .with_min_len(4096)
             .map(|(i, &[start, end])| {
                 let pairs = &self.pairs[i / BLOCK][start as usize..end as usize];
                 own(i) * (1 + pairs.len() as u64) + pairs.iter().map(|p| own(p.j())).sum::<u64>()
