@@ -131,11 +131,13 @@ def test_ctrl_c_stops_a_run_at_the_next_step_with_the_state_intact():
     timer = threading.Timer(0.3, _thread.interrupt_main)
     timer.start()
     start = time.perf_counter()
+    # A run of about 15 s of wall time: long past the interrupt, but finite, so that a lost
+    # interrupt fails the test instead of hanging it.
     with pytest.raises(KeyboardInterrupt):
-        sim.run(until=1000.0)
+        sim.run(until=5.0)
     timer.cancel()
     assert time.perf_counter() - start < 5.0
-    assert 0 < sim.time < 1000.0
+    assert 0 < sim.time < 5.0
     steps = sim.steps
     assert np.all(np.isfinite(sim.positions))
     # The state is a whole step: stepping goes on, and a checkpoint of it resumes.
