@@ -2,6 +2,7 @@
 while stepping, Ctrl-C."""
 
 import _thread
+import signal
 import threading
 import time
 
@@ -128,14 +129,21 @@ def test_the_gil_is_released_while_stepping():
 
 def test_ctrl_c_stops_a_run_at_the_next_step_with_the_state_intact():
     sim = small_dam(count=2000)
+    # Python's own Ctrl-C handler: a process started in the background by a non-interactive
+    # shell inherits SIGINT ignored, and then Python installs none and `interrupt_main` does
+    # nothing.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(0.3, _thread.interrupt_main)
     timer.start()
     start = time.perf_counter()
     # A run of about 15 s of wall time: long past the interrupt, but finite, so that a lost
     # interrupt fails the test instead of hanging it.
-    with pytest.raises(KeyboardInterrupt):
-        sim.run(until=5.0)
-    timer.cancel()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            sim.run(until=5.0)
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, previous)
     assert time.perf_counter() - start < 5.0
     assert 0 < sim.time < 5.0
     steps = sim.steps
