@@ -19,7 +19,8 @@ use std::time::Instant;
 
 use eddy::glam::{Vec2, Vec3A};
 
-use eddy::distributed::{Communicator, Distributed, ExchangeStats};
+use eddy::distributed::comm::{join_u64, split_u64};
+use eddy::distributed::{Communicator, Distributed};
 use eddy::{Scene, SetupError, SimError, Solver, StepReport, Vector, World};
 
 /// Why a case could not be timed.
@@ -179,15 +180,20 @@ fn world_of<V: Vector>(case: &Case) -> Result<World<V>, BenchError> {
     Ok(scene.build()?)
 }
 
-/// Runs `stepper` to the case's start, then times its steps; the fluid particles are the
-/// world's (this rank's owned ones and ghosts in a split run: the caller counts them).
-fn time<V: Vector>(case: &Case, stepper: &mut impl Stepper<V>) -> Result<Measured, BenchError> {
+/// Runs `stepper` to the case's start: to `from` simulated seconds, then the warm-up steps.
+fn to_start<V: Vector>(case: &Case, stepper: &mut impl Stepper<V>) -> Result<(), BenchError> {
     while stepper.world().time < case.from {
         stepper.step()?;
     }
     for _ in 0..case.warmup {
         stepper.step()?;
     }
+    Ok(())
+}
+
+/// Times the case's steps from where `stepper` is (after [`to_start`]); the fluid particles are
+/// the world's (this rank's owned ones and ghosts in a split run: the caller counts them).
+fn time<V: Vector>(case: &Case, stepper: &mut impl Stepper<V>) -> Result<Measured, BenchError> {
     let (before, rebuilds) = (stepper.world().timings, stepper.world().rebuilds);
     let (mut pairs, mut simulated, mut steps) = (0usize, 0.0f64, 0usize);
     let mut iterations = [0.0f64; 2];
@@ -227,6 +233,13 @@ fn time<V: Vector>(case: &Case, stepper: &mut impl Stepper<V>) -> Result<Measure
         peak_mb: status_mb("VmHWM:"),
         live_mb: status_mb("VmRSS:"),
     })
+}
+
+/// The case in one process.
+fn alone<V: Vector>(case: &Case) -> Result<Measured, BenchError> {
+    let mut world = world_of::<V>(case)?;
+    to_start(case, &mut world)?;
+    time(case, &mut world)
 }
 
 /// One rank's share of a split case's timed steps.
@@ -294,13 +307,12 @@ pub fn measure_split<C: Communicator>(case: &Case, comm: C) -> Result<(Option<Sp
 
 fn time_split<V: Vector, C: Communicator>(case: &Case, comm: C) -> Result<(Option<SplitMeasured>, C), BenchError> {
     let mut run = Distributed::new(world_of::<V>(case)?, comm)?;
-    // The exchanges of the timed steps only: the statistics at their start.
-    let mut before = None;
-    let mut counted = Counted { run: &mut run, before: &mut before, warmup: case.warmup, from: case.from, taken: 0 };
-    let mut measured = time(case, &mut counted)?;
-    let before = before.unwrap_or_default();
+    to_start(case, &mut run)?;
+    // The exchanges of the timed steps only.
+    let before = run.stats();
+    let mut measured = time(case, &mut run)?;
     let after = run.stats();
-    let words = |x: u64| split(x);
+    let words = split_u64;
     let mut mine = Vec::new();
     mine.extend(words(after.owned as u64));
     mine.extend(words(after.ghosts as u64));
@@ -321,7 +333,7 @@ fn time_split<V: Vector, C: Communicator>(case: &Case, comm: C) -> Result<(Optio
         .iter()
         .enumerate()
         .map(|(r, w)| {
-            let at = |k: usize| join(w[2 * k], w[2 * k + 1]);
+            let at = |k: usize| join_u64(w[2 * k], w[2 * k + 1]);
             RankShare {
                 rank: r,
                 particles: at(0) as usize,
@@ -340,39 +352,6 @@ fn time_split<V: Vector, C: Communicator>(case: &Case, comm: C) -> Result<(Optio
     Ok((Some((measured, shares)), comm))
 }
 
-/// A split run that notes its exchange statistics when the timed steps begin: after the
-/// untimed steps to `from` and the warm-up.
-struct Counted<'a, V: Vector, C: Communicator> {
-    run: &'a mut Distributed<V, C>,
-    before: &'a mut Option<ExchangeStats>,
-    warmup: usize,
-    from: f64,
-    taken: usize,
-}
-
-impl<V: Vector, C: Communicator> Stepper<V> for Counted<'_, V, C> {
-    fn step(&mut self) -> Result<StepReport, SimError> {
-        if self.before.is_none() && self.run.world.time >= self.from && self.taken >= self.warmup {
-            *self.before = Some(self.run.stats());
-        }
-        if self.run.world.time >= self.from {
-            self.taken += 1;
-        }
-        self.run.step()
-    }
-    fn world(&self) -> &World<V> {
-        &self.run.world
-    }
-}
-
-fn split(x: u64) -> [u32; 2] {
-    [x as u32, (x >> 32) as u32]
-}
-
-fn join(lo: u32, hi: u32) -> u64 {
-    lo as u64 | (hi as u64) << 32
-}
-
 fn unknown_scene(other: &str) -> BenchError {
     BenchError::Invalid(format!("there is no bench scene `{other}`: dam2d or dam3d (the peers' dam breaks)"))
 }
@@ -381,8 +360,8 @@ fn unknown_scene(other: &str) -> BenchError {
 pub fn measure(case: &Case) -> Result<Measured, BenchError> {
     check(case)?;
     match case.scene.as_str() {
-        "dam2d" => time::<Vec2>(case, &mut world_of::<Vec2>(case)?),
-        "dam3d" => time::<Vec3A>(case, &mut world_of::<Vec3A>(case)?),
+        "dam2d" => alone::<Vec2>(case),
+        "dam3d" => alone::<Vec3A>(case),
         other => Err(unknown_scene(other)),
     }
 }

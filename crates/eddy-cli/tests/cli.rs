@@ -673,6 +673,25 @@ fn outputs(dir: &Path) -> Vec<(String, Vec<u8>)> {
     found
 }
 
+/// `eddy run` of `preset` with 1500 particles on one thread, quiet, no video: the split-run
+/// tests' runs, to `duration` with frames every `every` in `formats` (a TOML list).
+fn split_args(preset: &str, out: &str, duration: &str, every: &str, formats: &str) -> Vec<String> {
+    ["run", "--preset", preset, "--out", out, "--quiet", "--threads", "1", "--set", "particles.count=1500"]
+        .into_iter()
+        .map(String::from)
+        .chain(
+            [
+                format!("duration={duration}"),
+                format!("output.every={every}"),
+                format!("output.formats={formats}"),
+                "output.video=false".into(),
+            ]
+            .into_iter()
+            .flat_map(|kv| ["--set".to_string(), kv]),
+        )
+        .collect()
+}
+
 /// A split run's VTK frame `frames/frame_NNNNN.pvtu` with its pieces (each with the
 /// particles' ids) assembled: the same particles, by id, as one process's `.vtu`.
 fn assembled(dir: &Path, frame: usize) -> ParticleFrame {
@@ -691,30 +710,7 @@ fn assembled(dir: &Path, frame: usize) -> ParticleFrame {
 #[test]
 fn a_run_split_between_ranks_writes_the_same_frames_and_the_vtk_frames_in_pieces() {
     let tmp = tempfile::tempdir().unwrap();
-    let args = |out: &str| -> Vec<String> {
-        [
-            "run",
-            "--preset",
-            "dam-break-2d",
-            "--out",
-            out,
-            "--quiet",
-            "--threads",
-            "1",
-            "--set",
-            "particles.count=1500",
-            "--set",
-            "duration=0.12",
-            "--set",
-            "output.every=0.04",
-            "--set",
-            "output.formats=['vtk','csv','png']",
-            "--set",
-            "output.video=false",
-        ]
-        .map(String::from)
-        .to_vec()
-    };
+    let args = |out: &str| split_args("dam-break-2d", out, "0.12", "0.04", "['vtk','csv','png']");
     let one = eddy().args(args("one")).current_dir(tmp.path()).output().unwrap();
     assert!(one.status.success(), "{}", text(&one.stderr));
     let split = eddy().args(args("split")).args(["--ranks", "3"]).current_dir(tmp.path()).output().unwrap();
@@ -754,13 +750,7 @@ fn a_run_split_between_ranks_writes_the_same_frames_and_the_vtk_frames_in_pieces
 #[test]
 fn a_dfsph_run_split_between_ranks_converges_and_agrees_with_one_process() {
     let tmp = tempfile::tempdir().unwrap();
-    let args = |out: &str| -> Vec<String> {
-        ["run", "--preset", "dam-break-dfsph-2d", "--out", out, "--quiet", "--threads", "1"]
-            .into_iter()
-            .chain(["--set", "particles.count=1500", "--set", "duration=0.2", "--set", "output.video=false"])
-            .map(String::from)
-            .collect()
-    };
+    let args = |out: &str| split_args("dam-break-dfsph-2d", out, "0.2", "0.05", "['vtk']");
     let one = eddy().args(args("one")).current_dir(tmp.path()).output().unwrap();
     assert!(one.status.success(), "{}", text(&one.stderr));
     let split = eddy().args(args("split")).args(["--ranks", "2"]).current_dir(tmp.path()).output().unwrap();
@@ -780,30 +770,7 @@ fn a_dfsph_run_split_between_ranks_converges_and_agrees_with_one_process() {
 #[test]
 fn a_run_checkpointed_on_two_ranks_resumes_on_three_as_if_never_stopped() {
     let tmp = tempfile::tempdir().unwrap();
-    let args = |out: &str, duration: &str| -> Vec<String> {
-        [
-            "run",
-            "--preset",
-            "dam-break-2d",
-            "--out",
-            out,
-            "--quiet",
-            "--threads",
-            "1",
-            "--set",
-            "particles.count=1500",
-            "--set",
-            &format!("duration={duration}"),
-            "--set",
-            "output.every=0.03",
-            "--set",
-            "output.formats=['vtk']",
-            "--set",
-            "output.video=false",
-        ]
-        .map(String::from)
-        .to_vec()
-    };
+    let args = |out: &str, duration: &str| split_args("dam-break-2d", out, duration, "0.03", "['vtk']");
     let whole = eddy().args(args("whole", "0.12")).current_dir(tmp.path()).output().unwrap();
     assert!(whole.status.success(), "{}", text(&whole.stderr));
     // Two ranks to 0.06 s (the run ends with its checkpoint), then the scene made longer and

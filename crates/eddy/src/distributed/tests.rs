@@ -37,6 +37,15 @@ fn a_rank_that_leaves_fails_the_others_instead_of_hanging() {
     assert!(err.to_string().contains("rank 1 left the run"), "{err}");
 }
 
+/// `body(comm)` on each of `ranks` ranks, each on its own thread: the results in rank order.
+fn on_ranks<T: Send>(ranks: usize, body: impl Fn(ThreadComm) -> T + Sync) -> Vec<T> {
+    let body = &body;
+    std::thread::scope(|s| {
+        let handles: Vec<_> = ThreadComm::group(ranks).into_iter().map(|comm| s.spawn(move || body(comm))).collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    })
+}
+
 /// The world of `scene` stepped `steps` times in one process, and on each of `ranks` ranks
 /// (threads), gathered on rank 0: the same fluid, bit for bit, in the same order. Returns
 /// the ranks' exchange statistics.
@@ -45,23 +54,14 @@ fn same_as_one_process<V: Vector>(scene: &Scene<V>, steps: usize, ranks: usize) 
     for _ in 0..steps {
         alone.step().unwrap();
     }
-    let comms = ThreadComm::group(ranks);
-    let results: Vec<_> = std::thread::scope(|s| {
-        let handles: Vec<_> = comms
-            .into_iter()
-            .map(|comm| {
-                s.spawn(move || {
-                    let mut run = Distributed::new(scene.build().unwrap(), comm).unwrap();
-                    let mut last = None;
-                    for _ in 0..steps {
-                        last = Some(run.step().unwrap());
-                    }
-                    let gathered = run.gather(0).unwrap();
-                    (gathered, run.stats(), last.unwrap(), run.world.time)
-                })
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    let results = on_ranks(ranks, |comm| {
+        let mut run = Distributed::new(scene.build().unwrap(), comm).unwrap();
+        let mut last = None;
+        for _ in 0..steps {
+            last = Some(run.step().unwrap());
+        }
+        let gathered = run.gather(0).unwrap();
+        (gathered, run.stats(), last.unwrap(), run.world.time)
     });
     let (gathered, _, report, time) = &results[0];
     let fluid = gathered.as_ref().expect("rank 0 gathers");
@@ -116,33 +116,6 @@ fn the_split_follows_the_fluid_as_it_moves() {
     let counts: Vec<usize> = stats.iter().map(|s| s.owned).collect();
     let mean = counts.iter().sum::<usize>() as f64 / 4.0;
     assert!(counts.iter().all(|&c| (c as f64) < mean * 1.5), "balanced after the moves: {counts:?}");
-}
-
-/// One DFSPH run in one process and on `ranks` ranks (threads) for `steps` steps: each step's
-/// reports from both, and rank 0's gathered fluid beside the single process's.
-fn dfsph_side_by_side<V: Vector>(
-    scene: &Scene<V>,
-    steps: usize,
-    ranks: usize,
-) -> (Vec<StepReport>, Vec<StepReport>, Fluid<V>, Fluid<V>) {
-    let mut alone = scene.build().unwrap();
-    let reports: Vec<StepReport> = (0..steps).map(|_| alone.step().unwrap()).collect();
-    let comms = ThreadComm::group(ranks);
-    let mut results: Vec<_> = std::thread::scope(|s| {
-        let handles: Vec<_> = comms
-            .into_iter()
-            .map(|comm| {
-                s.spawn(move || {
-                    let mut run = Distributed::new(scene.build().unwrap(), comm).unwrap();
-                    let reports: Vec<StepReport> = (0..steps).map(|_| run.step().unwrap()).collect();
-                    (reports, run.gather(0).unwrap())
-                })
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
-    });
-    let (split, gathered) = results.swap_remove(0);
-    (reports, split, alone.fluid, gathered.unwrap())
 }
 
 /// The surge front along x of `fluid` (the liquid's largest x, as [`crate::measure::surge_front`]
@@ -215,28 +188,19 @@ fn dfsph_agrees<V: Vector>(make: &Make<'_, V>, steps: usize, early: usize, ranks
     let (alone, alone_reports, alone_early) = one_process(make, steps, early, false);
     let (_, _, nudged_early) = one_process(make, early, early, true);
     let rounding = largest_distance(&alone_early, &nudged_early);
-    let comms = ThreadComm::group(ranks);
-    let mut results: Vec<_> = std::thread::scope(|s| {
-        let handles: Vec<_> = comms
-            .into_iter()
-            .map(|comm| {
-                s.spawn(move || {
-                    let mut run = Distributed::new(make(), comm).unwrap();
-                    let mut reports = Vec::new();
-                    let mut at_early = None;
-                    for n in 0..steps {
-                        reports.push(run.step().unwrap());
-                        if n + 1 == early {
-                            at_early = run.gather(0).unwrap();
-                        }
-                    }
-                    (reports, at_early, run.gather(0).unwrap())
-                })
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
-    });
-    let (reports, at_early, last) = results.swap_remove(0);
+    let (reports, at_early, last) = on_ranks(ranks, |comm| {
+        let mut run = Distributed::new(make(), comm).unwrap();
+        let mut reports = Vec::new();
+        let mut at_early = None;
+        for n in 0..steps {
+            reports.push(run.step().unwrap());
+            if n + 1 == early {
+                at_early = run.gather(0).unwrap();
+            }
+        }
+        (reports, at_early, run.gather(0).unwrap())
+    })
+    .swap_remove(0);
     let solver = |r: &StepReport| r.pressure_solver.unwrap();
     for (a, b) in alone_reports.iter().zip(&reports) {
         assert!(solver(a).converged && solver(b).converged, "{ranks} ranks: step {} converges", b.step);
@@ -265,18 +229,18 @@ fn dfsph_on_one_rank_is_bit_identical() {
     // bit.
     let mut scene = Scene::<Vec2>::dam_break(2000);
     scene.solver = crate::Solver::Dfsph(Default::default());
-    let (_, _, alone, split) = dfsph_side_by_side(&scene, 150, 1);
+    let mut one = scene.build().unwrap();
+    while one.step < 150 {
+        one.step().unwrap();
+    }
+    let (state, split) = split_run(&|| scene.build().unwrap(), 1, 150);
+    let alone = &one.fluid;
     let bits = |v: &[Vec2]| v.iter().flat_map(|x| [x.x.to_bits(), x.y.to_bits()]).collect::<Vec<_>>();
     let scalars = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert!(bits(&alone.position) == bits(&split.position), "positions differ");
     assert!(bits(&alone.velocity) == bits(&split.velocity), "velocities differ");
     assert!(scalars(&alone.pressure) == scalars(&split.pressure), "pressures differ");
     // The checkpoint state, the solver's warm starts included, is the single process's.
-    let mut one = scene.build().unwrap();
-    while one.step < 150 {
-        one.step().unwrap();
-    }
-    let (state, _) = split_run(&|| scene.build().unwrap(), 1, 150);
     assert!(scalars(&state.solver_state) == scalars(&one.state().solver_state), "solver states differ");
 }
 
@@ -316,19 +280,9 @@ fn dfsph_2d_dam_break_agrees_with_one_process_on_two_and_three_ranks() {
 
 #[test]
 fn ranks_with_different_scenes_are_told_so() {
-    let comms = ThreadComm::group(2);
-    let errors: Vec<String> = std::thread::scope(|s| {
-        let handles: Vec<_> = comms
-            .into_iter()
-            .enumerate()
-            .map(|(r, comm)| {
-                s.spawn(move || {
-                    let scene = Scene::<Vec2>::dam_break(200 + 100 * r);
-                    Distributed::new(scene.build().unwrap(), comm).unwrap_err().to_string()
-                })
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    let errors = on_ranks(2, |comm| {
+        let scene = Scene::<Vec2>::dam_break(200 + 100 * comm.rank());
+        Distributed::new(scene.build().unwrap(), comm).unwrap_err().to_string()
     });
     for e in &errors {
         assert!(e.contains("different scene") && e.contains("same file"), "{e}");
@@ -337,28 +291,15 @@ fn ranks_with_different_scenes_are_told_so() {
 
 /// Steps `run` until `steps`, every rank on its own thread; `make` gives each rank its world.
 /// Returns rank 0's gathered state and fluid.
-fn split_run<V: Vector>(
-    make: &(dyn Fn() -> World<V> + Sync),
-    ranks: usize,
-    steps: u64,
-) -> (crate::WorldState<V>, Fluid<V>) {
-    let comms = ThreadComm::group(ranks);
-    let mut results: Vec<_> = std::thread::scope(|s| {
-        let handles: Vec<_> = comms
-            .into_iter()
-            .map(|comm| {
-                s.spawn(move || {
-                    let mut run = Distributed::new(make(), comm).unwrap();
-                    while run.world.step < steps {
-                        run.step().unwrap();
-                    }
-                    (run.state(0).unwrap(), run.gather(0).unwrap())
-                })
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
-    });
-    let (state, fluid) = results.swap_remove(0);
+fn split_run<V: Vector>(make: &Make<'_, V>, ranks: usize, steps: u64) -> (crate::WorldState<V>, Fluid<V>) {
+    let (state, fluid) = on_ranks(ranks, |comm| {
+        let mut run = Distributed::new(make(), comm).unwrap();
+        while run.world.step < steps {
+            run.step().unwrap();
+        }
+        (run.state(0).unwrap(), run.gather(0).unwrap())
+    })
+    .swap_remove(0);
     (state.unwrap(), fluid.unwrap())
 }
 

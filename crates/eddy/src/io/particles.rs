@@ -27,15 +27,7 @@ pub struct ParticleFrame {
 impl ParticleFrame {
     /// The fluid's state, reordered by particle id.
     pub fn from_fluid<V: Vector>(fluid: &Fluid<V>, time: f64) -> Self {
-        let n = fluid.len();
-        let mut frame = Self {
-            dimension: V::DIM,
-            time,
-            position: vec![[0.0; 3]; n],
-            velocity: vec![[0.0; 3]; n],
-            density: vec![0.0; n],
-            pressure: vec![0.0; n],
-        };
+        let mut frame = Self::zeroed(V::DIM, time, fluid.len());
         for (k, &id) in fluid.id.iter().enumerate() {
             let i = id as usize;
             frame.position[i] = fluid.position[k].to_xyz();
@@ -44,6 +36,18 @@ impl ParticleFrame {
             frame.pressure[i] = fluid.pressure[k];
         }
         frame
+    }
+
+    /// `n` particles at rest at the origin, to be filled by id.
+    fn zeroed(dimension: usize, time: f64, n: usize) -> Self {
+        Self {
+            dimension,
+            time,
+            position: vec![[0.0; 3]; n],
+            velocity: vec![[0.0; 3]; n],
+            density: vec![0.0; n],
+            pressure: vec![0.0; n],
+        }
     }
 
     /// Number of particles.
@@ -77,14 +81,7 @@ impl ParticleFrame {
     pub fn assemble(pieces: &[(ParticleFrame, Vec<u32>)]) -> Result<Self, String> {
         let n: usize = pieces.iter().map(|p| p.1.len()).sum();
         let first = pieces.first().ok_or("no pieces")?;
-        let mut out = Self {
-            dimension: first.0.dimension,
-            time: first.0.time,
-            position: vec![[0.0; 3]; n],
-            velocity: vec![[0.0; 3]; n],
-            density: vec![0.0; n],
-            pressure: vec![0.0; n],
-        };
+        let mut out = Self::zeroed(first.0.dimension, first.0.time, n);
         let mut seen = vec![false; n];
         for (piece, ids) in pieces {
             if ids.len() != piece.len() {

@@ -507,11 +507,7 @@ impl<V: Vector> Dfsph<V> {
             // (the change 2 Σ_i a_i·Σ_j g_ij is zero on a lattice): the solvable part of the
             // error is the deviation from the mean, which differs from ρ0 by the kernel sum's
             // bias on a disordered set (with ρ0 as the target the error stalls).
-            let sum = if peers.ghost.is_empty() {
-                self.source.iter().map(|&s| s as f64).sum::<f64>()
-            } else {
-                self.source.iter().enumerate().filter(|&(k, _)| !peers.is_ghost(k)).map(|(_, &s)| s as f64).sum()
-            };
+            let sum = self.source.iter().enumerate().filter(|&(k, _)| !peers.is_ghost(k)).map(|(_, &s)| s as f64).sum();
             let local = Totals { sum, peak: 0.0, count: peers.owned(n) };
             let all = peers.halo.totals(local)?;
             let mean = all.sum / all.count.max(1) as f64;
