@@ -251,6 +251,8 @@ pub struct RankShare {
     pub particles: usize,
     /// Ghosts it holds at the end.
     pub ghosts: usize,
+    /// Boundary particles it holds at the end (those near its cells).
+    pub boundary: usize,
     /// Bytes it sent per timed step (the ghosts' exchanges, migration, the reductions' words).
     pub bytes_per_step: f64,
     /// Seconds of the timed steps it spent in the exchanges (waiting for the others included).
@@ -274,12 +276,13 @@ impl RankShare {
     /// The `RANK …` line that follows a split case's `RESULT` line.
     pub fn line(&self) -> String {
         format!(
-            "RANK rank={} particles={} ghosts={} ghost_fraction={:.4} bytes_per_step={:.0} comm_s={:.6} \
-             comm_fraction={:.4} migrated={} rebalances={} rss_mb={:.1}",
+            "RANK rank={} particles={} ghosts={} ghost_fraction={:.4} boundary={} bytes_per_step={:.0} \
+             comm_s={:.6} comm_fraction={:.4} migrated={} rebalances={} rss_mb={:.1}",
             self.rank,
             self.particles,
             self.ghosts,
             self.ghost_fraction(),
+            self.boundary,
             self.bytes_per_step,
             self.communication,
             self.communication / self.seconds.max(f64::MIN_POSITIVE),
@@ -306,7 +309,10 @@ pub fn measure_split<C: Communicator>(case: &Case, comm: C) -> Result<(Option<Sp
 }
 
 fn time_split<V: Vector, C: Communicator>(case: &Case, comm: C) -> Result<(Option<SplitMeasured>, C), BenchError> {
-    let mut run = Distributed::new(world_of::<V>(case)?, comm)?;
+    let world = world_of::<V>(case)?;
+    // The whole boundary: a rank keeps the part near its cells.
+    let boundary = world.boundary.len();
+    let mut run = Distributed::new(world, comm)?;
     to_start(case, &mut run)?;
     // The exchanges of the timed steps only.
     let before = run.stats();
@@ -322,6 +328,7 @@ fn time_split<V: Vector, C: Communicator>(case: &Case, comm: C) -> Result<(Optio
     mine.extend(words(after.migrated - before.migrated));
     mine.extend(words(after.rebalances - before.rebalances));
     mine.extend(words(measured.peak_mb.to_bits()));
+    mine.extend(words(after.boundary as u64));
     let rank = run.rank();
     let all = run.comm().all_gather(&mine).map_err(|e| BenchError::Invalid(e.to_string()))?;
     let comm = run.into_comm();
@@ -344,10 +351,12 @@ fn time_split<V: Vector, C: Communicator>(case: &Case, comm: C) -> Result<(Optio
                 migrated: at(5),
                 rebalances: at(6),
                 peak_mb: f64::from_bits(at(7)),
+                boundary: at(8) as usize,
             }
         })
         .collect();
     measured.particles = shares.iter().map(|s| s.particles).sum();
+    measured.boundary = boundary;
     measured.peak_mb = shares.iter().map(|s| s.peak_mb).fold(0.0, f64::max);
     Ok((Some((measured, shares)), comm))
 }

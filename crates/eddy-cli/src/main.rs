@@ -409,10 +409,27 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
+/// Under a launcher of several MPI processes (Open MPI's and PMI's variables), a binary built
+/// without the `mpi` feature runs the whole scene in each of them: says so, once.
+#[cfg(not(feature = "mpi"))]
+fn warn_if_launched_as_ranks() {
+    let var = |names: [&str; 2]| names.iter().find_map(|n| std::env::var(n).ok()?.trim().parse::<usize>().ok());
+    let size = var(["OMPI_COMM_WORLD_SIZE", "PMI_SIZE"]).unwrap_or(1);
+    if size > 1 && var(["OMPI_COMM_WORLD_RANK", "PMI_RANK"]).unwrap_or(0) == 0 {
+        eprintln!(
+            "eddy: warning: started as one of {size} MPI processes, but this eddy was built without the `mpi` \
+             feature, so each process runs the whole scene on its own (into the same output folder); build \
+             it with `cargo build --release --features mpi` to split the run between them"
+        );
+    }
+}
+
 fn main() -> ExitCode {
     // Under `mpirun` the ranks talk from their pools' threads, one at a time.
     #[cfg(feature = "mpi")]
     let _universe = ::mpi::initialize_with_threading(::mpi::Threading::Serialized);
+    #[cfg(not(feature = "mpi"))]
+    warn_if_launched_as_ranks();
     let cli = Cli::parse();
     match dispatch(cli) {
         Ok(()) => ExitCode::SUCCESS,

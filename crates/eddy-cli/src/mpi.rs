@@ -4,6 +4,7 @@
 use eddy::distributed::{CommError, Communicator};
 use mpi::collective::CommunicatorCollectives;
 use mpi::datatype::{Partition, PartitionMut};
+use mpi::point_to_point::{Destination, Source};
 use mpi::topology::{Communicator as _, SimpleCommunicator};
 
 /// MPI's world communicator.
@@ -68,6 +69,30 @@ impl Communicator for Mpi {
             self.world.all_to_all_varcount_into(&send_part, &mut recv_part);
         }
         Ok(split(recv, &recv_counts))
+    }
+
+    /// Non-blocking sends to the neighbours, then a receive from each source in turn (each
+    /// probed for its length), then the sends completed. Between two ranks the messages keep
+    /// their order (MPI's non-overtaking rule), so successive exchanges cannot mix.
+    fn exchange(&mut self, send: Vec<(usize, Vec<u32>)>, from: &[usize]) -> Result<Vec<Vec<u32>>, CommError> {
+        let size = self.size();
+        if let Some(r) = send.iter().map(|(r, _)| *r).chain(from.iter().copied()).find(|&r| r >= size) {
+            return Err(self.error(format!("a message to or from rank {r} of {size}")));
+        }
+        let world = &self.world;
+        let received = mpi::request::scope(|scope| {
+            let requests: Vec<_> = send
+                .iter()
+                .map(|(r, words)| world.process_at_rank(*r as i32).immediate_send(scope, &words[..]))
+                .collect();
+            let received: Vec<Vec<u32>> =
+                from.iter().map(|&r| world.process_at_rank(r as i32).receive_vec::<u32>().0).collect();
+            for request in requests {
+                request.wait();
+            }
+            received
+        });
+        Ok(received)
     }
 
     fn all_gather(&mut self, mine: &[u32]) -> Result<Vec<Vec<u32>>, CommError> {

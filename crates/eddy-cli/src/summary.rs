@@ -150,6 +150,9 @@ pub struct RankSummary {
     pub migrated: u64,
     /// Times the cells were split anew.
     pub rebalances: u64,
+    /// Boundary particles it holds (those near its cells).
+    #[serde(default)]
+    pub boundary: usize,
 }
 
 impl Summary {

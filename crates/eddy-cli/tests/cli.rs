@@ -792,3 +792,23 @@ fn a_run_checkpointed_on_two_ranks_resumes_on_three_as_if_never_stopped() {
     assert_eq!(s["steps"], summary(&tmp.path().join("whole"))["steps"]);
     assert_eq!(s["ranks"].as_array().map(Vec::len), Some(3));
 }
+
+/// Under mpirun, a binary without the `mpi` feature says that each process runs the whole scene
+/// (rank 0 says it; the others, and a world of one, say nothing).
+#[cfg(not(feature = "mpi"))]
+#[test]
+fn mpirun_without_the_mpi_feature_is_told_so() {
+    let with = |vars: &[(&str, &str)]| {
+        let mut eddy = eddy();
+        for name in ["OMPI_COMM_WORLD_SIZE", "OMPI_COMM_WORLD_RANK", "PMI_SIZE", "PMI_RANK"] {
+            eddy.env_remove(name);
+        }
+        let out = eddy.arg("presets").envs(vars.iter().copied()).output().expect("eddy runs");
+        assert!(out.status.success());
+        text(&out.stderr)
+    };
+    let warned = with(&[("OMPI_COMM_WORLD_SIZE", "3"), ("OMPI_COMM_WORLD_RANK", "0")]);
+    assert!(warned.contains("built without the `mpi` feature") && warned.contains("--features mpi"), "{warned}");
+    assert_eq!(with(&[("OMPI_COMM_WORLD_SIZE", "3"), ("OMPI_COMM_WORLD_RANK", "2")]), "");
+    assert_eq!(with(&[("PMI_SIZE", "1")]), "");
+}

@@ -163,6 +163,17 @@ impl<V: Vector> BoundaryParticles<V> {
         self.position.is_empty()
     }
 
+    /// The particles `keep` (indices, in the order given).
+    pub fn select(&self, keep: &[usize]) -> Self {
+        Self {
+            position: keep.iter().map(|&b| self.position[b]).collect(),
+            psi: keep.iter().map(|&b| self.psi[b]).collect(),
+            normal: keep.iter().map(|&b| self.normal[b]).collect(),
+            depth: keep.iter().map(|&b| self.depth[b]).collect(),
+            velocity: keep.iter().map(|&b| self.velocity[b]).collect(),
+        }
+    }
+
     /// Adds samples with ψ = `psi` each, behind the surface of the solid whose signed distance
     /// (negative inside the solid) is `solid`: their normals are ∇`solid` (by central
     /// differences) and their depths −`solid`.

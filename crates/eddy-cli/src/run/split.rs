@@ -123,11 +123,13 @@ fn rank_loop<V: Vector, C: Communicator>(
     comm: C,
 ) -> anyhow::Result<()> {
     let session = Instant::now();
+    // Drawn from the whole world: a rank keeps only the boundary near its cells.
+    let geometry = geometry_of(&world, file);
+    let style = style_of(&world, file);
+    let boundary_particles = world.boundary.len();
     let mut run = Distributed::new(world, comm).map_err(anyhow::Error::new)?;
     let root = run.rank() == 0;
     let (ranks, duration, every) = (run.size(), file.duration, file.frame_interval());
-    let geometry = geometry_of(&run.world, file);
-    let style = style_of(&run.world, file);
     let mut output_time = Duration::ZERO;
     let mut step_time = Duration::ZERO;
     let particles = total_particles(&mut run)?;
@@ -298,6 +300,7 @@ fn rank_loop<V: Vector, C: Communicator>(
         (stats.time.as_secs_f64().to_bits() >> 32) as u32,
         stats.migrated as u32,
         stats.rebalances as u32,
+        stats.boundary as u32,
     ];
     let all = run.comm().all_gather(&mine)?;
     if root {
@@ -306,6 +309,7 @@ fn rank_loop<V: Vector, C: Communicator>(
         let stepping = book.step_time + step_time.as_secs_f64();
         let mut summary = summary_of(&run.world, &book, out, threads, (wall, stepping, phases), &status);
         summary.particles = particles;
+        summary.boundary_particles = boundary_particles;
         summary.particle_steps_per_second = particles as f64 * run.world.step as f64 / wall.max(1e-9);
         summary.ranks = Some(
             all.iter()
@@ -317,6 +321,7 @@ fn rank_loop<V: Vector, C: Communicator>(
                     bytes_sent_per_step: w[2] as u64,
                     communication_time: f64::from_bits(w[3] as u64 | (w[4] as u64) << 32),
                     migrated: w[5] as u64,
+                    boundary: w[7] as usize,
                     rebalances: w[6] as u64,
                 })
                 .collect(),

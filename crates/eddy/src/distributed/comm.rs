@@ -29,6 +29,22 @@ pub trait Communicator {
     /// Sends `send[d]` to rank d (one buffer per rank, this rank's own included) and returns
     /// what each rank sent to this one, indexed by sender.
     fn all_to_all(&mut self, send: Vec<Vec<u32>>) -> Result<Vec<Vec<u32>>, CommError>;
+    /// Sends each `(rank, words)` of `send` to its rank and returns what each rank of `from`
+    /// sent this one, in `from`'s order: an exchange between neighbours only, with no message
+    /// to or from the other ranks (MPI: non-blocking sends, then the receives). Every rank calls
+    /// it together; a rank in one's `send` has that one in its `from`. By default, an
+    /// [`Communicator::all_to_all`] with empty buffers for the others.
+    fn exchange(&mut self, send: Vec<(usize, Vec<u32>)>, from: &[usize]) -> Result<Vec<Vec<u32>>, CommError> {
+        let mut buffers = vec![Vec::new(); self.size()];
+        for (r, words) in send {
+            if r >= buffers.len() {
+                return Err(self.error(format!("a message to rank {r} of {}", buffers.len())));
+            }
+            buffers[r] = words;
+        }
+        let mut received = self.all_to_all(buffers)?;
+        Ok(from.iter().map(|&r| std::mem::take(&mut received[r])).collect())
+    }
     /// Every rank's `mine`, indexed by rank.
     fn all_gather(&mut self, mine: &[u32]) -> Result<Vec<Vec<u32>>, CommError>;
     /// Element-wise sums over the ranks of `values` (the same length on every rank), in place.

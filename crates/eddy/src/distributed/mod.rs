@@ -1,21 +1,25 @@
 //! Domain decomposition: one run split between ranks (MPI processes, or threads standing for
-//! them), each owning the fluid in a contiguous range of the neighbour grid's cells and holding
-//! copies — ghosts — of the other ranks' particles near its range.
+//! them), each owning the fluid in a range of an order of the neighbour grid's cells
+//! ([`Partition`]: a Hilbert curve, whose ranges are compact regions, or the linear order's
+//! slabs, whichever leaves the busiest rank less to hold) and holding copies — ghosts — of the
+//! other ranks' particles near its region, and the boundary particles near it.
 //!
 //! **The same result as one process, bit for bit.** A particle's sums run over its neighbour
 //! list in the list's order, which is the order of the grid's sorted slots: cells in linear
 //! order, and within a cell the order the particles had before the sort (a stable counting
 //! sort). Each rank keeps its particles — owned and ghosts — in that global order: every particle
-//! carries its key, its index in the whole run's sorted arrays at the last rebuild. At a rebuild
-//! the owned particles are sorted by (cell, key), which is the single-process sort restricted to
-//! them, and numbered anew from the offset of the rank's range (the particles of the lower
-//! ranks' ranges come first); ghosts arrive with their new keys and are merged by key. The
-//! local grid has the run's geometry, so a particle's list holds the same neighbours in the same
-//! order as in one process, and every per-particle sum rounds the same. Reductions over the
-//! ranks are maxima and minima (exact in any order) and counts; the mean density error's sum
-//! is grouped by rank, so the report's mean may differ in its last bits. This holds for the
-//! weakly compressible solver, with every force, obstacle and moving wall (the boundary is the
-//! same on every rank).
+//! carries its key, which compares as its index in the whole run's sorted arrays at the last
+//! rebuild. At a rebuild the owned particles are sorted by (cell, key), which is the
+//! single-process sort restricted to them, and keyed anew by (cell, place within the cell) — a
+//! cell has one owner, so no rank needs another's counts; ghosts arrive with their new keys and
+//! are merged by key. The local grid has the run's geometry, so a particle's list holds the same
+//! neighbours in the same order as in one process, and every per-particle sum rounds the same.
+//! Reductions over the ranks are maxima and minima (exact in any order) and counts; the mean
+//! density error's sum is grouped by rank, so the report's mean may differ in its last bits.
+//! This holds for the weakly compressible solver, with every force, obstacle and moving wall.
+//! A rank holds the boundary particles of its cells and of the cells whose fluid it holds as
+//! ghosts, in the whole boundary's order, so each fluid particle meets its boundary neighbours
+//! in the same order too; a new split sends them to their new holders.
 //!
 //! **Ghosts, two layers deep.** The lists are built at a rebuild and kept until some particle
 //! has moved half the skin (the Verlet scheme of [`crate::World`]). A rank's owned particles
@@ -23,12 +27,16 @@
 //! a rank holds every particle whose cell lies within two stencils of one of its cells (x ±
 //! 2·[`crate::neighbors::X_SPLIT`] cells, y and z ± 2), computes densities for all of them (the
 //! outer layer's are incomplete and never read by an owned particle), and after each step only
-//! the positions and velocities of the ghosts are exchanged; surface tension reads its
-//! neighbours' normals and takes a third layer.
+//! the positions and velocities of the ghosts are exchanged, each rank with its neighbours only
+//! (the ranks it sends ghosts to and those it holds ghosts of: [`Communicator::exchange`],
+//! non-blocking sends under MPI); surface tension reads its neighbours' normals and takes a
+//! third layer. A rebuild's migration and new ghost layers go through an all-to-all, since
+//! the new neighbours are not known before it.
 //!
 //! **Balance.** At each rebuild the ranks compare their particle counts; when the largest
 //! exceeds the mean by more than [`REBALANCE`], the cells are split anew by the particles in
-//! each ([`Partition::balanced`]), and particles migrate to their new owners.
+//! each ([`Partition::balanced`]), and particles migrate to their new owners, the boundary
+//! to its new holders.
 //!
 //! **Checkpoints**: [`Distributed::state`] gathers the single-process [`WorldState`]; a world
 //! restored from one (on any number of ranks) is split by the cells of its last list build,
@@ -40,9 +48,9 @@
 //! **DFSPH.** Both solvers' iterations read π and the pressure accelerations a(π) of each
 //! particle's neighbours, and a neighbour's a(π) reads π of its own neighbours: two layers,
 //! as above. So the ghosts' π comes from their owners before a solve and after each Jacobi
-//! update, in the one message per rank that also carries the rank's error sum, peak and
-//! count ([`Halo::iteration`]); every rank stops at the same iteration, on the errors of all
-//! the run's particles. The predicted velocities v* (whose viscous terms a ghost cannot
+//! update, from the neighbours only, and the ranks' error sums, peaks and counts are gathered
+//! ([`Halo::iteration`]); every rank stops at the same iteration, on the errors of all the
+//! run's particles. The predicted velocities v* (whose viscous terms a ghost cannot
 //! complete) come from the owners before the density solve, the carried densities when
 //! `continuity_density` is on, and the warm starts travel with a particle when it migrates.
 //! The pair passes group their sums in chunks of the rank's particles, which are a part of the
@@ -54,9 +62,11 @@ pub mod comm;
 mod partition;
 
 pub use comm::{CommError, Communicator, ThreadComm};
-pub use partition::Partition;
+pub use partition::{Curve, Partition};
 
 use std::time::{Duration, Instant};
+
+use rayon::prelude::*;
 
 use crate::error::{SetupError, SimError};
 use crate::fluid::Fluid;
@@ -77,6 +87,8 @@ pub struct ExchangeStats {
     pub owned: usize,
     /// Ghosts this rank holds now.
     pub ghosts: usize,
+    /// Boundary particles this rank holds now (those near its cells).
+    pub boundary: usize,
     /// 32-bit words this rank sent to the others, summed over the steps.
     pub words_sent: u64,
     /// Wall time in the collectives (waiting for the other ranks included).
@@ -101,9 +113,13 @@ struct Exchange<C: Communicator> {
     comm: C,
     /// Ghost layers: stencils around an owned cell.
     layers: usize,
+    /// The order the cells are cut along, if one is imposed.
+    curve: Option<Curve>,
     partition: Option<Partition>,
     /// Per local slot, the particle's index in the run's order at the last rebuild.
     keys: Vec<u64>,
+    /// Per boundary particle held, its index in the whole boundary.
+    boundary_key: Vec<u32>,
     /// Per rank, the local slots of the owned particles it holds as ghosts, in its order.
     send: Vec<Vec<u32>>,
     /// Per rank, the local slots of the ghosts it owns, in the order it sends them.
@@ -125,7 +141,17 @@ fn record_words<V: Vector>(carried: usize) -> usize {
 impl<V: Vector, C: Communicator> Distributed<V, C> {
     /// This rank's part of the run of `world`: every rank passes the same world, as built from
     /// the same scene (checked), and keeps the particles of its cells.
-    pub fn new(mut world: World<V>, mut comm: C) -> Result<Self, SetupError> {
+    pub fn new(world: World<V>, comm: C) -> Result<Self, SetupError> {
+        Self::split(world, comm, None)
+    }
+
+    /// [`Distributed::new`] with the cells always cut along `curve` instead of along whichever
+    /// order leaves the busiest rank less to hold: for comparing the two.
+    pub fn with_curve(world: World<V>, comm: C, curve: Curve) -> Result<Self, SetupError> {
+        Self::split(world, comm, Some(curve))
+    }
+
+    fn split(mut world: World<V>, mut comm: C, curve: Option<Curve>) -> Result<Self, SetupError> {
         let restored = world.step > 0;
         if restored && world.reference().is_none() {
             return Err(SetupError::Distribution {
@@ -166,25 +192,25 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
             counts[c] += 1;
         }
         let (me, size) = (comm.rank(), comm.size());
-        let partition = Partition::balanced(&counts, size);
+        let partition = split_cells(&world, &counts, layers, size, curve);
         let owner: Vec<usize> = cells.iter().map(|&c| partition.owner(c)).collect();
         let (mut local, mut ghost) = (Vec::new(), Vec::new());
         let (mut send, mut recv) = (vec![Vec::new(); size], vec![Vec::new(); size]);
         let mut targets = vec![false; size];
-        let (dims, periodic) = (world.grid().dims(), periodic_axes(&world));
+        let periodic = periodic_axes(&world);
         for (k, &cell) in cells.iter().enumerate() {
             let slot = local.len() as u32;
             if owner[k] == me {
                 local.push(k);
                 ghost.push(false);
                 if restored {
-                    ghost_targets(&partition, dims, periodic, layers, cell, me, &mut targets);
+                    ghost_targets(&partition, periodic, layers, cell, me, &mut targets);
                     for (r, _) in targets.iter().enumerate().filter(|&(_, &t)| t) {
                         send[r].push(slot);
                     }
                 }
             } else if restored {
-                ghost_targets(&partition, dims, periodic, layers, cell, owner[k], &mut targets);
+                ghost_targets(&partition, periodic, layers, cell, owner[k], &mut targets);
                 if targets[me] {
                     local.push(k);
                     ghost.push(true);
@@ -207,6 +233,24 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
         let owned = ghost.iter().filter(|&&g| !g).count();
         let ghosts = ghost.len() - owned;
         world.ghost = ghost;
+        // The boundary particles near this rank's cells.
+        let boundary_cells = cells_of(&world, &world.boundary.position);
+        let mut boundary_key = Vec::new();
+        let mut holders_of = usize::MAX;
+        for (b, &(cell, _)) in boundary_cells.iter().enumerate() {
+            if cell != holders_of {
+                boundary_holders(&partition, periodic, layers, cell, &mut targets);
+                holders_of = cell;
+            }
+            if targets[me] {
+                boundary_key.push(b as u32);
+            }
+        }
+        let keep: Vec<usize> = boundary_key.iter().map(|&b| b as usize).collect();
+        let part = world.boundary.select(&keep);
+        if !world.set_boundary(part) {
+            return Err(SetupError::Distribution { message: "the boundary was not in its grid's order".into() });
+        }
         if restored && !world.rebuild_lists_at(local.iter().map(|&k| basis[k]).collect()) {
             return Err(SetupError::Distribution {
                 message: "the checkpoint's particles are not in the order of its last list build".into(),
@@ -217,14 +261,16 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
             halo: Exchange {
                 comm,
                 layers,
+                curve,
                 partition: Some(partition),
                 keys,
+                boundary_key,
                 send,
                 recv,
                 step: 0,
                 time: 0.0,
                 outside: 0,
-                stats: ExchangeStats { owned, ghosts, ..Default::default() },
+                stats: ExchangeStats { owned, ghosts, boundary: keep.len(), ..Default::default() },
             },
         })
     }
@@ -434,37 +480,96 @@ fn axis_ranges(c: usize, r: usize, n: usize, periodic: bool) -> [Option<(usize, 
     }
 }
 
+/// The split of `world`'s grid cells, with `counts` particles each, between `ranks` ranks: the
+/// ranges of the Hilbert curve or of the linear order, whichever leaves the busiest rank the
+/// fewer particles to hold, owned and ghosts (the Hilbert curve on a tie). The slabs of the
+/// linear order win for a few ranks across a flat domain; the curve's compact regions as the
+/// ranks grow. `curve`, if given, is taken instead.
+fn split_cells<V: Vector>(
+    world: &World<V>,
+    counts: &[u32],
+    layers: usize,
+    ranks: usize,
+    curve: Option<Curve>,
+) -> Partition {
+    let (dims, periodic) = (world.grid().dims(), periodic_axes(world));
+    if let Some(curve) = curve {
+        return Partition::balanced(counts, dims, ranks, curve);
+    }
+    let hilbert = Partition::balanced(counts, dims, ranks, Curve::Hilbert);
+    if ranks == 1 {
+        return hilbert;
+    }
+    let linear = Partition::balanced(counts, dims, ranks, Curve::Linear);
+    let busiest = |p: &Partition| -> u64 {
+        let cells: Vec<usize> = (0..counts.len()).filter(|&c| counts[c] > 0).collect();
+        let held = cells
+            .par_chunks(4096)
+            .map(|chunk| {
+                let (mut held, mut targets) = (vec![0u64; ranks], vec![false; ranks]);
+                for &cell in chunk {
+                    let owner = p.owner(cell);
+                    ghost_targets(p, periodic, layers, cell, owner, &mut targets);
+                    held[owner] += counts[cell] as u64;
+                    for (r, _) in targets.iter().enumerate().filter(|&(_, &t)| t) {
+                        held[r] += counts[cell] as u64;
+                    }
+                }
+                held
+            })
+            .reduce(|| vec![0u64; ranks], |a, b| a.iter().zip(&b).map(|(x, y)| x + y).collect());
+        held.into_iter().max().unwrap_or(0)
+    };
+    if busiest(&linear) < busiest(&hilbert) {
+        linear
+    } else {
+        hilbert
+    }
+}
+
+/// A particle's key from its cell at a rebuild and its place among the cell's particles: keys
+/// compare as the particles' indices in the whole run's sorted arrays (cells in linear order,
+/// each in the order the sort keeps).
+fn cell_key(cell: usize, place: u64) -> u64 {
+    debug_assert!(place < 1 << 32 && (cell as u64) < 1 << 32);
+    ((cell as u64) << 32) | place
+}
+
 /// Marks in `targets` the ranks other than `owner` that own a cell within `layers` stencils of
 /// linear cell `cell` (x ± layers·X_SPLIT cells, y and z ± layers, around periodic axes): those
 /// that hold a particle in `cell` as a ghost.
 fn ghost_targets(
     partition: &Partition,
-    dims: [usize; 3],
     periodic: [bool; 3],
     layers: usize,
     cell: usize,
     owner: usize,
     targets: &mut [bool],
 ) {
+    let dims = partition.dims();
     let (cx, cy, cz) = (cell % dims[0], (cell / dims[0]) % dims[1], cell / (dims[0] * dims[1]));
     let xs = axis_ranges(cx, layers * X_SPLIT, dims[0], periodic[0]);
     let ys = axis_ranges(cy, layers, dims[1], periodic[1]);
     let zs = axis_ranges(cz, layers, dims[2], periodic[2]);
     targets.iter_mut().for_each(|t| *t = false);
     for (z0, z1) in zs.into_iter().flatten() {
-        for z in z0..=z1 {
-            for (y0, y1) in ys.into_iter().flatten() {
-                for y in y0..=y1 {
-                    let row = dims[0] * (y + dims[1] * z);
-                    for (x0, x1) in xs.into_iter().flatten() {
-                        for r in partition.owners(row + x0, row + x1) {
-                            targets[r] |= r != owner && !partition.cells(r).is_empty();
-                        }
-                    }
-                }
+        for (y0, y1) in ys.into_iter().flatten() {
+            for (x0, x1) in xs.into_iter().flatten() {
+                partition.mark_owners([x0, y0, z0], [x1, y1, z1], targets);
             }
         }
     }
+    targets[owner] = false;
+}
+
+/// Marks in `targets` the ranks that hold the boundary particles of linear cell `cell`: its
+/// owner, and the ranks that hold the cell's fluid as ghosts — every rank with an owned cell
+/// within `layers` stencils, so every fluid particle whose density a rank completes finds its
+/// boundary neighbours there.
+fn boundary_holders(partition: &Partition, periodic: [bool; 3], layers: usize, cell: usize, targets: &mut [bool]) {
+    let owner = partition.owner(cell);
+    ghost_targets(partition, periodic, layers, cell, owner, targets);
+    targets[owner] = true;
 }
 
 /// The grid's periodic axes.
@@ -504,30 +609,32 @@ impl<C: Communicator> Exchange<C> {
         out
     }
 
-    /// Sends every rank `header`, then the words `encode(slot, out)` appends for each of the
-    /// ghosts it holds of this rank's particles; returns what each rank sent this one, checked
-    /// to hold its header and `per` words per ghost.
-    fn send_to_ghosts(
-        &mut self,
-        header: &[u32],
-        per: usize,
-        encode: impl Fn(usize, &mut Vec<u32>),
-    ) -> Result<Vec<Vec<u32>>, SimError> {
-        let send = self
-            .send
-            .iter()
-            .map(|slots| {
-                let mut words = Vec::with_capacity(header.len() + slots.len() * per);
-                words.extend_from_slice(header);
+    /// Sends each rank that holds ghosts of this rank's particles the `per` words
+    /// `encode(slot, out)` appends for each of them, and receives the same from the owners of
+    /// this rank's ghosts: neighbours only ([`Communicator::exchange`]). Returns what each rank
+    /// sent this one (empty for the others), checked to hold `per` words per ghost.
+    fn send_to_ghosts(&mut self, per: usize, encode: impl Fn(usize, &mut Vec<u32>)) -> Result<Vec<Vec<u32>>, SimError> {
+        let send: Vec<(usize, Vec<u32>)> = (self.send.iter().enumerate())
+            .filter(|(_, slots)| !slots.is_empty())
+            .map(|(r, slots)| {
+                let mut words = Vec::with_capacity(slots.len() * per);
                 for &k in slots {
                     encode(k as usize, &mut words);
                 }
-                words
+                (r, words)
             })
             .collect();
-        let received = self.exchange(send)?;
+        let from: Vec<usize> = (0..self.recv.len()).filter(|&r| !self.recv[r].is_empty()).collect();
+        self.stats.words_sent += send.iter().map(|(_, w)| w.len() as u64).sum::<u64>();
+        let start = Instant::now();
+        let got = self.comm.exchange(send, &from).map_err(|e| self.fail(e));
+        self.stats.time += start.elapsed();
+        let mut received = vec![Vec::new(); self.recv.len()];
+        for (&r, words) in from.iter().zip(got?) {
+            received[r] = words;
+        }
         for (slots, words) in self.recv.iter().zip(&received) {
-            let expected = header.len() + slots.len() * per;
+            let expected = slots.len() * per;
             if words.len() != expected {
                 let message = format!("expected {expected} words of ghost values, got {}", words.len());
                 return Err(self.fail(self.comm.error(message)));
@@ -536,27 +643,84 @@ impl<C: Communicator> Exchange<C> {
         Ok(received)
     }
 
-    /// Writes what [`Exchange::send_to_ghosts`] received (less `header` words per rank) into the
-    /// ghosts, `per` words each, with `decode(slot, words)`.
-    fn write_ghosts(&self, received: &[Vec<u32>], header: usize, per: usize, mut decode: impl FnMut(usize, &[u32])) {
+    /// Writes what [`Exchange::send_to_ghosts`] received into the ghosts, `per` words each, with
+    /// `decode(slot, words)`.
+    fn write_ghosts(&self, received: &[Vec<u32>], per: usize, mut decode: impl FnMut(usize, &[u32])) {
         for (slots, words) in self.recv.iter().zip(received) {
-            for (&k, w) in slots.iter().zip(words[header..].chunks_exact(per)) {
+            for (&k, w) in slots.iter().zip(words.chunks_exact(per)) {
                 decode(k as usize, w);
             }
         }
+    }
+
+    /// The boundary after the cells were split anew: the owner of each boundary particle's
+    /// cell under the `old` split sends it to its holders under the `new` one, and each rank
+    /// keeps what arrives in the whole boundary's order. A boundary particle's cell is that of
+    /// its position, clamped into the grid: no farther from any cell inside than the particle.
+    fn move_boundary<V: Vector>(
+        &mut self,
+        world: &mut World<V>,
+        old: &Partition,
+        new: &Partition,
+    ) -> Result<(), SimError> {
+        let (me, size, d) = (self.comm.rank(), self.comm.size(), V::DIM);
+        let periodic = periodic_axes(world);
+        let boundary = &world.boundary;
+        let cells = cells_of(world, &boundary.position);
+        let mut outgoing = vec![Vec::new(); size];
+        let mut targets = vec![false; size];
+        let mut holders_of = usize::MAX;
+        for (b, &(cell, _)) in cells.iter().enumerate() {
+            if old.owner(cell) != me {
+                continue;
+            }
+            if cell != holders_of {
+                boundary_holders(new, periodic, self.layers, cell, &mut targets);
+                holders_of = cell;
+            }
+            for (r, _) in targets.iter().enumerate().filter(|&(_, &t)| t) {
+                let out = &mut outgoing[r];
+                out.push(self.boundary_key[b]);
+                for v in [boundary.position[b], boundary.normal[b], boundary.velocity[b]] {
+                    out.extend((0..d).map(|a| v.get(a).to_bits()));
+                }
+                out.push(boundary.psi[b].to_bits());
+                out.push(boundary.depth[b].to_bits());
+            }
+        }
+        let arrived = self.exchange(outgoing)?.concat();
+        let words = 3 + 3 * d;
+        let mut records: Vec<&[u32]> = arrived.chunks_exact(words).collect();
+        records.sort_unstable_by_key(|r| r[0]);
+        let vector = |r: &[u32], at: usize| V::from_fn(|a| f32::from_bits(r[at + a]));
+        let part = crate::boundary::BoundaryParticles {
+            position: records.iter().map(|r| vector(r, 1)).collect(),
+            normal: records.iter().map(|r| vector(r, 1 + d)).collect(),
+            velocity: records.iter().map(|r| vector(r, 1 + 2 * d)).collect(),
+            psi: records.iter().map(|r| f32::from_bits(r[1 + 3 * d])).collect(),
+            depth: records.iter().map(|r| f32::from_bits(r[2 + 3 * d])).collect(),
+        };
+        self.boundary_key = records.iter().map(|r| r[0]).collect();
+        self.stats.boundary = self.boundary_key.len();
+        if !world.set_boundary(part) {
+            return Err(
+                self.fail(self.comm.error("the boundary was not in its grid's order after the exchange".into()))
+            );
+        }
+        Ok(())
     }
 
     /// The ghosts' positions and velocities from their owners.
     fn refresh<V: Vector>(&mut self, world: &mut World<V>) -> Result<(), SimError> {
         let d = V::DIM;
         let fluid = &world.fluid;
-        let received = self.send_to_ghosts(&[], 2 * d, |k, words| {
+        let received = self.send_to_ghosts(2 * d, |k, words| {
             let (x, v) = (fluid.position[k], fluid.velocity[k]);
             words.extend((0..d).map(|a| x.get(a).to_bits()));
             words.extend((0..d).map(|a| v.get(a).to_bits()));
         })?;
         let fluid = &mut world.fluid;
-        self.write_ghosts(&received, 0, 2 * d, |k, w| {
+        self.write_ghosts(&received, 2 * d, |k, w| {
             fluid.position[k] = V::from_fn(|a| f32::from_bits(w[a]));
             fluid.velocity[k] = V::from_fn(|a| f32::from_bits(w[d + a]));
         });
@@ -587,11 +751,11 @@ impl<C: Communicator> Exchange<C> {
             let start = Instant::now();
             self.comm.all_sum(&mut histogram).map_err(|e| self.fail(e))?;
             self.stats.time += start.elapsed();
-            let partition = Partition::balanced(&histogram, size);
-            if self.partition.as_ref() != Some(&partition) {
+            let partition = split_cells(world, &histogram, self.layers, size, self.curve);
+            if let Some(old) = self.partition.replace(partition.clone()).filter(|old| *old != partition) {
                 self.stats.rebalances += 1;
+                self.move_boundary(world, &old, &partition)?;
             }
-            self.partition = Some(partition);
         }
         let partition = self.partition.clone().expect("set above");
         // Migration: every owned particle to the owner of its cell.
@@ -615,14 +779,15 @@ impl<C: Communicator> Exchange<C> {
         order.sort_unstable_by_key(|&i| (mine_cells[i].0, mine.key[i]));
         mine.permute(&order);
         let mine_cells: Vec<usize> = order.iter().map(|&i| mine_cells[i].0).collect();
-        // New keys: the lower ranks' particles come first.
-        let counts = self.gather(&split_u64(mine.len() as u64))?;
-        let offset: u64 = counts[..me].iter().map(|w| join_u64(w[0], w[1])).sum();
+        // New keys: (cell, place within the cell), the order of the run's sorted arrays. A cell
+        // has one owner, so the places are this rank's to count.
+        let mut place = 0u64;
         for (i, key) in mine.key.iter_mut().enumerate() {
-            *key = offset + i as u64;
+            place = if i > 0 && mine_cells[i] == mine_cells[i - 1] { place + 1 } else { 0 };
+            *key = cell_key(mine_cells[i], place);
         }
         // Ghosts: each owned particle to every other rank owning a cell within the layers.
-        let (dims, periodic) = (world.grid().dims(), periodic_axes(world));
+        let periodic = periodic_axes(world);
         let mut ghosts_out = vec![Vec::new(); size];
         let mut send_owned: Vec<Vec<u32>> = vec![Vec::new(); size];
         let mut targets = vec![false; size];
@@ -630,7 +795,7 @@ impl<C: Communicator> Exchange<C> {
         let mut targets_of = usize::MAX;
         for (i, &cell) in mine_cells.iter().enumerate() {
             if cell != targets_of {
-                ghost_targets(&partition, dims, periodic, self.layers, cell, me, &mut targets);
+                ghost_targets(&partition, periodic, self.layers, cell, me, &mut targets);
                 targets_of = cell;
             }
             for (r, _) in targets.iter().enumerate().filter(|&(_, &t)| t) {
@@ -767,16 +932,15 @@ impl<V: Vector, C: Communicator> Halo<V> for Exchange<C> {
     }
 
     fn ghost_scalars(&mut self, values: &mut [f32]) -> Result<(), SimError> {
-        let received = self.send_to_ghosts(&[], 1, |k, words| words.push(values[k].to_bits()))?;
-        self.write_ghosts(&received, 0, 1, |k, w| values[k] = f32::from_bits(w[0]));
+        let received = self.send_to_ghosts(1, |k, words| words.push(values[k].to_bits()))?;
+        self.write_ghosts(&received, 1, |k, w| values[k] = f32::from_bits(w[0]));
         Ok(())
     }
 
     fn ghost_vectors(&mut self, values: &mut [V]) -> Result<(), SimError> {
         let d = V::DIM;
-        let received =
-            self.send_to_ghosts(&[], d, |k, words| words.extend((0..d).map(|a| values[k].get(a).to_bits())))?;
-        self.write_ghosts(&received, 0, d, |k, w| values[k] = V::from_fn(|a| f32::from_bits(w[a])));
+        let received = self.send_to_ghosts(d, |k, words| words.extend((0..d).map(|a| values[k].get(a).to_bits())))?;
+        self.write_ghosts(&received, d, |k, w| values[k] = V::from_fn(|a| f32::from_bits(w[a])));
         Ok(())
     }
 
@@ -786,10 +950,9 @@ impl<V: Vector, C: Communicator> Halo<V> for Exchange<C> {
     }
 
     fn iteration(&mut self, next: &mut [f32], local: Totals) -> Result<Totals, SimError> {
-        let header = local.words();
-        let received = self.send_to_ghosts(&header, 1, |k, words| words.push(next[k].to_bits()))?;
-        self.write_ghosts(&received, header.len(), 1, |k, w| next[k] = f32::from_bits(w[0]));
-        Ok(Totals::sum_of(received.iter().map(|w| &w[..header.len()])))
+        let received = self.send_to_ghosts(1, |k, words| words.push(next[k].to_bits()))?;
+        self.write_ghosts(&received, 1, |k, w| next[k] = f32::from_bits(w[0]));
+        <Self as Halo<V>>::totals(self, local)
     }
 }
 

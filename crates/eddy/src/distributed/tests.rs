@@ -20,6 +20,10 @@ fn thread_ranks_exchange_gather_and_sum() {
                 assert_eq!(sums, [3, 3]);
                 assert_eq!(comm::max_f32(&mut comm, me as f32).unwrap(), 2.0);
                 assert!(comm::any(&mut comm, me == 1).unwrap());
+                // Neighbours only: each rank sends to the next, and receives from the one before.
+                let (next, before) = ((me as usize + 1) % 3, (me as usize + 2) % 3);
+                let got = comm.exchange(vec![(next, vec![me; me as usize + 1])], &[before]).unwrap();
+                assert_eq!(got, vec![vec![before as u32; before + 1]]);
             });
         }
     });
@@ -50,12 +54,21 @@ fn on_ranks<T: Send>(ranks: usize, body: impl Fn(ThreadComm) -> T + Sync) -> Vec
 /// (threads), gathered on rank 0: the same fluid, bit for bit, in the same order. Returns
 /// the ranks' exchange statistics.
 fn same_as_one_process<V: Vector>(scene: &Scene<V>, steps: usize, ranks: usize) -> Vec<ExchangeStats> {
+    same_along(scene, steps, ranks, None)
+}
+
+/// [`same_as_one_process`] with the cells cut along `curve` (if given).
+fn same_along<V: Vector>(scene: &Scene<V>, steps: usize, ranks: usize, curve: Option<Curve>) -> Vec<ExchangeStats> {
     let mut alone = scene.build().unwrap();
     for _ in 0..steps {
         alone.step().unwrap();
     }
     let results = on_ranks(ranks, |comm| {
-        let mut run = Distributed::new(scene.build().unwrap(), comm).unwrap();
+        let world = scene.build().unwrap();
+        let mut run = match curve {
+            Some(curve) => Distributed::with_curve(world, comm, curve).unwrap(),
+            None => Distributed::new(world, comm).unwrap(),
+        };
         let mut last = None;
         for _ in 0..steps {
             last = Some(run.step().unwrap());
@@ -94,8 +107,14 @@ fn wcsph_2d_dam_break_is_bit_identical_on_one_two_and_three_ranks() {
 #[test]
 fn wcsph_3d_dam_break_is_bit_identical_on_two_and_three_ranks() {
     let scene = Scene::<Vec3A>::dam_break(3000);
+    let boundary = scene.build().unwrap().boundary.len();
     for ranks in 2..=3 {
-        same_as_one_process(&scene, 120, ranks);
+        let stats = same_as_one_process(&scene, 120, ranks);
+        // The boundary is partitioned: each rank holds the part near its cells, and together
+        // they hold all of it (each particle at least by the owner of its cell).
+        let held: Vec<usize> = stats.iter().map(|s| s.boundary).collect();
+        assert!(held.iter().all(|&b| b < boundary), "{ranks} ranks hold {held:?} of {boundary}");
+        assert!(held.iter().sum::<usize>() >= boundary, "{ranks} ranks hold {held:?} of {boundary}");
     }
 }
 
@@ -105,6 +124,76 @@ fn ranks_without_fluid_take_part_and_change_nothing() {
     let scene = Scene::<Vec2>::dam_break(50);
     let stats = same_as_one_process(&scene, 150, 40);
     assert!(stats.iter().any(|s| s.owned == 0), "{stats:?}");
+}
+
+/// Both orders of the cells give the single-process result, as the fluid (and with it the
+/// split and the boundary each rank holds) moves; an obstacle's boundary too.
+#[test]
+fn hilbert_ranges_and_slabs_are_both_bit_identical() {
+    let scene = Scene::<Vec2>::dam_break(1500);
+    for curve in [Curve::Hilbert, Curve::Linear] {
+        let stats = same_along(&scene, 400, 4, Some(curve));
+        assert!(stats.iter().any(|s| s.rebalances > 0), "{curve:?}: {stats:?}");
+    }
+    let mut scene = Scene::<Vec3A>::dam_break(3000);
+    scene.obstacles.push(crate::boundary::Shape::Sphere { center: Vec3A::new(0.62, 0.0, 0.5), radius: 0.1 });
+    same_along(&scene, 100, 3, Some(Curve::Hilbert));
+}
+
+/// The column turned upside down between two steps: in horizontal slabs (2D, linear order) the
+/// particles at its foot go to the ranks at its top, across the ranks between, in one rebuild —
+/// and the run goes on as one process's does with the same turn.
+#[test]
+fn particles_crossing_several_ranks_in_one_rebuild_arrive_where_one_process_has_them() {
+    let scene = Scene::<Vec2>::dam_break(1500);
+    let mut alone = scene.build().unwrap();
+    let (lo, hi) = alone.fluid.position.iter().fold((f32::MAX, f32::MIN), |(lo, hi), x| (lo.min(x.y), hi.max(x.y)));
+    let turn = |world: &mut World<Vec2>| {
+        for (x, v) in world.fluid.position.iter_mut().zip(&mut world.fluid.velocity) {
+            (x.y, v.y) = (lo + hi - x.y, -v.y);
+        }
+    };
+    let (before, after) = (40, 140);
+    let owned = |run: &Distributed<Vec2, ThreadComm>| -> Vec<u32> {
+        (run.world.fluid.id.iter().zip(&run.world.ghost)).filter(|&(_, &g)| !g).map(|(&id, _)| id).collect()
+    };
+    let results = on_ranks(4, |comm| {
+        let mut run = Distributed::with_curve(scene.build().unwrap(), comm, Curve::Linear).unwrap();
+        for _ in 0..before {
+            run.step().unwrap();
+        }
+        let was = owned(&run);
+        turn(&mut run.world);
+        run.step().unwrap();
+        let is = owned(&run);
+        for _ in before + 1..after {
+            run.step().unwrap();
+        }
+        (was, is, run.gather(0).unwrap())
+    });
+    for step in 0..after {
+        if step == before {
+            turn(&mut alone);
+        }
+        alone.step().unwrap();
+    }
+    // Each particle's rank, from each rank's owned ids.
+    let rank_of = |ids: Vec<&Vec<u32>>| {
+        let mut rank = vec![0usize; alone.fluid.len()];
+        for (r, ids) in ids.into_iter().enumerate() {
+            ids.iter().for_each(|&id| rank[id as usize] = r);
+        }
+        rank
+    };
+    let was = rank_of(results.iter().map(|r| &r.0).collect());
+    let is = rank_of(results.iter().map(|r| &r.1).collect());
+    let far = (0..was.len()).filter(|&k| was[k].abs_diff(is[k]) >= 2).count();
+    assert!(far > 0, "some particles cross at least one rank's slab: {far}");
+    let fluid = results[0].2.as_ref().unwrap();
+    assert_eq!(fluid.id, alone.fluid.id);
+    let bits = |v: &[Vec2]| v.iter().flat_map(|x| [x.x.to_bits(), x.y.to_bits()]).collect::<Vec<_>>();
+    assert!(bits(&fluid.position) == bits(&alone.fluid.position), "positions differ");
+    assert!(bits(&fluid.velocity) == bits(&alone.fluid.velocity), "velocities differ");
 }
 
 #[test]

@@ -154,8 +154,8 @@ pub(crate) trait Halo<V: Vector> {
     fn ghost_vectors(&mut self, values: &mut [V]) -> Result<(), SimError>;
     /// The sums, maximum and count over every rank, from this rank's.
     fn totals(&mut self, local: Totals) -> Result<Totals, SimError>;
-    /// One Jacobi iteration's exchange, in one message per rank: the error totals over every
-    /// rank from this rank's, and the owners' `next` values into their ghosts.
+    /// One Jacobi iteration's exchange: the owners' `next` values into their ghosts, and the
+    /// error totals over every rank from this rank's.
     fn iteration(&mut self, next: &mut [f32], local: Totals) -> Result<Totals, SimError>;
 }
 
@@ -404,6 +404,22 @@ impl<V: Vector> World<V> {
         reference.extend_from_slice(&self.fluid.position);
         self.reference = Some(reference);
         self.rebuilds += 1;
+    }
+
+    /// Replaces the boundary with `boundary`, a part of the world's own in its order (what a
+    /// rank of a split run holds): the counting sort along the boundary grid keeps a part of a
+    /// sorted sequence in its order, so each fluid particle meets its boundary neighbours in
+    /// the order it would meet them in the whole. The next list build uses it. False (and the
+    /// boundary unchanged) if `boundary` was not in the grid's order.
+    pub(crate) fn set_boundary(&mut self, boundary: BoundaryParticles<V>) -> bool {
+        self.boundary_grid.sort(&boundary.position);
+        if self.boundary_grid.order().iter().enumerate().any(|(k, &o)| o as usize != k) {
+            self.boundary_grid.sort(&self.boundary.position);
+            return false;
+        }
+        self.boundary_grid.bind(&boundary.position);
+        self.boundary = boundary;
+        true
     }
 
     /// The fluid's grid (its geometry is the run's, on every rank).
