@@ -173,11 +173,15 @@ impl<V: Vector, C: Communicator> Stepper<V> for Distributed<V, C> {
 
 /// The case's world, as every rank builds it.
 fn world_of<V: Vector>(case: &Case) -> Result<World<V>, BenchError> {
+    Ok(scene_of::<V>(case).build()?)
+}
+
+fn scene_of<V: Vector>(case: &Case) -> Scene<V> {
     let mut scene = Scene::<V>::dam_break(case.particles);
     if case.dfsph {
         scene.solver = Solver::Dfsph(Default::default());
     }
-    Ok(scene.build()?)
+    scene
 }
 
 /// Runs `stepper` to the case's start: to `from` simulated seconds, then the warm-up steps.
@@ -309,10 +313,12 @@ pub fn measure_split<C: Communicator>(case: &Case, comm: C) -> Result<(Option<Sp
 }
 
 fn time_split<V: Vector, C: Communicator>(case: &Case, comm: C) -> Result<(Option<SplitMeasured>, C), BenchError> {
-    let world = world_of::<V>(case)?;
-    // The whole boundary: a rank keeps the part near its cells.
-    let boundary = world.boundary.len();
-    let mut run = Distributed::new(world, comm)?;
+    // Each rank adds its own part of the fluid; the whole boundary counted before a rank keeps
+    // the part near its cells.
+    let scene = scene_of::<V>(case);
+    let empty = scene.build_without_fluid()?;
+    let boundary = empty.boundary.len();
+    let mut run = Distributed::from_scene(empty, &scene, comm)?;
     to_start(case, &mut run)?;
     // The exchanges of the timed steps only.
     let before = run.stats();

@@ -7,7 +7,7 @@ use anyhow::Context;
 use eddy::io::particles::ParticleFrame;
 use eddy::io::write_atomic;
 use eddy::scene::file::Format;
-pub use eddy_render::{geometry_of, style_of};
+pub use eddy_render::{geometry_of, style_for, style_of};
 use eddy_render::{FrameStyle, Geometry};
 
 /// Writes the files of one frame in `formats` and returns their paths (relative to `out`).

@@ -15,7 +15,7 @@ pub mod frame3d;
 mod scene;
 pub mod video;
 
-pub use scene::{geometry_of, style_of};
+pub use scene::{geometry_of, style_for, style_of};
 
 use std::io::Write;
 

@@ -24,6 +24,12 @@ pub fn geometry_of<V: Vector>(world: &World<V>, file: &SceneFile) -> Geometry {
 /// density ρ0 ± 2 %; without gravity but with surface tension, the capillary speed and twice
 /// the Laplace pressure of a drop of the fluid's volume.
 pub fn style_of<V: Vector>(world: &World<V>, file: &SceneFile) -> FrameStyle {
+    style_for(world, file, world.fluid.len())
+}
+
+/// [`style_of`] for a world that holds a part of the run's `particles` fluid particles (one
+/// rank's of a split run): the scales follow the whole fluid's volume.
+pub fn style_for<V: Vector>(world: &World<V>, file: &SceneFile, particles: usize) -> FrameStyle {
     let color_by = match file.output.color_by {
         None | Some(ColorName::Speed) => ColorBy::Speed,
         Some(ColorName::Pressure) => ColorBy::Pressure,
@@ -37,7 +43,7 @@ pub fn style_of<V: Vector>(world: &World<V>, file: &SceneFile) -> FrameStyle {
     // capillary speed √(σ/(ρ0 r)) and twice its Laplace pressure (D − 1)σ/r.
     let sigma = world.params.forces.surface_tension.map_or(0.0, |t| t.sigma);
     let dim = V::DIM as i32;
-    let volume = world.fluid.len() as f32 * world.params.spacing.powi(dim);
+    let volume = particles as f32 * world.params.spacing.powi(dim);
     let r =
         if dim == 2 { (volume / std::f32::consts::PI).sqrt() } else { (0.75 * volume / std::f32::consts::PI).cbrt() };
     let capillary = g == 0.0 && sigma > 0.0 && r > 0.0;

@@ -238,29 +238,36 @@ pub(crate) fn sample_container_walls<V: Vector>(lo: V, hi: V, dx: f32, layers: u
 /// Points of the lattice `origin + (i + ½)dx` inside the box `lo..hi` (closed), for which
 /// `keep` is true.
 pub(crate) fn lattice_points<V: Vector>(origin: V, dx: f32, lo: V, hi: V, mut keep: impl FnMut(V) -> bool) -> Vec<V> {
+    let mut out = Vec::new();
+    visit_lattice(origin, dx, lo, hi, |p| {
+        if keep(p) {
+            out.push(p);
+        }
+    });
+    out
+}
+
+/// Calls `visit` with each lattice point `origin + (i + ½)dx` in the box `lo..hi`, x fastest,
+/// then y, then z: the order of [`lattice_points`].
+pub(crate) fn visit_lattice<V: Vector>(origin: V, dx: f32, lo: V, hi: V, mut visit: impl FnMut(V)) {
     let range = |a: usize| {
         let first = ((lo.get(a) - origin.get(a)) / dx - 0.5 - 1e-4).ceil() as i64;
         let last = ((hi.get(a) - origin.get(a)) / dx - 0.5 + 1e-4).floor() as i64;
         first..=last
     };
     let coord = |a: usize, i: i64| origin.get(a) + (i as f32 + 0.5) * dx;
-    let mut out = Vec::new();
     let zs = if V::DIM == 3 { range(2) } else { 0..=0 };
     for k in zs {
         for j in range(1) {
             for i in range(0) {
-                let p = V::from_fn(|a| match a {
+                visit(V::from_fn(|a| match a {
                     0 => coord(0, i),
                     1 => coord(1, j),
                     _ => coord(2, k),
-                });
-                if keep(p) {
-                    out.push(p);
-                }
+                }));
             }
         }
     }
-    out
 }
 
 /// Samples the solid `shape` as the lattice points (`origin + (i + ½)dx`) inside it that lie

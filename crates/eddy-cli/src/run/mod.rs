@@ -175,23 +175,29 @@ fn prepare_folder(out: &Path) -> anyhow::Result<()> {
 }
 
 /// Builds the world (so that every error of the scene comes before any file is touched), then
-/// prepares the output folder and runs.
+/// prepares the output folder and runs. A split run's ranks check the scene the same way (its
+/// fluid visited, not held) and each builds only its part.
 fn fresh<V: Vector>(scene: &LoadedScene, out: &Path, book: Book, report: &ReportArgs) -> anyhow::Result<()> {
-    let world = build::<V>(&scene.file, &scene.label, &scene.text)?;
+    let (label, text) = (scene.label.as_str(), scene.text.as_str());
+    let parsed = scene.file.scene::<V>().map_err(|e| locate_field(label, text, e))?;
     let launch = Launch::of(report)?;
+    let world = match launch {
+        Launch::Alone => Some(parsed.build().map_err(|e| locate_field(label, text, setup_field(e)))?),
+        _ => {
+            let checked = parsed.build_without_fluid().and_then(|_| parsed.visit_fluid(|_| {}));
+            checked.map_err(|e| locate_field(label, text, setup_field(e)))?;
+            None
+        }
+    };
     if launch.writes() {
         prepare_folder(out)?;
         let text = scene.file.to_toml();
         write_atomic(&out.join("scene.toml"), |w| w.write_all(text.as_bytes()))
             .with_context(|| format!("writing {}", out.join("scene.toml").display()))?;
     }
-    match launch {
-        Launch::Alone => drive(&scene.file, world, book, out, report),
-        split => {
-            // Each rank builds the world from the same scene (checked above).
-            drop(world);
-            split::drive(&scene.file, &|| build::<V>(&scene.file, &scene.label, &scene.text), book, out, report, split)
-        }
+    match (launch, world) {
+        (Launch::Alone, Some(world)) => drive(&scene.file, world, book, out, report),
+        (split, _) => split::drive(&scene.file, split::Start::Scene(&parsed), book, out, report, split),
     }
 }
 
@@ -260,7 +266,7 @@ fn resume_with<V: Vector>(
         split => {
             drop(world);
             let make = || restored(build::<V>(file, label, text)?, state.clone());
-            split::drive(file, &make, book, dir, report, split)
+            split::drive(file, split::Start::World(&make), book, dir, report, split)
         }
     }
 }

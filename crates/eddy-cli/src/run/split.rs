@@ -16,10 +16,11 @@ use eddy::distributed::{Communicator, Distributed, ThreadComm};
 use eddy::io::particles::{write_pvd, write_pvtu, ParticleFrame};
 use eddy::io::write_atomic;
 use eddy::scene::file::{Format, SceneFile};
+use eddy::scene::Scene;
 use eddy::{Vector, World};
 
 use super::{phases_of, summary_of, Book, Progress};
-use crate::frames::{geometry_of, make_video, style_of, write_frame};
+use crate::frames::{geometry_of, make_video, style_for, write_frame};
 use crate::summary::RankSummary;
 use crate::ReportArgs;
 
@@ -67,11 +68,20 @@ impl Launch {
     }
 }
 
-/// Runs the world `make` builds (each rank's: the same on every rank) split as `launch` says
-/// (not [`Launch::Alone`]).
+/// What every rank starts from: the same on every rank.
+#[derive(Clone, Copy)]
+pub enum Start<'a, V: Vector> {
+    /// The scene's beginning: each rank adds the fluid of its own cells to the scene's world
+    /// without fluid, so none holds the whole fluid ([`Distributed::from_scene`]).
+    Scene(&'a Scene<V>),
+    /// A whole world (a restored checkpoint) that each rank builds and keeps its part of.
+    World(&'a (dyn Fn() -> anyhow::Result<World<V>> + Sync)),
+}
+
+/// Runs the run `start` begins split as `launch` says (not [`Launch::Alone`]).
 pub fn drive<V: Vector>(
     file: &SceneFile,
-    make: &(dyn Fn() -> anyhow::Result<World<V>> + Sync),
+    start: Start<'_, V>,
     book: Book,
     out: &Path,
     report: &ReportArgs,
@@ -80,14 +90,14 @@ pub fn drive<V: Vector>(
     match launch {
         Launch::Alone => unreachable!("a single process runs the ordinary loop"),
         Launch::Threads(n) => {
-            // Each thread builds its world, as each process would.
+            // Each thread builds its part, as each process would.
             let comms = ThreadComm::group(n);
             let results: Vec<anyhow::Result<()>> = std::thread::scope(|s| {
                 let handles: Vec<_> = comms
                     .into_iter()
                     .map(|comm| {
                         let book = book.clone();
-                        s.spawn(move || in_pool(file, make()?, book, out, report, comm))
+                        s.spawn(move || in_pool(file, start, book, out, report, comm))
                     })
                     .collect();
                 handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(anyhow!("a rank panicked")))).collect()
@@ -95,14 +105,14 @@ pub fn drive<V: Vector>(
             results.into_iter().next().unwrap_or(Ok(()))
         }
         #[cfg(feature = "mpi")]
-        Launch::Mpi(comm) => in_pool(file, make()?, book, out, report, comm),
+        Launch::Mpi(comm) => in_pool(file, start, book, out, report, comm),
     }
 }
 
 /// One rank's run, in a pool of `--threads` threads.
 fn in_pool<V: Vector, C: Communicator + Send>(
     file: &SceneFile,
-    world: World<V>,
+    start: Start<'_, V>,
     book: Book,
     out: &Path,
     report: &ReportArgs,
@@ -110,12 +120,12 @@ fn in_pool<V: Vector, C: Communicator + Send>(
 ) -> anyhow::Result<()> {
     let pool = crate::thread_pool(report.threads)?;
     let threads = pool.current_num_threads();
-    pool.install(|| rank_loop(file, world, book, out, report, threads, comm))
+    pool.install(|| rank_loop(file, start, book, out, report, threads, comm))
 }
 
 fn rank_loop<V: Vector, C: Communicator>(
     file: &SceneFile,
-    world: World<V>,
+    start: Start<'_, V>,
     mut book: Book,
     out: &Path,
     report: &ReportArgs,
@@ -123,16 +133,24 @@ fn rank_loop<V: Vector, C: Communicator>(
     comm: C,
 ) -> anyhow::Result<()> {
     let session = Instant::now();
-    // Drawn from the whole world: a rank keeps only the boundary near its cells.
-    let geometry = geometry_of(&world, file);
-    let style = style_of(&world, file);
-    let boundary_particles = world.boundary.len();
-    let mut run = Distributed::new(world, comm).map_err(anyhow::Error::new)?;
-    let root = run.rank() == 0;
+    // Drawn on rank 0 from the whole boundary, before a rank keeps only the part near its cells.
+    let root = comm.rank() == 0;
+    let whole = match start {
+        Start::Scene(scene) => scene.build_without_fluid()?,
+        Start::World(make) => make()?,
+    };
+    let geometry = root.then(|| geometry_of(&whole, file));
+    let boundary_particles = whole.boundary.len();
+    let mut run = match start {
+        Start::Scene(scene) => Distributed::from_scene(whole, scene, comm),
+        Start::World(_) => Distributed::new(whole, comm),
+    }
+    .map_err(anyhow::Error::new)?;
     let (ranks, duration, every) = (run.size(), file.duration, file.frame_interval());
     let mut output_time = Duration::ZERO;
     let mut step_time = Duration::ZERO;
     let particles = total_particles(&mut run)?;
+    let style = style_for(&run.world, file, particles);
     if root && !report.quiet && !report.json {
         eprintln!(
             "eddy: {}: {particles} fluid particles split between {ranks} ranks × {threads} threads, {duration} s simulated",
@@ -170,7 +188,8 @@ fn rank_loop<V: Vector, C: Communicator>(
                 let mut written = Vec::new();
                 if let Some(fluid) = gathered {
                     let frame = ParticleFrame::from_fluid(&fluid, run.world.time);
-                    written = write_frame(&frame, &rest, out, stem, &geometry, &style)?;
+                    let geometry = geometry.as_ref().expect("rank 0 draws");
+                    written = write_frame(&frame, &rest, out, stem, geometry, &style)?;
                 }
                 if parallel {
                     let pvtu = format!("{stem}.pvtu");

@@ -38,6 +38,11 @@
 //! each ([`Partition::balanced`]), and particles migrate to their new owners, the boundary
 //! to its new holders.
 //!
+//! **Start.** A run from its scene ([`Distributed::from_scene`]) never holds the whole fluid
+//! on a rank: each rank visits the scene's lattice twice, counting the particles of each cell,
+//! then keeping those of its own cells, with their indices in the whole sampling as ids and
+//! keys — the particles it would keep of the whole world ([`Distributed::new`]), in its order.
+//!
 //! **Checkpoints**: [`Distributed::state`] gathers the single-process [`WorldState`]; a world
 //! restored from one (on any number of ranks) is split by the cells of its last list build,
 //! and every rank rebuilds its part of those lists from the same positions.
@@ -72,6 +77,7 @@ use crate::error::{SetupError, SimError};
 use crate::fluid::Fluid;
 use crate::io::particles::ParticleFrame;
 use crate::neighbors::X_SPLIT;
+use crate::scene::Scene;
 use crate::vector::Vector;
 use crate::world::{Halo, Maxima, Moved, StepReport, Totals, World, WorldState};
 use comm::{join_u64, split_u64};
@@ -151,6 +157,56 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
         Self::split(world, comm, Some(curve))
     }
 
+    /// This rank's part of the run of `scene` from its start, every rank passing the same scene
+    /// (checked) and `empty`, the scene's [`Scene::build_without_fluid`]: each rank visits the
+    /// fluid's positions twice — counting the particles of each cell, then keeping those of its
+    /// own cells — so no rank holds the whole fluid. The same run as
+    /// `Distributed::new(scene.build()?, comm)`, particle for particle.
+    pub fn from_scene(mut empty: World<V>, scene: &Scene<V>, mut comm: C) -> Result<Self, SetupError> {
+        if !empty.fluid.is_empty() || empty.step > 0 {
+            return Err(SetupError::Distribution {
+                message: "a split run starts from its scene's world without fluid (Scene::build_without_fluid)".into(),
+            });
+        }
+        let images = empty.periodicity();
+        let grid = empty.grid();
+        let dims = grid.dims();
+        let cell = |p: V| {
+            let c = grid.cell_of(p).0;
+            c[0] + dims[0] * (c[1] + dims[1] * c[2])
+        };
+        let mut counts = vec![0u32; grid.cell_count()];
+        let mut hash = crc32fast::Hasher::new();
+        scene.visit_fluid(|p| {
+            let p = images.wrap(p);
+            hash_position(&mut hash, p);
+            counts[cell(p)] += 1;
+        })?;
+        same_scene(&mut comm, hash, &empty)?;
+        let layers = layers_of(&empty);
+        let partition = split_cells(&empty, &counts, layers, comm.size(), None);
+        drop(counts);
+        let me = comm.rank();
+        let (mut position, mut id) = (Vec::new(), Vec::new());
+        let mut k = 0u32;
+        scene.visit_fluid(|p| {
+            let p = images.wrap(p);
+            if partition.owner(cell(p)) == me {
+                position.push(p);
+                id.push(k);
+            }
+            k += 1;
+        })?;
+        // At rest at ρ0, as `Scene::build` samples them.
+        empty.fluid = Fluid { id, ..Fluid::new(position, empty.fluid.mass, empty.params.rest_density) };
+        let keys = empty.fluid.id.iter().map(|&k| u64::from(k)).collect();
+        empty.ghost = vec![false; empty.fluid.len()];
+        let size = comm.size();
+        let layout =
+            Layout { layers, curve: None, partition, keys, send: vec![Vec::new(); size], recv: vec![Vec::new(); size] };
+        Self::settle(empty, comm, layout, None)
+    }
+
     fn split(mut world: World<V>, mut comm: C, curve: Option<Curve>) -> Result<Self, SetupError> {
         let restored = world.step > 0;
         if restored && world.reference().is_none() {
@@ -160,27 +216,12 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
                     .into(),
             });
         }
-        // The same world on every rank: a checksum of the particles and the parameters.
         let mut hash = crc32fast::Hasher::new();
-        for x in &world.fluid.position {
-            for a in 0..V::DIM {
-                hash.update(&x.get(a).to_le_bytes());
-            }
+        for &x in &world.fluid.position {
+            hash_position(&mut hash, x);
         }
-        hash.update(format!("{:?}", world.params).as_bytes());
-        hash.update(&(world.boundary.position.len() as u64).to_le_bytes());
-        let hash = hash.finalize();
-        let all = comm.all_gather(&[hash]).map_err(|e| SetupError::Distribution { message: e.to_string() })?;
-        if let Some(r) = all.iter().position(|h| h[0] != hash) {
-            return Err(SetupError::Distribution {
-                message: format!(
-                    "rank {} built a different scene than rank {r} (check that every rank reads the same file \
-                     with the same --set overrides)",
-                    comm.rank()
-                ),
-            });
-        }
-        let layers = if world.forces.surface_tension.is_some() { 3 } else { 2 };
+        same_scene(&mut comm, hash, &world)?;
+        let layers = layers_of(&world);
         // Every rank holds every particle, in the run's order: split by the cells (those of the
         // last list build for a resumed world), keep this rank's. A fresh world's first step
         // rebuilds and exchanges the ghosts; a resumed one keeps its ghosts from the start,
@@ -230,11 +271,22 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
         fluid.velocity = local.iter().map(|&k| fluid.velocity[k]).collect();
         fluid.id = local.iter().map(|&k| fluid.id[k]).collect();
         resize_fields(fluid);
-        let owned = ghost.iter().filter(|&&g| !g).count();
-        let ghosts = ghost.len() - owned;
         world.ghost = ghost;
+        let reference = restored.then(|| local.iter().map(|&k| basis[k]).collect());
+        Self::settle(world, comm, Layout { layers, curve, partition, keys, send, recv }, reference)
+    }
+
+    /// The rank's part from its particles and `layout`: the boundary near its cells kept, and
+    /// for a resumed run the lists rebuilt at the positions of their last build, `reference`.
+    fn settle(mut world: World<V>, comm: C, layout: Layout, reference: Option<Vec<V>>) -> Result<Self, SetupError> {
+        let Layout { layers, curve, partition, keys, send, recv } = layout;
+        let me = comm.rank();
+        let owned = world.ghost.iter().filter(|&&g| !g).count();
+        let ghosts = world.ghost.len() - owned;
         // The boundary particles near this rank's cells.
+        let periodic = periodic_axes(&world);
         let boundary_cells = cells_of(&world, &world.boundary.position);
+        let mut targets = vec![false; comm.size()];
         let mut boundary_key = Vec::new();
         let mut holders_of = usize::MAX;
         for (b, &(cell, _)) in boundary_cells.iter().enumerate() {
@@ -251,10 +303,12 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
         if !world.set_boundary(part) {
             return Err(SetupError::Distribution { message: "the boundary was not in its grid's order".into() });
         }
-        if restored && !world.rebuild_lists_at(local.iter().map(|&k| basis[k]).collect()) {
-            return Err(SetupError::Distribution {
-                message: "the checkpoint's particles are not in the order of its last list build".into(),
-            });
+        if let Some(reference) = reference {
+            if !world.rebuild_lists_at(reference) {
+                return Err(SetupError::Distribution {
+                    message: "the checkpoint's particles are not in the order of its last list build".into(),
+                });
+            }
         }
         Ok(Self {
             world,
@@ -448,6 +502,56 @@ struct Rows {
 impl Rows {
     fn iter(&self) -> impl Iterator<Item = &[u32]> + '_ {
         self.order.iter().map(|&i| &self.flat[i * self.words..(i + 1) * self.words])
+    }
+}
+
+/// How a rank's part is laid out when it starts: the split, the keys of its particles, and who
+/// holds whose ghosts.
+struct Layout {
+    layers: usize,
+    curve: Option<Curve>,
+    partition: Partition,
+    keys: Vec<u64>,
+    send: Vec<Vec<u32>>,
+    recv: Vec<Vec<u32>>,
+}
+
+/// Ghost layers, in stencils: two (densities, then the forces that read them), three with
+/// surface tension (whose forces read the neighbours' normals).
+fn layers_of<V: Vector>(world: &World<V>) -> usize {
+    if world.forces.surface_tension.is_some() {
+        3
+    } else {
+        2
+    }
+}
+
+fn hash_position<V: Vector>(hash: &mut crc32fast::Hasher, x: V) {
+    for a in 0..V::DIM {
+        hash.update(&x.get(a).to_le_bytes());
+    }
+}
+
+/// Checks that every rank runs the same scene: `hash` of its particles' positions, completed
+/// with the parameters and the whole boundary's size, is the same on every rank.
+fn same_scene<V: Vector, C: Communicator>(
+    comm: &mut C,
+    mut hash: crc32fast::Hasher,
+    world: &World<V>,
+) -> Result<(), SetupError> {
+    hash.update(format!("{:?}", world.params).as_bytes());
+    hash.update(&(world.boundary.position.len() as u64).to_le_bytes());
+    let hash = hash.finalize();
+    let all = comm.all_gather(&[hash]).map_err(|e| SetupError::Distribution { message: e.to_string() })?;
+    match all.iter().position(|h| h[0] != hash) {
+        Some(r) => Err(SetupError::Distribution {
+            message: format!(
+                "rank {} built a different scene than rank {r} (check that every rank reads the same file with the \
+                 same --set overrides)",
+                comm.rank()
+            ),
+        }),
+        None => Ok(()),
     }
 }
 

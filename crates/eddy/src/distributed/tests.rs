@@ -64,10 +64,10 @@ fn same_along<V: Vector>(scene: &Scene<V>, steps: usize, ranks: usize, curve: Op
         alone.step().unwrap();
     }
     let results = on_ranks(ranks, |comm| {
-        let world = scene.build().unwrap();
+        // Without a curve imposed, each rank adds its own part of the fluid, as the CLI does.
         let mut run = match curve {
-            Some(curve) => Distributed::with_curve(world, comm, curve).unwrap(),
-            None => Distributed::new(world, comm).unwrap(),
+            Some(curve) => Distributed::with_curve(scene.build().unwrap(), comm, curve).unwrap(),
+            None => Distributed::from_scene(scene.build_without_fluid().unwrap(), scene, comm).unwrap(),
         };
         let mut last = None;
         for _ in 0..steps {
@@ -116,6 +116,36 @@ fn wcsph_3d_dam_break_is_bit_identical_on_two_and_three_ranks() {
         assert!(held.iter().all(|&b| b < boundary), "{ranks} ranks hold {held:?} of {boundary}");
         assert!(held.iter().sum::<usize>() >= boundary, "{ranks} ranks hold {held:?} of {boundary}");
     }
+}
+
+/// A rank that adds its own part of the fluid to the scene's world without fluid holds what it
+/// would keep of the whole world: the same particles, boundary and keys, in the same order.
+#[test]
+fn ranks_built_from_the_scene_hold_what_they_would_keep_of_the_whole_world() {
+    let scene = Scene::<Vec2>::dam_break(3000);
+    let parts = |from_scene: bool| {
+        on_ranks(3, |comm| {
+            let run = if from_scene {
+                Distributed::from_scene(scene.build_without_fluid().unwrap(), &scene, comm).unwrap()
+            } else {
+                Distributed::new(scene.build().unwrap(), comm).unwrap()
+            };
+            let w = &run.world;
+            let bits: Vec<u32> = w.fluid.position.iter().flat_map(|x| [x.x.to_bits(), x.y.to_bits()]).collect();
+            let boundary: Vec<u32> = w.boundary.position.iter().flat_map(|x| [x.x.to_bits(), x.y.to_bits()]).collect();
+            let fields: Vec<u32> = w.fluid.density.iter().chain(&w.fluid.pressure).map(|x| x.to_bits()).collect();
+            let velocities: Vec<u32> = w.fluid.velocity.iter().flat_map(|x| [x.x.to_bits(), x.y.to_bits()]).collect();
+            let counts = (run.stats().owned, run.stats().boundary, w.fluid.mass.to_bits());
+            (w.fluid.id.clone(), bits, velocities, fields, boundary, run.halo.keys.clone(), counts)
+        })
+    };
+    let (split, whole) = (parts(true), parts(false));
+    assert!(split.iter().all(|p| p.6 .0 > 0), "every rank owns fluid");
+    assert_eq!(split, whole);
+    // A world that already holds fluid is refused.
+    let err =
+        on_ranks(1, |comm| Distributed::from_scene(scene.build().unwrap(), &scene, comm).unwrap_err().to_string());
+    assert!(err[0].contains("without fluid"), "{}", err[0]);
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! by [`Scene::build`]. (Scene files and presets build on this.) Every value a scene leaves
 //! open is derived, and every value it gives is checked, by [`crate::params`].
 
-use crate::boundary::{lattice_points, sample_container_walls, sample_solid, BoundaryParticles, BoxWalls, Shape};
+use crate::boundary::{sample_container_walls, sample_solid, visit_lattice, BoundaryParticles, BoxWalls, Shape};
 use crate::error::SetupError;
 use crate::fluid::Fluid;
 use crate::kernel::KernelChoice;
@@ -241,33 +241,44 @@ impl<V: Vector> Scene<V> {
     /// the obstacles. A lattice point on the common face of two touching regions belongs to the
     /// first; one inside both (deeper than that) is an overlap.
     fn sample_fluid(&self) -> Result<Vec<V>, SetupError> {
-        let dx = self.spacing;
         let mut positions = Vec::new();
+        self.visit_fluid(|p| positions.push(p))?;
+        Ok(positions)
+    }
+
+    /// Calls `visit` with the fluid particles' positions ([`Scene::build`]'s, in its order —
+    /// particle `k` is the `k`-th call) without holding them; the number of particles.
+    pub fn visit_fluid(&self, mut visit: impl FnMut(V)) -> Result<usize, SetupError> {
+        let dx = self.spacing;
+        let mut count = 0;
         let on_face = 1e-3 * dx;
         for (index, shape) in self.fluid.iter().enumerate() {
             let earlier = &self.fluid[..index];
             let (lo, hi) = shape.bounds();
             let mut overlap = None;
-            positions.extend(lattice_points(self.domain_lo, dx, lo, hi, |p| {
+            visit_lattice(self.domain_lo, dx, lo, hi, |p| {
                 if shape.signed_distance(p) > on_face {
-                    return false;
+                    return;
                 }
                 if let Some(other) = earlier.iter().position(|s| s.signed_distance(p) <= on_face) {
                     if earlier[other].signed_distance(p) < -on_face && shape.signed_distance(p) < -on_face {
                         overlap.get_or_insert(other);
                     }
-                    return false;
+                    return;
                 }
-                self.obstacles.iter().all(|s| !s.contains(p))
-            }));
+                if self.obstacles.iter().all(|s| !s.contains(p)) {
+                    visit(p);
+                    count += 1;
+                }
+            });
             if let Some(other) = overlap {
                 return Err(SetupError::OverlappingFluid { first: other, second: index });
             }
         }
-        if positions.is_empty() {
+        if count == 0 {
             return Err(SetupError::NoFluid { spacing: dx });
         }
-        Ok(positions)
+        Ok(count)
     }
 
     /// The boundary particles: the container's walls (as many layers as the support needs, none
@@ -307,6 +318,20 @@ impl<V: Vector> Scene<V> {
         let params = self.parameters()?;
         self.check()?;
         let positions = self.sample_fluid()?;
+        self.world_of(params, positions)
+    }
+
+    /// The scene's world without its fluid: its boundary, grid, parameters and forces, as
+    /// [`Scene::build`] makes them. A run split between ranks starts from it, each rank adding
+    /// the fluid of its own cells ([`crate::distributed::Distributed::from_scene`]) instead of
+    /// holding the whole fluid first.
+    pub fn build_without_fluid(&self) -> Result<World<V>, SetupError> {
+        let params = self.parameters()?;
+        self.check()?;
+        self.world_of(params, Vec::new())
+    }
+
+    fn world_of(&self, params: Parameters, positions: Vec<V>) -> Result<World<V>, SetupError> {
         let boundary = self.sample_boundary(&params);
         let layers = (params.support_radius / self.spacing).ceil() as usize;
         let margin = V::splat(layers as f32 * self.spacing + params.support_radius);
