@@ -150,7 +150,14 @@ pub struct BoundaryParticles<V: Vector> {
     /// particles do not move; a wall moving along itself (a Couette plate, a periodic belt) is
     /// the same wall at every instant.
     pub velocity: Vec<V>,
+    /// The solid each particle samples: [`CONTAINER`] for the container's walls, `k + 1` for
+    /// the scene's obstacle `k`. The fluid's loads are summed per solid
+    /// ([`crate::World::loads`]).
+    pub solid: Vec<u32>,
 }
+
+/// The solid index of the container's walls in [`BoundaryParticles::solid`].
+pub const CONTAINER: u32 = 0;
 
 impl<V: Vector> BoundaryParticles<V> {
     /// Number of boundary particles.
@@ -171,13 +178,14 @@ impl<V: Vector> BoundaryParticles<V> {
             normal: keep.iter().map(|&b| self.normal[b]).collect(),
             depth: keep.iter().map(|&b| self.depth[b]).collect(),
             velocity: keep.iter().map(|&b| self.velocity[b]).collect(),
+            solid: keep.iter().map(|&b| self.solid[b]).collect(),
         }
     }
 
-    /// Adds samples with ψ = `psi` each, behind the surface of the solid whose signed distance
-    /// (negative inside the solid) is `solid`: their normals are ∇`solid` (by central
-    /// differences) and their depths −`solid`.
-    pub fn extend(&mut self, positions: impl IntoIterator<Item = V>, psi: f32, solid: impl Fn(V) -> f32) {
+    /// Adds samples of solid `index` with ψ = `psi` each, behind the surface of the solid whose
+    /// signed distance (negative inside the solid) is `solid`: their normals are ∇`solid` (by
+    /// central differences) and their depths −`solid`.
+    pub fn extend(&mut self, positions: impl IntoIterator<Item = V>, psi: f32, index: u32, solid: impl Fn(V) -> f32) {
         for p in positions {
             let depth = (-solid(p)).max(0.0);
             let eps = 1e-4 * (1.0 + p.length());
@@ -193,6 +201,7 @@ impl<V: Vector> BoundaryParticles<V> {
             self.normal.push(if length > 0.0 { gradient / length } else { V::ZERO });
             self.depth.push(depth);
             self.velocity.push(V::ZERO);
+            self.solid.push(index);
         }
     }
 }

@@ -50,6 +50,7 @@ pub mod fluid;
 pub mod forces;
 pub mod io;
 pub mod kernel;
+pub mod loads;
 pub mod measure;
 pub mod neighbors;
 pub mod params;

@@ -790,10 +790,11 @@ impl<C: Communicator> Exchange<C> {
                 }
                 out.push(boundary.psi[b].to_bits());
                 out.push(boundary.depth[b].to_bits());
+                out.push(boundary.solid[b]);
             }
         }
         let arrived = self.exchange(outgoing)?.concat();
-        let words = 3 + 3 * d;
+        let words = 4 + 3 * d;
         let mut records: Vec<&[u32]> = arrived.chunks_exact(words).collect();
         records.sort_unstable_by_key(|r| r[0]);
         let vector = |r: &[u32], at: usize| V::from_fn(|a| f32::from_bits(r[at + a]));
@@ -803,6 +804,7 @@ impl<C: Communicator> Exchange<C> {
             velocity: records.iter().map(|r| vector(r, 1 + 2 * d)).collect(),
             psi: records.iter().map(|r| f32::from_bits(r[1 + 3 * d])).collect(),
             depth: records.iter().map(|r| f32::from_bits(r[2 + 3 * d])).collect(),
+            solid: records.iter().map(|r| r[3 + 3 * d]).collect(),
         };
         self.boundary_key = records.iter().map(|r| r[0]).collect();
         self.stats.boundary = self.boundary_key.len();

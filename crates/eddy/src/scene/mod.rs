@@ -2,7 +2,9 @@
 //! by [`Scene::build`]. (Scene files and presets build on this.) Every value a scene leaves
 //! open is derived, and every value it gives is checked, by [`crate::params`].
 
-use crate::boundary::{sample_container_walls, sample_solid, visit_lattice, BoundaryParticles, BoxWalls, Shape};
+use crate::boundary::{
+    sample_container_walls, sample_solid, visit_lattice, BoundaryParticles, BoxWalls, Shape, CONTAINER,
+};
 use crate::error::SetupError;
 use crate::fluid::Fluid;
 use crate::kernel::KernelChoice;
@@ -296,7 +298,7 @@ impl<V: Vector> Scene<V> {
                 .filter(|p| (0..V::DIM).all(|a| !periodic[a] || (p.get(a) >= lo.get(a) && p.get(a) < hi.get(a))));
             // The container's solid is everything outside the box.
             let inside = Shape::Box { lo, hi };
-            boundary.extend(walls, params.mass, |p| -inside.signed_distance(p));
+            boundary.extend(walls, params.mass, CONTAINER, |p| -inside.signed_distance(p));
             for (k, p) in boundary.position.iter().enumerate() {
                 for &(axis, upper, velocity) in &self.moving_walls {
                     let beyond = if upper { p.get(axis) > hi.get(axis) } else { p.get(axis) < lo.get(axis) };
@@ -306,9 +308,9 @@ impl<V: Vector> Scene<V> {
                 }
             }
         }
-        for shape in &self.obstacles {
-            boundary
-                .extend(sample_solid(shape, self.domain_lo, dx, thickness), params.mass, |p| shape.signed_distance(p));
+        for (k, shape) in self.obstacles.iter().enumerate() {
+            let samples = sample_solid(shape, self.domain_lo, dx, thickness);
+            boundary.extend(samples, params.mass, k as u32 + 1, |p| shape.signed_distance(p));
         }
         boundary
     }

@@ -28,6 +28,7 @@ use crate::context::StepContext;
 use crate::error::SimError;
 use crate::fluid::Fluid;
 use crate::forces::Forces;
+use crate::loads::Load;
 use crate::neighbors::Neighborhoods;
 use crate::params::{Parameters, Solver, TimeStep};
 use crate::vector::Vector;
@@ -118,9 +119,15 @@ impl<V: Vector> PressureSolver<V> {
     }
 
     /// The accelerations before the step size is chosen, and the XSPH corrections.
-    pub(crate) fn forces(&mut self, ctx: &StepContext<'_, V>, fluid: &mut Fluid<V>, forces: &mut Forces<V>) {
+    pub(crate) fn forces(
+        &mut self,
+        ctx: &StepContext<'_, V>,
+        fluid: &mut Fluid<V>,
+        forces: &mut Forces<V>,
+        loads: Option<(&[bool], &mut Vec<Load>)>,
+    ) {
         match self {
-            Self::Wcsph(wcsph) => wcsph.forces(ctx, fluid, forces),
+            Self::Wcsph(wcsph) => wcsph.forces(ctx, fluid, forces, loads),
             Self::Dfsph(dfsph) => dfsph.viscous_forces(ctx, fluid, &forces.viscous, &mut forces.xsph),
         }
     }

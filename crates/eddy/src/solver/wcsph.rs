@@ -35,6 +35,7 @@ use crate::fluid::Fluid;
 use crate::forces::viscosity::{ViscousTerms, WallPoint};
 use crate::forces::Forces;
 use crate::kernel::{with_kernel_pair, KernelPair};
+use crate::loads::{sum_chunks, Load, LOAD_CHUNK};
 use crate::neighbors::Neighborhoods;
 use crate::params::Parameters;
 use crate::vector::Vector;
@@ -94,7 +95,15 @@ impl Wcsph {
     /// Accelerations of every fluid particle (pressure, viscosity, artificial viscosity,
     /// gravity) and their XSPH corrections, from the densities and pressures of
     /// [`Wcsph::density`] over the fluid lists.
-    pub(crate) fn forces<V: Vector>(&self, ctx: &StepContext<'_, V>, fluid: &mut Fluid<V>, forces: &mut Forces<V>) {
+    /// With `loads` (the ghost flags and one load per solid), the fluid's loads on the solids
+    /// too ([`crate::loads`]).
+    pub(crate) fn forces<V: Vector>(
+        &self,
+        ctx: &StepContext<'_, V>,
+        fluid: &mut Fluid<V>,
+        forces: &mut Forces<V>,
+        loads: Option<(&[bool], &mut Vec<Load>)>,
+    ) {
         // Monomorphic in the kernels, the pressure form, periodicity, the viscosity model and
         // the lane count (2D particles have ~10 neighbours, 3D ~30).
         let symmetric = self.options.pressure_force == PressureForce::Symmetric;
@@ -103,14 +112,20 @@ impl Wcsph {
         let pass = Pass { ctx, viscous: forces.viscous, factors: &self.factors, alpha_c0: self.alpha_c0() };
         let xsph = &mut forces.xsph;
         macro_rules! dispatch {
-            ($k:expr, $($s:literal, $p:literal, $m:literal;)*) => {
+            ($k:expr, $($s:literal, $p:literal, $m:literal;)*) => {{
                 match (symmetric, periodic, morris, V::DIM == 2) {
                     $(
                         ($s, $p, $m, true) => pass.run::<_, $s, $p, $m, 4>($k, fluid, xsph),
                         ($s, $p, $m, false) => pass.run::<_, $s, $p, $m, 8>($k, fluid, xsph),
                     )*
                 }
-            };
+                if let Some((ghost, loads)) = loads {
+                    let solids = loads.len();
+                    *loads = match (symmetric, periodic, morris) {
+                        $(($s, $p, $m) => pass.loads::<_, $s, $p, $m>($k, fluid, ghost, solids),)*
+                    };
+                }
+            }};
         }
         let p = ctx.params;
         with_kernel_pair!(p.kernel, p.support_radius, p.dimension, |k| {
@@ -157,10 +172,9 @@ impl<V: Vector> Pass<'_, '_, V> {
         let smoothing = 0.5 * h;
         let eta2 = viscous.eta2;
         let tiny = 1e-9 * h;
-        let (images, lists, boundary, gravity) = (ctx.images, ctx.lists, ctx.boundary, ctx.gravity);
+        let (images, lists, gravity) = (ctx.images, ctx.lists, ctx.gravity);
 
         let (x, v, rho, p) = (&fluid.position, &fluid.velocity, &fluid.density, &fluid.pressure);
-        let (bx, psi) = (&boundary.position, &boundary.psi);
         fluid.acceleration.par_iter_mut().zip(xsph.par_iter_mut()).enumerate().with_min_len(256).for_each(
             |(i, (acc, smooth))| {
                 let (xi, vi, rhoi, pi) = (x[i], v[i], rho[i], p[i]);
@@ -221,19 +235,13 @@ impl<V: Vector> Pass<'_, '_, V> {
                         }
                     }
                 }
-                // Boundary: p_b = p_i, ρ_b = ρ_i (Akinci 2012).
-                let wall_pressure = if SYMMETRIC { -2.0 * own } else { -own };
                 let mut wall = V::ZERO;
                 for &b in lists.boundary.of(i) {
-                    let b = b as usize;
-                    let d = if PERIODIC { images.min_image(xi - bx[b]) } else { xi - bx[b] };
-                    let r2 = d.length_squared();
-                    let r = r2.sqrt();
-                    let factor = kernel.gradient_factor(r, 1.0 / r.max(tiny));
-                    let mu_ib = smoothing * vi.dot(d).min(0.0) / (r2 + eta2);
-                    wall += d * (factor * psi[b] * (wall_pressure + alpha_c0 * mu_ib * inv_rho));
+                    let (pressure, viscous) =
+                        self.wall_term::<K, SYMMETRIC, PERIODIC, MORRIS>(kernel, b as usize, xi, vi, inv_rho, own);
+                    wall += pressure;
                     if MORRIS {
-                        wall += viscous.wall(d, r2, factor, WallPoint::of(boundary, b), vi, inv_rho);
+                        wall += viscous;
                     }
                 }
                 let total = |sum: &[[f32; LANES]; 3]| V::from_fn(|a| sum[a].iter().sum());
@@ -241,5 +249,72 @@ impl<V: Vector> Pass<'_, '_, V> {
                 *smooth = total(&smooth_sum);
             },
         );
+    }
+
+    /// The acceleration boundary particle `b` gives fluid particle i (at `xi`, velocity `vi`,
+    /// 1/ρ_i `inv_rho`, p_i/ρ_i² `own`): the mirrored pressure (p_b = p_i, ρ_b = ρ_i, Akinci
+    /// 2012) with the artificial viscosity, and (when `MORRIS`) the no-slip viscous term; the
+    /// force pass adds them in that order.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn wall_term<K: KernelPair, const SYMMETRIC: bool, const PERIODIC: bool, const MORRIS: bool>(
+        &self,
+        kernel: &K,
+        b: usize,
+        xi: V,
+        vi: V,
+        inv_rho: f32,
+        own: f32,
+    ) -> (V, V) {
+        let (ctx, viscous) = (self.ctx, self.viscous);
+        let h = ctx.params.support_radius;
+        let (smoothing, tiny) = (0.5 * h, 1e-9 * h);
+        let boundary = ctx.boundary;
+        let wall_pressure = if SYMMETRIC { -2.0 * own } else { -own };
+        let bx = boundary.position[b];
+        let d = if PERIODIC { ctx.images.min_image(xi - bx) } else { xi - bx };
+        let r2 = d.length_squared();
+        let r = r2.sqrt();
+        let factor = kernel.gradient_factor(r, 1.0 / r.max(tiny));
+        let mu_ib = smoothing * vi.dot(d).min(0.0) / (r2 + viscous.eta2);
+        let pressure = d * (factor * boundary.psi[b] * (wall_pressure + self.alpha_c0 * mu_ib * inv_rho));
+        let friction =
+            if MORRIS { viscous.wall(d, r2, factor, WallPoint::of(boundary, b), vi, inv_rho) } else { V::ZERO };
+        (pressure, friction)
+    }
+
+    /// The fluid's loads on each of `solids` solids ([`crate::loads`]): every owned fluid
+    /// particle's wall terms, F_b = −m a_ib, summed per solid in fixed chunks.
+    fn loads<K: KernelPair, const SYMMETRIC: bool, const PERIODIC: bool, const MORRIS: bool>(
+        self,
+        kernel: &K,
+        fluid: &Fluid<V>,
+        ghost: &[bool],
+        solids: usize,
+    ) -> Vec<Load> {
+        let (lists, boundary) = (self.ctx.lists, self.ctx.boundary);
+        let (x, v, m) = (&fluid.position, &fluid.velocity, fluid.mass);
+        let n = fluid.len();
+        let chunks = (0..n.div_ceil(LOAD_CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut sums = vec![Load::default(); solids];
+                for i in c * LOAD_CHUNK..((c + 1) * LOAD_CHUNK).min(n) {
+                    if !ghost.is_empty() && ghost[i] {
+                        continue;
+                    }
+                    let [_, _, own, _] = self.factors[i];
+                    let inv_rho = 1.0 / self.factors[i][0];
+                    for &b in lists.boundary.of(i) {
+                        let b = b as usize;
+                        let (pressure, friction) =
+                            self.wall_term::<K, SYMMETRIC, PERIODIC, MORRIS>(kernel, b, x[i], v[i], inv_rho, own);
+                        sums[boundary.solid[b] as usize].add(boundary.position[b], (pressure + friction) * -m);
+                    }
+                }
+                sums
+            })
+            .collect();
+        sum_chunks(chunks, solids)
     }
 }

@@ -24,6 +24,7 @@ use crate::density::DensityPass;
 use crate::error::{SetupError, SimError};
 use crate::fluid::Fluid;
 use crate::forces::Forces;
+use crate::loads::Load;
 use crate::neighbors::{reorder, Grid, NeighborSearch, Neighborhoods, Periodicity};
 use crate::params::{Parameters, DEFAULT_SKIN};
 use crate::solver::{PressureSolver, SolverReport};
@@ -135,6 +136,8 @@ pub struct World<V: Vector> {
     /// domain-decomposed run ([`crate::distributed`]), moved with the others but left out of
     /// every reduction. Empty when the world holds no ghosts.
     pub(crate) ghost: Vec<bool>,
+    /// The fluid's loads on each solid at the last step, when measured.
+    loads: Option<Vec<Load>>,
 }
 
 /// The points where a domain-decomposed step talks to the other ranks; the single-process step
@@ -318,6 +321,7 @@ impl<V: Vector> World<V> {
             scratch_vectors: Vec::new(),
             scratch_ids: Vec::new(),
             ghost: Vec::new(),
+            loads: None,
         })
     }
 
@@ -447,9 +451,40 @@ impl<V: Vector> World<V> {
     /// pressure force, if explicit, with the viscous and XSPH terms and gravity), then surface
     /// tension, adhesion and the shifting gradient.
     fn accelerations(&mut self, gravity: V) {
+        let mut loads = self.loads.take();
+        let ghost = std::mem::take(&mut self.ghost);
         let (ctx, fluid, solver, forces) = self.split(gravity);
-        solver.forces(&ctx, fluid, forces);
+        solver.forces(&ctx, fluid, forces, loads.as_mut().map(|l| (ghost.as_slice(), l)));
         forces.add(&ctx, fluid);
+        self.ghost = ghost;
+        self.loads = loads;
+    }
+
+    /// Measures the fluid's loads on the solids at every step from now on (or stops): the
+    /// container's walls and each obstacle ([`World::loads`]).
+    pub fn measure_loads(&mut self, on: bool) -> Result<(), SetupError> {
+        if !on {
+            self.loads = None;
+            return Ok(());
+        }
+        if matches!(self.solver, PressureSolver::Dfsph(_)) {
+            return Err(SetupError::InvalidParameter {
+                field: "loads",
+                value: 1.0,
+                allowed: "the weakly compressible solver (the loads of DFSPH's pressure solves are not summed yet)",
+            });
+        }
+        let solids = self.boundary.solid.iter().max().map_or(1, |&s| s as usize + 1);
+        self.loads = Some(vec![Load::default(); solids]);
+        Ok(())
+    }
+
+    /// The fluid's loads on each solid at the last step — index [`crate::boundary::CONTAINER`]
+    /// the container's walls, `k + 1` the scene's obstacle `k` — from the pressures and
+    /// velocities the step's forces were computed from; `None` unless measured
+    /// ([`World::measure_loads`]). In a split run, a rank's share: its own particles'.
+    pub fn loads(&self) -> Option<&[Load]> {
+        self.loads.as_deref()
     }
 
     /// The step's context and the parts the passes write to.
@@ -560,6 +595,7 @@ fn sort_boundary<V: Vector>(boundary: &mut BoundaryParticles<V>, grid: &mut Grid
     reorder(&mut boundary.depth, &mut psi_scratch, &order);
     reorder(&mut boundary.normal, &mut scratch, &order);
     reorder(&mut boundary.velocity, &mut scratch, &order);
+    reorder(&mut boundary.solid, &mut Vec::new(), &order);
 }
 
 #[cfg(test)]

@@ -58,7 +58,7 @@ fn dfsph_pair_forces_match_the_two_sided_force_pass() {
         dfsph.volumes = densities.iter().map(|&rho| [rho, fluid.mass / rho]).collect();
         wcsph.factors = densities.iter().map(|&rho| [rho, 0.0, 0.0, fluid.mass / rho]).collect();
         fluid.pressure.fill(0.0);
-        wcsph.forces(&ctx, fluid, forces);
+        wcsph.forces(&ctx, fluid, forces, None);
         let (two_sided, smooth) = (fluid.acceleration.clone(), forces.xsph.clone());
         fluid.acceleration.fill(V::ZERO);
         dfsph.viscous_forces(&ctx, fluid, &forces.viscous, &mut forces.xsph);
