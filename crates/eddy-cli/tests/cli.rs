@@ -154,7 +154,7 @@ fn the_mesh_example_runs_and_its_folder_renders_from_anywhere() {
 fn every_preset_runs_a_few_steps() {
     let presets = text(&run(&["presets"], Path::new(".")).stdout);
     let names: Vec<String> = presets.lines().map(|l| l.split_whitespace().next().unwrap().to_string()).collect();
-    assert_eq!(names.len(), 13, "{presets}");
+    assert_eq!(names.len(), 14, "{presets}");
     for name in &names {
         // The DFSPH presets say so, with their solvers' iterations (the droplet's surface
         // tension needs DFSPH too). Their first step is DFSPH's longest, 5 ms.
@@ -438,6 +438,39 @@ fn a_killed_run_leaves_whole_files_and_resumes_bit_identically() {
     // A finished run is not resumed again.
     let output = eddy().args(["resume"]).arg(&killed).output().unwrap();
     assert!(!output.status.success() && text(&output.stderr).contains("already finished"));
+}
+
+#[test]
+fn a_run_with_bodies_writes_their_motion_and_loads_to_bodies_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = eddy()
+        .args(["run", "--preset", "floating-boxes-2d", "--quiet", "--set", "particles.spacing=0.025"])
+        .args(["--set", "duration=0.1", "--set", "output.every=0.05", "--set", "physics.gravity_ramp=0"])
+        .args(["--out", dir.path().to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    let csv = std::fs::read_to_string(dir.path().join("bodies.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("time,body,x,y,z,qx,qy,qz,qw,vx,vy,vz,wx,wy,wz,fx,fy,fz,tx,ty,tz"));
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 3 * 3, "three bodies at t = 0, 0.05 and 0.1:\n{csv}");
+    assert!(rows.iter().all(|r| r.len() == 21));
+    for k in 0..3 {
+        let (first, last) = (&rows[k], &rows[6 + k]);
+        assert_eq!((first[1], last[1]), (k as f64, k as f64));
+        // Free fall before the water: y = y0 − g t²/2 and v = −g t, untouched by the fluid.
+        assert!((first[3] - 0.825).abs() < 1e-6, "{first:?}");
+        let fall = first[3] - last[3];
+        assert!((fall - 0.5 * 9.81 * 0.01).abs() < 1e-3, "body {k} fell {fall} m in 0.1 s");
+        assert!((last[10] + 9.81 * 0.1).abs() < 1e-2, "body {k} falls at {} m/s", last[10]);
+        assert!(last[15..].iter().all(|f| *f == 0.0), "no load before the water: {last:?}");
+    }
+    assert!(summary(dir.path())["outputs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|o| o.as_str().unwrap().ends_with("bodies.csv")));
 }
 
 #[test]

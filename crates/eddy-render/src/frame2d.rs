@@ -12,6 +12,8 @@ use crate::{legend, to_rgb, viridis, FrameStyle, Geometry, Image};
 pub const BACKGROUND: [u8; 3] = [245, 245, 245];
 /// The colour of walls and obstacles.
 pub const SOLID: [u8; 3] = [90, 90, 96];
+/// The colour of the rigid bodies.
+pub const BODY: [u8; 3] = [190, 115, 50];
 /// The fill of the reconstructed surface.
 pub const SURFACE_FILL: [u8; 3] = [120, 170, 215];
 
@@ -107,9 +109,11 @@ pub fn render(frame: &ParticleFrame, geometry: &Geometry, style: &FrameStyle) ->
     image.fill_rect(l - th, t - th, r + th, t, SOLID);
     // Discs of radius dx/√2 cover the lattice without gaps.
     let radius = (std::f32::consts::FRAC_1_SQRT_2 * geometry.spacing * scale).max(0.5);
-    for &p in &geometry.solids {
-        let (x, y) = view.pixel(p);
-        image.fill_disc(x, y, radius, SOLID);
+    for (points, color) in [(&geometry.solids, SOLID), (&geometry.bodies, BODY)] {
+        for &p in points {
+            let (x, y) = view.pixel(p);
+            image.fill_disc(x, y, radius, color);
+        }
     }
     let particle_radius = if style.surface {
         fill_contour(&mut image, &view, &surface_of(frame, geometry, style.surface_options), SURFACE_FILL);
@@ -165,6 +169,7 @@ mod tests {
             support_radius: 2.0 * dx,
             mass: (1000.0 / sum) as f32,
             solids: Vec::new(),
+            bodies: Vec::new(),
         };
         (frame, geometry)
     }

@@ -38,6 +38,8 @@ fn normalize(a: V3) -> V3 {
 
 /// The background colour.
 pub const BACKGROUND: [u8; 3] = [235, 238, 242];
+/// The colour of the rigid bodies.
+pub const BODY: V3 = [200.0, 125.0, 60.0];
 /// The colour of the water surface.
 pub const WATER: V3 = [40.0, 115.0, 195.0];
 
@@ -251,6 +253,9 @@ pub fn render(frame: &ParticleFrame, geometry: &Geometry, style: &FrameStyle) ->
     for p in geometry.solids.iter().filter(|p| inside(p)) {
         canvas.sphere(&camera, *p, 0.6 * geometry.spacing, [150.0, 150.0, 158.0]);
     }
+    for p in geometry.bodies.iter().filter(|p| inside(p)) {
+        canvas.sphere(&camera, *p, 0.6 * geometry.spacing, BODY);
+    }
     if style.surface {
         let mesh = surface_of(frame, geometry, style.surface_options);
         let eye = camera.eye;
@@ -320,6 +325,7 @@ mod tests {
             support_radius: 2.0 * dx,
             mass: (1000.0 / sum) as f32,
             solids: Vec::new(),
+            bodies: Vec::new(),
         };
         (frame, geometry)
     }

@@ -98,8 +98,10 @@ pub struct Geometry {
     pub support_radius: f32,
     /// Particle mass (kg), for the particle volumes m/ρ of the surface field.
     pub mass: f32,
-    /// Boundary particles, drawn as solid.
+    /// Boundary particles of the walls and obstacles, drawn as solid.
     pub solids: Vec<[f32; 3]>,
+    /// Boundary particles of the rigid bodies (where they are now), drawn in their own colour.
+    pub bodies: Vec<[f32; 3]>,
 }
 
 /// How a frame is drawn.

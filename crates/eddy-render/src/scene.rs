@@ -1,6 +1,7 @@
 //! The geometry and style of a scene's frames, from its world and scene file: what `eddy run`
 //! draws, and what the Python package's `Simulation.image` draws.
 
+use eddy::boundary::STATIC;
 use eddy::scene::file::{ColorName, SceneFile};
 use eddy::surface::SurfaceOptions;
 use eddy::{Vector, World};
@@ -15,8 +16,15 @@ pub fn geometry_of<V: Vector>(world: &World<V>, file: &SceneFile) -> Geometry {
         spacing: world.params.spacing,
         support_radius: world.params.support_radius,
         mass: world.params.mass,
-        solids: world.boundary.position.iter().map(|p| p.to_xyz()).collect(),
+        solids: boundary_points(world, false),
+        bodies: boundary_points(world, true),
     }
+}
+
+/// The boundary particles of the bodies (`bodies`) or of the walls and obstacles.
+fn boundary_points<V: Vector>(world: &World<V>, bodies: bool) -> Vec<[f32; 3]> {
+    let b = &world.boundary;
+    b.position.iter().zip(&b.point).filter(|(_, &k)| (k != STATIC) == bodies).map(|(p, _)| p.to_xyz()).collect()
 }
 
 /// How the frames are drawn: the scene's `[output]` choices, and a colour range fixed for the

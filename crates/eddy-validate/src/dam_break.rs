@@ -122,6 +122,7 @@ fn run_with(settings: &Settings, dfsph: bool) -> Result<Outcome, ValidateError> 
             support_radius: world.params.support_radius,
             mass: world.params.mass,
             solids: world.boundary.position.iter().map(|p| p.to_xyz()).collect(),
+            bodies: Vec::new(),
         };
         let style = eddy_render::FrameStyle {
             width: 800,

@@ -190,6 +190,7 @@ pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
         support_radius: result.scale.0,
         mass: 1000.0 * result.scale.1 * result.scale.1,
         solids: Vec::new(),
+        bodies: Vec::new(),
     };
     let style = eddy_render::FrameStyle {
         width: 600,

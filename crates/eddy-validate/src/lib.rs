@@ -10,6 +10,7 @@
 pub mod couette;
 pub mod dam_break;
 pub mod droplet;
+pub mod floating;
 pub mod hydrostatic;
 pub mod plot;
 pub mod poiseuille;
@@ -175,6 +176,11 @@ pub const CASES: &[Case] = &[
         name: "cube-droplet",
         description: "3D cube droplet under surface tension (DFSPH, CSF): towards a sphere with the Laplace jump 2σ/R",
         run: droplet::run_cube,
+    },
+    Case {
+        name: "floating",
+        description: "2D boxes of 0.3, 0.5 and 0.8 ρ0 floating (rigid bodies, WCSPH): draft against Archimedes",
+        run: floating::run,
     },
 ];
 

@@ -135,7 +135,7 @@ impl<V: Vector> BoxWalls<V> {
     }
 }
 
-/// Static boundary particles.
+/// Boundary particles: the container's walls, the obstacles and the rigid bodies' samples.
 #[derive(Debug, Clone, Default)]
 pub struct BoundaryParticles<V: Vector> {
     /// Positions.
@@ -146,15 +146,24 @@ pub struct BoundaryParticles<V: Vector> {
     pub normal: Vec<V>,
     /// Distance of each particle behind that surface (m, ≥ 0).
     pub depth: Vec<f32>,
-    /// Velocity of the wall each particle belongs to (m/s): zero for walls at rest. The
-    /// particles do not move; a wall moving along itself (a Couette plate, a periodic belt) is
-    /// the same wall at every instant.
+    /// Velocity of the wall each particle belongs to (m/s): zero for walls at rest. A wall
+    /// moving along itself (a Couette plate, a periodic belt) is the same wall at every
+    /// instant; a rigid body's particles move with it ([`crate::bodies`]).
     pub velocity: Vec<V>,
     /// The solid each particle samples: [`CONTAINER`] for the container's walls, `k + 1` for
-    /// the scene's obstacle `k`. The fluid's loads are summed per solid
+    /// the scene's obstacle `k`, then the rigid bodies. The fluid's loads are summed per solid
     /// ([`crate::World::loads`]).
     pub solid: Vec<u32>,
+    /// For a rigid body's particle, its index among the bodies' samples (where its position
+    /// in the body's frame is kept); [`STATIC`] for the others.
+    pub point: Vec<u32>,
+    /// Whether any particle has a velocity (moving walls, bodies): the wall terms then take the
+    /// fluid's velocity relative to the wall's.
+    pub moving: bool,
 }
+
+/// [`BoundaryParticles::point`] of a particle that is not a body's.
+pub const STATIC: u32 = u32::MAX;
 
 /// The solid index of the container's walls in [`BoundaryParticles::solid`].
 pub const CONTAINER: u32 = 0;
@@ -179,6 +188,8 @@ impl<V: Vector> BoundaryParticles<V> {
             depth: keep.iter().map(|&b| self.depth[b]).collect(),
             velocity: keep.iter().map(|&b| self.velocity[b]).collect(),
             solid: keep.iter().map(|&b| self.solid[b]).collect(),
+            point: keep.iter().map(|&b| self.point[b]).collect(),
+            moving: self.moving,
         }
     }
 
@@ -202,6 +213,7 @@ impl<V: Vector> BoundaryParticles<V> {
             self.depth.push(depth);
             self.velocity.push(V::ZERO);
             self.solid.push(index);
+            self.point.push(STATIC);
         }
     }
 }

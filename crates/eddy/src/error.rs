@@ -43,6 +43,14 @@ pub enum SetupError {
         /// Index of the later region.
         second: usize,
     },
+    /// A rigid body that starts inside something else.
+    #[error("body {body} overlaps {other}: a body must start inside the domain, clear of the obstacles and the other bodies (the fluid is not sampled inside it)")]
+    BodyOverlap {
+        /// Index of the body.
+        body: usize,
+        /// What it overlaps ("the domain's walls", "obstacle 0", "body 2").
+        other: String,
+    },
     /// More particles than the safety limit.
     #[error("the scene would have {count} particles, more than the limit of {limit}: use a larger spacing")]
     TooManyParticles {

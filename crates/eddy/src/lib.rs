@@ -41,6 +41,7 @@
 //!   fluid's surface ([`surface`]).
 #![deny(missing_docs)]
 
+pub mod bodies;
 pub mod boundary;
 mod context;
 mod density;

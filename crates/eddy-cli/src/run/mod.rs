@@ -344,6 +344,28 @@ fn drive<V: Vector>(
     pool.install(|| drive_in_pool(file, world, book, out, report, threads))
 }
 
+/// The columns of `bodies.csv`: one row per body and frame; 2D rows have z = 0 and the
+/// orientation a turn about z.
+const BODIES_HEADER: &str = "time,body,x,y,z,qx,qy,qz,qw,vx,vy,vz,wx,wy,wz,fx,fy,fz,tx,ty,tz\n";
+
+/// The bodies' rows of `bodies.csv` at the world's time: centre of mass (m), orientation
+/// (quaternion), velocity (m/s), angular velocity (rad/s), the fluid's force (N; N/m in 2D)
+/// and torque about the centre of mass (N·m; N·m/m in 2D).
+fn body_rows<V: Vector>(world: &World<V>) -> String {
+    let mut rows = String::new();
+    for (k, b) in world.bodies().iter().enumerate() {
+        let torque = b.load.torque_about(b.center.map(f64::from));
+        let mut fields: Vec<String> = vec![format!("{}", world.time), k.to_string()];
+        fields.extend(
+            b.center.iter().chain(&b.orientation).chain(&b.velocity).chain(&b.angular_velocity).map(|x| x.to_string()),
+        );
+        fields.extend(b.load.force.iter().chain(&torque).map(|x| x.to_string()));
+        rows.push_str(&fields.join(","));
+        rows.push('\n');
+    }
+    rows
+}
+
 fn drive_in_pool<V: Vector>(
     file: &SceneFile,
     mut world: World<V>,
@@ -362,11 +384,24 @@ fn drive_in_pool<V: Vector>(
     if !report.quiet && !report.json {
         announce(&world, &book, out, duration, threads);
     }
-    let write = |world: &World<V>, book: &mut Book, output_time: &mut Duration| -> anyhow::Result<()> {
+    // The bodies' rows so far (bodies.csv is written whole at each frame: a run with bodies
+    // starts from its beginning, so it holds every frame's).
+    let mut bodies_csv = String::from(BODIES_HEADER);
+    let mut write = |world: &World<V>, book: &mut Book, output_time: &mut Duration| -> anyhow::Result<()> {
         let t0 = Instant::now();
+        if world.first_body_solid().is_some() {
+            bodies_csv.push_str(&body_rows(world));
+            let path = out.join("bodies.csv");
+            write_atomic(&path, |w| w.write_all(bodies_csv.as_bytes()))
+                .with_context(|| format!("writing {}", path.display()))?;
+            book.outputs.insert("bodies.csv".into());
+        }
         let stem = format!("frames/frame_{:05}", book.frame_index);
         let frame = ParticleFrame::from_fluid(&world.fluid, world.time);
-        let written = write_frame(&frame, &file.output.formats, out, &stem, &geometry, &style)?;
+        // The bodies' particles move: their frames draw them where they are.
+        let moved = world.first_body_solid().map(|_| geometry_of(world, file));
+        let written =
+            write_frame(&frame, &file.output.formats, out, &stem, moved.as_ref().unwrap_or(&geometry), &style)?;
         if file.output.formats.contains(&Format::Vtk) {
             book.vtk_frames.push((world.time, format!("{stem}.vtu")));
             let frames = &book.vtk_frames;
@@ -443,7 +478,9 @@ fn drive_in_pool<V: Vector>(
     if status.is_ok() {
         let t0 = Instant::now();
         let frame = ParticleFrame::from_fluid(&world.fluid, world.time);
-        let final_written = write_frame(&frame, &file.output.formats, out, "final", &geometry, &style)?;
+        let moved = world.first_body_solid().map(|_| geometry_of(&world, file));
+        let final_written =
+            write_frame(&frame, &file.output.formats, out, "final", moved.as_ref().unwrap_or(&geometry), &style)?;
         book.outputs.extend(final_written);
         if file.output.video.unwrap_or(true) && file.output.formats.contains(&Format::Png) {
             let (written, note) = make_video(out, file.output.fps.unwrap_or(20.0))?;

@@ -138,6 +138,17 @@ struct Exchange<C: Communicator> {
     stats: ExchangeStats,
 }
 
+/// A split run of a world with rigid bodies is refused: their loads would be a global sum and
+/// their engine one per run.
+fn no_bodies<V: Vector>(world: &World<V>) -> Result<(), SetupError> {
+    if world.first_body_solid().is_some() {
+        return Err(SetupError::Distribution {
+            message: "rigid bodies ([[body]]) are not split between ranks yet: run the scene in one process".into(),
+        });
+    }
+    Ok(())
+}
+
 /// Words of a particle record: key (2), id, position, velocity, and the solver's `carried`
 /// words.
 fn record_words<V: Vector>(carried: usize) -> usize {
@@ -163,6 +174,7 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
     /// own cells — so no rank holds the whole fluid. The same run as
     /// `Distributed::new(scene.build()?, comm)`, particle for particle.
     pub fn from_scene(mut empty: World<V>, scene: &Scene<V>, mut comm: C) -> Result<Self, SetupError> {
+        no_bodies(&empty)?;
         if !empty.fluid.is_empty() || empty.step > 0 {
             return Err(SetupError::Distribution {
                 message: "a split run starts from its scene's world without fluid (Scene::build_without_fluid)".into(),
@@ -208,6 +220,7 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
     }
 
     fn split(mut world: World<V>, mut comm: C, curve: Option<Curve>) -> Result<Self, SetupError> {
+        no_bodies(&world)?;
         let restored = world.step > 0;
         if restored && world.reference().is_none() {
             return Err(SetupError::Distribution {
@@ -805,6 +818,8 @@ impl<C: Communicator> Exchange<C> {
             psi: records.iter().map(|r| f32::from_bits(r[1 + 3 * d])).collect(),
             depth: records.iter().map(|r| f32::from_bits(r[2 + 3 * d])).collect(),
             solid: records.iter().map(|r| r[3 + 3 * d]).collect(),
+            point: vec![crate::boundary::STATIC; records.len()],
+            moving: world.boundary.moving,
         };
         self.boundary_key = records.iter().map(|r| r[0]).collect();
         self.stats.boundary = self.boundary_key.len();

@@ -2,6 +2,8 @@
 //! by [`Scene::build`]. (Scene files and presets build on this.) Every value a scene leaves
 //! open is derived, and every value it gives is checked, by [`crate::params`].
 
+use crate::bodies::engine::ColliderShape;
+use crate::bodies::{collider_of, Body, BodyMass};
 use crate::boundary::{
     sample_container_walls, sample_solid, visit_lattice, BoundaryParticles, BoxWalls, Shape, CONTAINER,
 };
@@ -41,6 +43,9 @@ pub struct Scene<V: Vector> {
     pub fluid: Vec<Shape<V>>,
     /// Static obstacles, sampled as boundary particles.
     pub obstacles: Vec<Shape<V>>,
+    /// Rigid bodies coupled with the fluid ([`crate::bodies`]), sampled as boundary particles
+    /// that move with them.
+    pub bodies: Vec<Body<V>>,
     /// Wall model of the container.
     pub boundary: BoundaryModel,
     /// Rest density ρ0 (kg/m³).
@@ -95,6 +100,7 @@ impl<V: Vector> Scene<V> {
             spacing,
             fluid: vec![Shape::Box { lo: block.0, hi: block.1 }],
             obstacles: Vec::new(),
+            bodies: Vec::new(),
             boundary: BoundaryModel::Particles,
             rest_density: 1000.0,
             gravity,
@@ -181,8 +187,12 @@ impl<V: Vector> Scene<V> {
                 });
             }
         }
-        for (field, shape) in
-            self.fluid.iter().map(|s| ("fluid", s)).chain(self.obstacles.iter().map(|s| ("obstacles", s)))
+        for (field, shape) in self
+            .fluid
+            .iter()
+            .map(|s| ("fluid", s))
+            .chain(self.obstacles.iter().map(|s| ("obstacles", s)))
+            .chain(self.bodies.iter().map(|b| ("body", &b.shape)))
         {
             if let Shape::Mesh(surface) = shape {
                 if surface.dimension != V::DIM {
@@ -240,7 +250,7 @@ impl<V: Vector> Scene<V> {
     }
 
     /// The fluid particles' positions: the lattice points inside the fluid regions and outside
-    /// the obstacles. A lattice point on the common face of two touching regions belongs to the
+    /// the obstacles and the bodies. A lattice point on the common face of two touching regions belongs to the
     /// first; one inside both (deeper than that) is an overlap.
     fn sample_fluid(&self) -> Result<Vec<V>, SetupError> {
         let mut positions = Vec::new();
@@ -268,7 +278,8 @@ impl<V: Vector> Scene<V> {
                     }
                     return;
                 }
-                if self.obstacles.iter().all(|s| !s.contains(p)) {
+                // Obstacles and bodies displace the fluid: none is sampled inside them.
+                if self.obstacles.iter().all(|s| !s.contains(p)) && self.bodies.iter().all(|b| !b.shape.contains(p)) {
                     visit(p);
                     count += 1;
                 }
@@ -299,6 +310,7 @@ impl<V: Vector> Scene<V> {
             // The container's solid is everything outside the box.
             let inside = Shape::Box { lo, hi };
             boundary.extend(walls, params.mass, CONTAINER, |p| -inside.signed_distance(p));
+            boundary.moving = !self.moving_walls.is_empty();
             for (k, p) in boundary.position.iter().enumerate() {
                 for &(axis, upper, velocity) in &self.moving_walls {
                     let beyond = if upper { p.get(axis) > hi.get(axis) } else { p.get(axis) < lo.get(axis) };
@@ -312,13 +324,101 @@ impl<V: Vector> Scene<V> {
             let samples = sample_solid(shape, self.domain_lo, dx, thickness);
             boundary.extend(samples, params.mass, k as u32 + 1, |p| shape.signed_distance(p));
         }
+        let mut points = 0;
+        for (k, body) in self.bodies.iter().enumerate() {
+            let shape = &body.shape;
+            let start = boundary.len();
+            let samples = sample_solid(shape, self.domain_lo, dx, thickness);
+            boundary.extend(samples, params.mass, self.first_body_solid() + k as u32, |p| shape.signed_distance(p));
+            for point in &mut boundary.point[start..] {
+                *point = points;
+                points += 1;
+            }
+            boundary.moving = true;
+        }
         boundary
+    }
+
+    /// The solid index of body 0: after the container and the obstacles.
+    fn first_body_solid(&self) -> u32 {
+        self.obstacles.len() as u32 + 1
+    }
+
+    /// The bodies' checks: a positive, finite density or mass, a finite initial motion, inside
+    /// the domain, clear of the obstacles and of each other (the fluid is not sampled inside
+    /// a body).
+    fn check_bodies(&self) -> Result<(), SetupError> {
+        for (k, body) in self.bodies.iter().enumerate() {
+            let (mass, field) = match body.mass {
+                BodyMass::Density(rho) => (rho, "body.density"),
+                BodyMass::Mass(m) => (m, "body.mass"),
+            };
+            if !(mass > 0.0 && mass.is_finite()) {
+                return Err(SetupError::InvalidParameter { field, value: mass, allowed: "a finite value > 0" });
+            }
+            let motion = body.velocity.to_xyz().into_iter().chain(body.angular_velocity);
+            if let Some(bad) = motion.into_iter().find(|x| !x.is_finite()) {
+                return Err(SetupError::InvalidParameter {
+                    field: "body.velocity",
+                    value: bad,
+                    allowed: "finite velocities and angular velocities",
+                });
+            }
+            let (lo, hi) = body.shape.bounds();
+            let inside = (0..V::DIM).all(|a| {
+                (self.periodic[a] || lo.get(a) >= self.domain_lo.get(a)) && hi.get(a) <= self.domain_hi.get(a)
+            });
+            if !inside {
+                return Err(SetupError::BodyOverlap { body: k, other: "the domain's walls".into() });
+            }
+            // Clear of an obstacle or an earlier body: none of its lattice points inside both.
+            let solids = self
+                .obstacles
+                .iter()
+                .map(|s| (s, "obstacle"))
+                .chain(self.bodies[..k].iter().map(|b| (&b.shape, "body")));
+            for (j, (other, what)) in solids.enumerate() {
+                let mut touching = false;
+                visit_lattice(self.domain_lo, 0.5 * self.spacing, lo, hi, |p| {
+                    touching |= body.shape.signed_distance(p) < 0.0 && other.signed_distance(p) < 0.0;
+                });
+                if touching {
+                    let index = if what == "obstacle" { j } else { j - self.obstacles.len() };
+                    return Err(SetupError::BodyOverlap { body: k, other: format!("{what} {index}") });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The colliders the bodies meet that do not move: the container's walls (none on periodic
+    /// faces), slabs as thick as the domain is wide outside each face, and the obstacles.
+    fn fixed_colliders(&self) -> Vec<ColliderShape> {
+        let (lo, hi) = (self.domain_lo.to_xyz(), self.domain_hi.to_xyz());
+        let thickness = (0..V::DIM).map(|a| hi[a] - lo[a]).fold(0.0, f32::max);
+        let mut colliders = Vec::new();
+        for a in (0..V::DIM).filter(|&a| !self.periodic[a]) {
+            for (face, outward) in [(lo[a], -1.0), (hi[a], 1.0)] {
+                let mut center = [0.0; 3];
+                let mut half = [0.0; 3];
+                for b in 0..V::DIM {
+                    center[b] = 0.5 * (lo[b] + hi[b]);
+                    half[b] = 0.5 * (hi[b] - lo[b]) + thickness;
+                }
+                center[a] = face + outward * 0.5 * thickness;
+                half[a] = 0.5 * thickness;
+                colliders.push(ColliderShape::Cuboid { center, half });
+            }
+        }
+        colliders.extend(self.obstacles.iter().map(collider_of));
+        colliders
     }
 
     /// Samples the particles and assembles the world.
     pub fn build(&self) -> Result<World<V>, SetupError> {
         let params = self.parameters()?;
         self.check()?;
+        self.check_bodies()?;
         let positions = self.sample_fluid()?;
         self.world_of(params, positions)
     }
@@ -349,6 +449,7 @@ impl<V: Vector> Scene<V> {
             periodic: self.periodic,
         })?;
         world.gravity_ramp = self.gravity_ramp;
+        world.couple_bodies(&self.bodies, &self.fixed_colliders(), self.first_body_solid())?;
         Ok(world)
     }
 }

@@ -26,6 +26,7 @@ presets!(
     "double-dam-break-2d",
     "drop-into-pool-2d",
     "drop-into-pool-3d",
+    "floating-boxes-2d",
     "hydrostatic-tank-2d",
     "hydrostatic-tank-3d",
     "dam-break-obstacle-3d",

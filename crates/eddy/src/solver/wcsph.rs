@@ -29,6 +29,7 @@ use rayon::prelude::*;
 
 pub use crate::params::{EquationOfState, PressureForce, WcsphOptions};
 
+use crate::boundary::STATIC;
 use crate::context::StepContext;
 use crate::density::combine;
 use crate::fluid::Fluid;
@@ -109,7 +110,12 @@ impl Wcsph {
         let symmetric = self.options.pressure_force == PressureForce::Symmetric;
         let morris = forces.viscous.morris();
         let periodic = ctx.images.any();
-        let pass = Pass { ctx, viscous: forces.viscous, factors: &self.factors, alpha_c0: self.alpha_c0() };
+        // Bodies' particles take the fluid's pressure extrapolated to them (see `wall_term`).
+        let b = ctx.boundary;
+        let bodies = b.moving && b.point.iter().any(|&k| k != STATIC);
+        let body_pressure = bodies.then_some((self.rest_density, self.options.clamp_negative_pressure));
+        let pass =
+            Pass { ctx, viscous: forces.viscous, factors: &self.factors, alpha_c0: self.alpha_c0(), body_pressure };
         let xsph = &mut forces.xsph;
         macro_rules! dispatch {
             ($k:expr, $($s:literal, $p:literal, $m:literal;)*) => {{
@@ -149,6 +155,9 @@ struct Pass<'a, 'c, V: Vector> {
     viscous: ViscousTerms,
     factors: &'a [[f32; 4]],
     alpha_c0: f32,
+    /// With rigid bodies: ρ0 and whether pressures are clamped at zero, for the bodies'
+    /// particles' extrapolated pressure.
+    body_pressure: Option<(f32, bool)>,
 }
 
 impl<V: Vector> Pass<'_, '_, V> {
@@ -164,7 +173,7 @@ impl<V: Vector> Pass<'_, '_, V> {
         fluid: &mut Fluid<V>,
         xsph: &mut Vec<V>,
     ) {
-        let Pass { ctx, viscous, factors, alpha_c0 } = self;
+        let Pass { ctx, viscous, factors, alpha_c0, .. } = self;
         let n = fluid.len();
         xsph.resize(n, V::ZERO);
         let m = fluid.mass;
@@ -254,7 +263,12 @@ impl<V: Vector> Pass<'_, '_, V> {
     /// The acceleration boundary particle `b` gives fluid particle i (at `xi`, velocity `vi`,
     /// 1/ρ_i `inv_rho`, p_i/ρ_i² `own`): the mirrored pressure (p_b = p_i, ρ_b = ρ_i, Akinci
     /// 2012) with the artificial viscosity, and (when `MORRIS`) the no-slip viscous term; the
-    /// force pass adds them in that order.
+    /// force pass adds them in that order. A rigid body's particle takes the fluid's pressure
+    /// extrapolated hydrostatically to it instead, p_b = p_i + ρ0 g·(x_b − x_i) (Adami, Hu &
+    /// Adams 2012, eq. 27, without the body's acceleration; clamped at zero with the fluid's):
+    /// the pair then carries the pressure at the body's surface, between the two, and the body
+    /// is held up by the weight of the water it displaces, not that of the water down to the
+    /// first fluid layer below it.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn wall_term<K: KernelPair, const SYMMETRIC: bool, const PERIODIC: bool, const MORRIS: bool>(
@@ -270,13 +284,27 @@ impl<V: Vector> Pass<'_, '_, V> {
         let h = ctx.params.support_radius;
         let (smoothing, tiny) = (0.5 * h, 1e-9 * h);
         let boundary = ctx.boundary;
-        let wall_pressure = if SYMMETRIC { -2.0 * own } else { -own };
         let bx = boundary.position[b];
         let d = if PERIODIC { ctx.images.min_image(xi - bx) } else { xi - bx };
+        let wall_pressure = match self.body_pressure {
+            Some((rest, clamp)) if boundary.point[b] != STATIC => {
+                let extrapolated = own - rest * ctx.gravity.dot(d) * inv_rho * inv_rho;
+                let own_b = if clamp { extrapolated.max(0.0) } else { extrapolated };
+                if SYMMETRIC {
+                    -(own + own_b)
+                } else {
+                    -0.5 * (own + own_b)
+                }
+            }
+            _ if SYMMETRIC => -2.0 * own,
+            _ => -own,
+        };
         let r2 = d.length_squared();
         let r = r2.sqrt();
         let factor = kernel.gradient_factor(r, 1.0 / r.max(tiny));
-        let mu_ib = smoothing * vi.dot(d).min(0.0) / (r2 + viscous.eta2);
+        // The artificial viscosity acts on the velocity relative to the wall's.
+        let relative = if boundary.moving { vi - boundary.velocity[b] } else { vi };
+        let mu_ib = smoothing * relative.dot(d).min(0.0) / (r2 + viscous.eta2);
         let pressure = d * (factor * boundary.psi[b] * (wall_pressure + self.alpha_c0 * mu_ib * inv_rho));
         let friction =
             if MORRIS { viscous.wall(d, r2, factor, WallPoint::of(boundary, b), vi, inv_rho) } else { V::ZERO };

@@ -18,6 +18,7 @@ use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 
+use crate::bodies::{BodyState, Coupling};
 use crate::boundary::{BoundaryParticles, BoxWalls};
 use crate::context::StepContext;
 use crate::density::DensityPass;
@@ -138,6 +139,8 @@ pub struct World<V: Vector> {
     pub(crate) ghost: Vec<bool>,
     /// The fluid's loads on each solid at the last step, when measured.
     loads: Option<Vec<Load>>,
+    /// The rigid bodies and their engine, if the scene has bodies.
+    bodies: Option<Coupling<V>>,
 }
 
 /// The points where a domain-decomposed step talks to the other ranks; the single-process step
@@ -322,6 +325,7 @@ impl<V: Vector> World<V> {
             scratch_ids: Vec::new(),
             ghost: Vec::new(),
             loads: None,
+            bodies: None,
         })
     }
 
@@ -379,6 +383,9 @@ impl<V: Vector> World<V> {
         let forces = Instant::now();
         let report =
             self.advance(&mut solver_report, halo).map(|r| StepReport { rebuilt, pressure_solver: solver_report, ..r });
+        if let (Ok(report), Some(bodies)) = (&report, &mut self.bodies) {
+            bodies.step(report.dt, gravity, self.loads.as_deref().unwrap_or_default(), &mut self.boundary);
+        }
         let done = Instant::now();
         let correction = std::mem::take(&mut self.correction_time);
         self.timings.neighbor_search += sorted - start;
@@ -403,6 +410,12 @@ impl<V: Vector> World<V> {
     /// build kept.
     pub(crate) fn sort_for_rebuild(&mut self) {
         self.sort_fluid();
+        if let Some(bodies) = &mut self.bodies {
+            // The bodies' particles have moved: the boundary is sorted along its grid anew.
+            sort_boundary(&mut self.boundary, &mut self.boundary_grid);
+            self.boundary_grid.bind(&self.boundary.position);
+            bodies.rebuilt(&self.boundary);
+        }
         let mut reference = self.reference.take().unwrap_or_default();
         reference.clear();
         reference.extend_from_slice(&self.fluid.position);
@@ -462,9 +475,12 @@ impl<V: Vector> World<V> {
 
     /// Measures the fluid's loads on the solids at every step from now on (or stops): the
     /// container's walls and each obstacle ([`World::loads`]).
+    /// A world with rigid bodies always measures them (they move with them).
     pub fn measure_loads(&mut self, on: bool) -> Result<(), SetupError> {
         if !on {
-            self.loads = None;
+            if self.bodies.is_none() {
+                self.loads = None;
+            }
             return Ok(());
         }
         if matches!(self.solver, PressureSolver::Dfsph(_)) {
@@ -485,6 +501,42 @@ impl<V: Vector> World<V> {
     /// ([`World::measure_loads`]). In a split run, a rank's share: its own particles'.
     pub fn loads(&self) -> Option<&[Load]> {
         self.loads.as_deref()
+    }
+
+    /// Couples `bodies` to the world: their samples are the boundary particles of solids
+    /// `first`, `first + 1`, … (with [`BoundaryParticles::point`] set); `fixed` are the
+    /// colliders of the container's walls and the obstacles they meet.
+    pub(crate) fn couple_bodies(
+        &mut self,
+        bodies: &[crate::bodies::Body<V>],
+        fixed: &[crate::bodies::engine::ColliderShape],
+        first: u32,
+    ) -> Result<(), SetupError> {
+        if bodies.is_empty() {
+            return Ok(());
+        }
+        if matches!(self.solver, PressureSolver::Dfsph(_)) {
+            return Err(SetupError::InvalidParameter {
+                field: "body",
+                value: bodies.len() as f32,
+                allowed:
+                    "rigid bodies with the weakly compressible solver (under DFSPH their loads are not summed yet)",
+            });
+        }
+        self.measure_loads(true)?;
+        self.bodies = Some(Coupling::new(bodies, fixed, first, &self.boundary));
+        Ok(())
+    }
+
+    /// What each rigid body is doing (empty without bodies): its pose, motion and the fluid's
+    /// last load on it.
+    pub fn bodies(&self) -> Vec<BodyState> {
+        self.bodies.as_ref().map(|b| b.states()).unwrap_or_default()
+    }
+
+    /// The solid index ([`BoundaryParticles::solid`]) of rigid body 0, if there are bodies.
+    pub fn first_body_solid(&self) -> Option<u32> {
+        self.bodies.as_ref().map(|b| b.first)
     }
 
     /// The step's context and the parts the passes write to.
@@ -545,7 +597,9 @@ impl<V: Vector> World<V> {
                 images.min_image(b - a).length_squared()
             })
             .reduce(|| 0.0, f32::max);
-        drift2.is_nan() || drift2 >= limit * limit
+        // A fluid–body pair within h needs the two drifts together under the skin.
+        let body_drift = self.bodies.as_ref().map_or(0.0, |b| b.drift(&self.boundary));
+        drift2.is_nan() || drift2 >= limit * limit || body_drift.is_nan() || body_drift >= limit
     }
 
     /// Gravity at the current time, with the ramp applied.
@@ -595,7 +649,9 @@ fn sort_boundary<V: Vector>(boundary: &mut BoundaryParticles<V>, grid: &mut Grid
     reorder(&mut boundary.depth, &mut psi_scratch, &order);
     reorder(&mut boundary.normal, &mut scratch, &order);
     reorder(&mut boundary.velocity, &mut scratch, &order);
-    reorder(&mut boundary.solid, &mut Vec::new(), &order);
+    let mut index_scratch = Vec::new();
+    reorder(&mut boundary.solid, &mut index_scratch, &order);
+    reorder(&mut boundary.point, &mut index_scratch, &order);
 }
 
 #[cfg(test)]

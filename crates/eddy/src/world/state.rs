@@ -48,6 +48,14 @@ impl<V: Vector> World<V> {
     /// run is bit-identical to the one the state was taken from. The neighbour lists are rebuilt
     /// from the positions of their last build, so they are the lists that run was using.
     pub fn restore(&mut self, state: WorldState<V>) -> Result<(), SetupError> {
+        if self.bodies.is_some() && state.step > 0 {
+            return Err(SetupError::InvalidState {
+                quantity: "checkpoint",
+                message: "a checkpoint does not hold the rigid bodies' poses and motion yet: \
+                          a scene with [[body]] runs from its start"
+                    .into(),
+            });
+        }
         let n = self.fluid.len();
         let mut ids = state.id.clone();
         ids.sort_unstable();

@@ -5,6 +5,7 @@
 use super::errors::{field_error, FieldError};
 use super::schema::*;
 use super::{setup_field, SceneFile};
+use crate::bodies::{Body, BodyMass};
 use crate::boundary::Shape;
 use crate::kernel::KernelChoice;
 use crate::params::Solver;
@@ -16,6 +17,79 @@ use crate::scene::{BoundaryModel, Scene};
 use crate::vector::Vector;
 
 /// `values` as a point of `V`, or which field is wrong.
+/// The keys only a `[[body]]` has.
+const BODY_KEYS: [&str; 5] = ["density", "mass", "velocity", "angular_velocity", "fixed"];
+
+impl Region {
+    /// A region that is not a body has none of a body's keys.
+    fn not_a_body(&self, field: &str) -> Result<(), FieldError> {
+        match self.given().into_iter().find(|f| BODY_KEYS.contains(f)) {
+            Some(key) => Err(field_error(
+                format!("{field}.{key}"),
+                format!("`{key}` belongs to a [[body]] (a rigid body the fluid moves), not here"),
+            )),
+            None => Ok(()),
+        }
+    }
+
+    /// The rigid body of a `[[body]]` table named `field`.
+    fn body<V: Vector>(&self, field: &str) -> Result<Body<V>, FieldError> {
+        let shape = self.shape::<V>(field)?;
+        let positive = |key: &str, x: f32| {
+            if x > 0.0 && x.is_finite() {
+                Ok(x)
+            } else {
+                Err(field_error(format!("{field}.{key}"), format!("{x} is not allowed: a finite value > 0")))
+            }
+        };
+        let mass = match (self.density, self.mass) {
+            (Some(rho), None) => BodyMass::Density(positive("density", rho)?),
+            (None, Some(m)) => BodyMass::Mass(positive("mass", m)?),
+            (Some(_), Some(_)) => {
+                return Err(field_error(format!("{field}.mass"), "give `density` or `mass`, not both"));
+            }
+            (None, None) => {
+                return Err(field_error(field, "a body needs `density` (kg/m³; kg/m² in 2D) or `mass` (kg)"));
+            }
+        };
+        let mut body = Body::new(shape, 1.0);
+        body.mass = mass;
+        if let Some(v) = &self.velocity {
+            body.velocity = vector(&format!("{field}.velocity"), v)?;
+        }
+        if let Some(w) = &self.angular_velocity {
+            let field = format!("{field}.angular_velocity");
+            let needed = if V::DIM == 2 { 1 } else { 3 };
+            if w.len() != needed {
+                return Err(field_error(
+                    field,
+                    format!("{} numbers given: {needed} needed (2D: one, about z; 3D: one per axis)", w.len()),
+                ));
+            }
+            if let Some(bad) = w.iter().find(|x| !x.is_finite()) {
+                return Err(field_error(field, format!("{bad} is not allowed: finite numbers")));
+            }
+            body.angular_velocity = if V::DIM == 2 { [0.0, 0.0, w[0]] } else { [w[0], w[1], w[2]] };
+        }
+        for (k, what) in self.fixed.iter().flatten().enumerate() {
+            match what.as_str() {
+                "x" => body.fixed_translation[0] = true,
+                "y" => body.fixed_translation[1] = true,
+                "z" if V::DIM == 3 => body.fixed_translation[2] = true,
+                "rotation" => body.fixed_rotation = true,
+                other => {
+                    let axes = if V::DIM == 2 { "\"x\", \"y\"" } else { "\"x\", \"y\", \"z\"" };
+                    return Err(field_error(
+                        format!("{field}.fixed[{k}]"),
+                        format!("\"{other}\" is not allowed: {axes} (no motion along it) or \"rotation\""),
+                    ));
+                }
+            }
+        }
+        Ok(body)
+    }
+}
+
 fn vector<V: Vector>(field: &str, values: &[f32]) -> Result<V, FieldError> {
     if values.len() != V::DIM {
         return Err(field_error(
@@ -32,7 +106,12 @@ fn vector<V: Vector>(field: &str, values: &[f32]) -> Result<V, FieldError> {
 impl Region {
     /// The shape this region describes (`field` names it in errors).
     fn shape<V: Vector>(&self, field: &str) -> Result<Shape<V>, FieldError> {
-        let only = |allowed: &[&str], what: &str| match self.given().into_iter().find(|f| !allowed.contains(f)) {
+        let only = |allowed: &[&str], what: &str| match self
+            .given()
+            .into_iter()
+            .filter(|f| !BODY_KEYS.contains(f))
+            .find(|f| !allowed.contains(f))
+        {
             Some(other) => Err(field_error(field, format!("{what}, not `{other}`"))),
             None => Ok(()),
         };
@@ -185,8 +264,16 @@ impl SceneFile {
             }
             scene.fluid.push(shape);
         }
+        for (i, r) in self.fluid.iter().enumerate() {
+            r.not_a_body(&format!("fluid[{i}]"))?;
+        }
         for (i, r) in self.obstacles.iter().enumerate() {
+            r.not_a_body(&format!("obstacle[{i}]"))?;
             scene.obstacles.push(r.shape(&format!("obstacle[{i}]"))?);
+        }
+        scene.bodies.clear();
+        for (i, r) in self.bodies.iter().enumerate() {
+            scene.bodies.push(r.body(&format!("body[{i}]"))?);
         }
         Ok(())
     }

@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 /// A scene file. Sections: `[domain]`, `[particles]`, `[physics]`, `[[fluid]]`,
-/// `[[obstacle]]`, `[solver]`, `[output]`; `dimension` and `duration` at the top.
+/// `[[obstacle]]`, `[[body]]`, `[solver]`, `[output]`; `dimension` and `duration` at the top.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SceneFile {
@@ -29,6 +29,10 @@ pub struct SceneFile {
     /// Static obstacles.
     #[serde(default, rename = "obstacle", skip_serializing_if = "Vec::is_empty")]
     pub obstacles: Vec<Region>,
+    /// Rigid bodies moved by the fluid (a region's shape keys plus `density` or `mass`,
+    /// `velocity`, `angular_velocity`, `fixed`).
+    #[serde(default, rename = "body", skip_serializing_if = "Vec::is_empty")]
+    pub bodies: Vec<Region>,
     /// The solver and its options.
     #[serde(default)]
     pub solver: SolverSection,
@@ -214,8 +218,9 @@ pub enum ShapeKind {
     Mesh,
 }
 
-/// `[[fluid]]` and `[[obstacle]]`: a box (`min`, `max`), a sphere (`center`, `radius`), a
-/// polygon (2D: `points`) or a triangle mesh (3D: `file`, `scale`, `offset`).
+/// `[[fluid]]`, `[[obstacle]]` and `[[body]]`: a box (`min`, `max`), a sphere (`center`,
+/// `radius`), a polygon (2D: `points`) or a triangle mesh (3D: `file`, `scale`, `offset`); a
+/// body's keys besides (`density` or `mass`, `velocity`, `angular_velocity`, `fixed`).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Region {
@@ -247,6 +252,21 @@ pub struct Region {
     /// A mesh's offset (m), added after the scale (default 0).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub offset: Option<Vec<f32>>,
+    /// A body's density (kg/m³; kg/m² in 2D).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density: Option<f32>,
+    /// A body's mass (kg; kg per metre of depth in 2D), instead of `density`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mass: Option<f32>,
+    /// A body's initial velocity (m/s), default at rest.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<Vec<f32>>,
+    /// A body's initial angular velocity (rad/s): one number in 2D (about z), three in 3D.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angular_velocity: Option<Vec<f32>>,
+    /// What a body may not do: `"x"`, `"y"`, `"z"` (move along that axis), `"rotation"` (turn).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fixed: Option<Vec<String>>,
 }
 
 impl Region {
@@ -262,6 +282,11 @@ impl Region {
             ("file", self.file.is_some()),
             ("scale", self.scale.is_some()),
             ("offset", self.offset.is_some()),
+            ("density", self.density.is_some()),
+            ("mass", self.mass.is_some()),
+            ("velocity", self.velocity.is_some()),
+            ("angular_velocity", self.angular_velocity.is_some()),
+            ("fixed", self.fixed.is_some()),
         ] {
             if set {
                 out.push(name);

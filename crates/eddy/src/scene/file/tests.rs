@@ -181,13 +181,19 @@ fn dfsph_is_selected_and_its_options_checked() {
 }
 
 #[test]
-fn every_preset_runs_with_dfsph() {
+fn every_preset_runs_with_dfsph_or_says_why_not() {
     for preset in crate::scene::presets::PRESETS {
         let file = SceneFile::parse(preset.name, preset.text, &["solver.method=dfsph".into()])
             .unwrap_or_else(|e| panic!("{e}"));
         fn steps<V: crate::Vector>(file: &SceneFile, name: &str, coarser: f32) {
             let mut scene = file.scene::<V>().unwrap();
             scene.spacing *= coarser;
+            if !scene.bodies.is_empty() {
+                // Rigid bodies are WCSPH's only, and DFSPH says so.
+                let e = scene.build().map(|_| ()).unwrap_err().to_string();
+                assert!(e.contains("weakly compressible"), "{name}: {e}");
+                return;
+            }
             let mut world = scene.build().unwrap();
             for _ in 0..3 {
                 let report = world.step().unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -315,5 +321,63 @@ fn parameter_ranges_are_checked_by_params_and_located_in_the_file() {
         assert!(e.message.contains(says) && e.location.is_some(), "{e}");
         // The message names the value once, beside the field, not as `name = value`.
         assert!(!e.message.contains(" = "), "{e}");
+    }
+}
+
+#[test]
+fn bodies_read_from_the_scene_file_and_bad_ones_are_located() {
+    let with = |body: &str| format!("{TANK}\n[[body]]\n{body}\n").replace("max = [1.0, 0.5]", "max = [1.0, 0.3]");
+    let file = SceneFile::parse(
+        "boat.toml",
+        &with(
+            "min = [0.4, 0.5]\nmax = [0.6, 0.6]\ndensity = 500\nvelocity = [0.1, 0]\nangular_velocity = [0.5]\nfixed = [\"x\"]",
+        ),
+        &[],
+    )
+    .unwrap();
+    let scene = file.scene::<glam::Vec2>().unwrap();
+    assert_eq!(scene.bodies.len(), 1);
+    let body = &scene.bodies[0];
+    assert_eq!(body.mass, crate::bodies::BodyMass::Density(500.0));
+    assert_eq!(body.velocity, glam::Vec2::new(0.1, 0.0));
+    assert_eq!(body.angular_velocity, [0.0, 0.0, 0.5]);
+    assert_eq!(body.fixed_translation, [true, false, false]);
+    assert!(!body.fixed_rotation);
+    assert_eq!(file, SceneFile::parse("t", &file.to_toml(), &[]).unwrap(), "round trip");
+    let world = scene.build().unwrap();
+    assert_eq!(world.bodies().len(), 1);
+    assert!(world.bodies()[0].mass > 0.0);
+
+    let error = |text: String| match SceneFile::parse("boat.toml", &text, &[]) {
+        Err(e) => e,
+        Ok(file) => match file.scene::<glam::Vec2>() {
+            Err(e) => locate_field("boat.toml", &text, e),
+            Ok(scene) => locate_field("boat.toml", &text, setup_field(scene.build().map(|_| ()).unwrap_err())),
+        },
+    };
+    let box_at = "min = [0.4, 0.5]\nmax = [0.6, 0.6]\n";
+    let cases = [
+        (with(&format!("{box_at}density = -1")), "body[0].density", "finite value > 0"),
+        (with(&format!("{box_at}density = 1\nmass = 2")), "body[0].mass", "not both"),
+        (with(box_at), "body[0]", "needs `density`"),
+        (with(&format!("{box_at}mass = 1\nangular_velocity = [1, 2]")), "body[0].angular_velocity", "one, about z"),
+        (with(&format!("{box_at}mass = 1\nfixed = [\"z\"]")), "body[0].fixed[0]", "\"rotation\""),
+        (with("min = [0.4, -0.1]\nmax = [0.6, 0.2]\nmass = 1"), "body[0]", "walls"),
+        (
+            TANK.to_string() + "[[obstacle]]\nmin = [0.4, 0.6]\nmax = [0.6, 0.7]\ndensity = 1\n",
+            "obstacle[0].density",
+            "[[body]]",
+        ),
+        (
+            TANK.to_string() + "[[fluid]]\nmin = [0.0, 0.8]\nmax = [0.2, 0.9]\nvelocity = [1, 0]\n",
+            "fluid[1].velocity",
+            "[[body]]",
+        ),
+    ];
+    for (text, field, message) in cases {
+        let e = error(text.clone());
+        assert_eq!(e.field, field, "{text}: {e}");
+        assert!(e.to_string().contains(message), "{text}: {e}");
+        assert!(e.location.is_some(), "{text}: no line in {e}");
     }
 }

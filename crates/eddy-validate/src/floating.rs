@@ -1,0 +1,145 @@
+//! Archimedes' floating box: a rigid box of density ρ_b = r·ρ0 (r = 0.3, 0.5, 0.8), 0.4 m wide
+//! and 0.2 m high (twice as wide as high: upright is stable at every r), is set on the surface
+//! of water 0.5 m deep in a 2D tank 1.2 m wide and let go as gravity ramps up over 0.3 s. It
+//! sinks to the draft at which the water it displaces weighs what it weighs,
+//!
+//! d = (ρ_b/ρ0)·height,
+//!
+//! and rocks about it while the waves it made die down. The draft is the free surface between
+//! the walls and the box (the mean top of the fluid's columns there, plus half a spacing) minus
+//! the box's bottom, averaged over a window at the end; the fluid's vertical load on the box over
+//! its weight is averaged over the same window (WCSPH, the defaults; the two-way coupling of
+//! `eddy::bodies`). The full run (1/80 m) runs 10 s and averages the last 3 s, the quick one
+//! (1/40 m) 6 s and the last 2 s: the heave dies down by about half a period (0.9 s).
+
+use eddy::bodies::Body;
+use eddy::boundary::Shape;
+use eddy::glam::Vec2;
+use eddy::{Scene, World};
+
+use crate::plot::{Plot, Series, Style};
+use crate::{output, Figure, Outcome, Settings, ValidateError};
+
+const TANK: f32 = 1.2;
+const DEPTH: f32 = 0.5;
+const WIDTH: f32 = 0.4;
+const HEIGHT: f32 = 0.2;
+
+/// The densities tried, as fractions of ρ0.
+pub const RATIOS: [f32; 3] = [0.3, 0.5, 0.8];
+
+/// One box's run.
+pub struct Floating {
+    /// ρ_b/ρ0.
+    pub ratio: f32,
+    /// (t, draft / expected draft), every 0.01 s.
+    pub drafts: Vec<(f64, f64)>,
+    /// The draft averaged over the window, over the expected draft.
+    pub mean_draft: f64,
+    /// The fluid's vertical load averaged over the window, over the box's weight.
+    pub load_over_weight: f64,
+    /// The box's largest turn in the window (rad).
+    pub turn: f64,
+}
+
+/// The free surface's height over the columns of width `dx` in [`from`, `to`): the mean of
+/// each column's top particle, plus half a spacing.
+fn surface(world: &World<Vec2>, ranges: &[(f32, f32)], dx: f32) -> f32 {
+    let mut tops = Vec::new();
+    for &(from, to) in ranges {
+        let columns = ((to - from) / dx) as usize;
+        let start = tops.len();
+        tops.resize(start + columns, f32::MIN);
+        for x in &world.fluid.position {
+            let c = ((x.x - from) / dx).floor();
+            if c >= 0.0 && (c as usize) < columns {
+                let top = &mut tops[start + c as usize];
+                *top = top.max(x.y);
+            }
+        }
+    }
+    tops.iter().sum::<f32>() / tops.len() as f32 + 0.5 * dx
+}
+
+/// Runs a box of `ratio` ρ0 at spacing `dx` for `duration` s and averages over the last
+/// `window` s.
+pub fn float(ratio: f32, dx: f32, duration: f64, window: f64) -> Result<Floating, ValidateError> {
+    let left = 0.5 * (TANK - WIDTH);
+    let right = left + WIDTH;
+    let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(TANK, 1.0), dx, (Vec2::ZERO, Vec2::new(TANK, DEPTH)));
+    let lo = Vec2::new(left, DEPTH);
+    scene.bodies.push(Body::new(Shape::Box { lo, hi: lo + Vec2::new(WIDTH, HEIGHT) }, ratio * 1000.0));
+    scene.gravity_ramp = 0.3;
+    let mut world = scene.build()?;
+    let g = world.gravity.length() as f64;
+    let expected = (ratio * HEIGHT) as f64;
+    // The surface away from the walls' and the box's menisci.
+    let ranges = [(0.1, left - 0.1), (right + 0.1, TANK - 0.1)];
+    let (mut drafts, mut next) = (Vec::new(), 0.0);
+    let (mut draft, mut load, mut time, mut turn) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    while world.time < duration {
+        let dt = world.step()?.dt as f64;
+        let b = world.bodies()[0];
+        let bottom = b.center[1] - 0.5 * HEIGHT;
+        let d = (surface(&world, &ranges, dx) - bottom) as f64;
+        if world.time >= next {
+            drafts.push((world.time, d / expected));
+            next += 0.01;
+        }
+        if world.time > duration - window {
+            draft += dt * d;
+            load += dt * b.load.force[1] / (b.mass as f64 * g);
+            time += dt;
+            turn = turn.max(2.0 * (b.orientation[2] as f64).abs().asin());
+        }
+    }
+    Ok(Floating { ratio, drafts, mean_draft: draft / time / expected, load_over_weight: load / time, turn })
+}
+
+/// The draft's error allowed in the full run, of the draft (the rigid-body issue's).
+const TOLERANCE: f64 = 0.03;
+
+/// Runs the case: the three boxes, the draft against time plotted.
+pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
+    let (dx, duration, window) = if settings.quick { (1.0 / 40.0, 6.0, 2.0) } else { (1.0 / 80.0, 10.0, 3.0) };
+    let runs = RATIOS.iter().map(|&r| float(r, dx, duration, window)).collect::<Result<Vec<_>, _>>()?;
+    let path = output(settings, "floating.png")?;
+    let mut series: Vec<Series> =
+        runs.iter().map(|f| Series::new(format!("ρ/ρ0 = {}", f.ratio), f.drafts.clone(), Style::Line)).collect();
+    series.push(Series::new("Archimedes", vec![(0.0, 1.0), (duration, 1.0)], Style::Line));
+    Plot {
+        title: format!("Floating box 0.4 × 0.2 m, dx = {:.4} m, WCSPH", dx),
+        x_label: "t (s)".into(),
+        y_label: "draft / (ρ/ρ0 · height)".into(),
+        series,
+        log_log: false,
+    }
+    .write_png(&path)?;
+    let worst = runs.iter().map(|f| (f.mean_draft - 1.0).abs()).fold(0.0, f64::max);
+    // The quick run's spacing resolves the free surface and the outline to a fraction of a
+    // spacing: half a spacing of the lightest box's draft.
+    let tolerance = if settings.quick { 0.5 * dx as f64 / (RATIOS[0] * HEIGHT) as f64 } else { TOLERANCE };
+    let mut figures = vec![Figure { name: "spacing".into(), value: format!("{dx:.4} m") }];
+    figures.push(Figure { name: "window".into(), value: format!("{:.0}–{duration:.0} s", duration - window) });
+    for f in &runs {
+        figures.push(Figure {
+            name: format!("ρ/ρ0 {}", f.ratio),
+            value: format!(
+                "draft {:+.2} %, load/weight {:.4}, turn {:.3} rad",
+                100.0 * (f.mean_draft - 1.0),
+                f.load_over_weight,
+                f.turn
+            ),
+        });
+    }
+    Ok(Outcome {
+        case: "floating",
+        solver: "muller2003",
+        measure_name: "worst draft error".into(),
+        measure: worst,
+        tolerance,
+        figures,
+        passed: worst <= tolerance,
+        files: vec![path],
+    })
+}

@@ -1,0 +1,243 @@
+//! Rigid bodies coupled two ways with the fluid (Akinci et al. 2012, "Versatile rigid-fluid
+//! coupling for incompressible SPH"): a body is sampled as boundary particles like an obstacle,
+//! the fluid's pressure and viscous forces on those particles sum to its load
+//! ([`crate::loads`]; the fluid feels the equal and opposite force through the same wall
+//! terms), and a rigid-body engine ([`engine`], rapier) moves it under gravity, that load and
+//! its contacts. After each step its particles are put where its pose takes them, with its
+//! velocity at that point, v + ω × (x − c), which the fluid's wall terms see.
+//!
+//! The step is symplectic Euler for both: the load of step n (from the positions and
+//! velocities at its start) advances the bodies over the same Δt as the fluid, so the fluid's
+//! and the bodies' momenta change by opposite amounts.
+
+pub(crate) mod engine;
+
+use rayon::prelude::*;
+
+use crate::boundary::{BoundaryParticles, Shape};
+use crate::loads::Load;
+use crate::vector::Vector;
+
+use engine::{ColliderShape, Engine, EngineBody, Pose};
+
+/// How heavy a body is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BodyMass {
+    /// Density (kg/m³; kg/m² in 2D, per metre of depth).
+    Density(f32),
+    /// Total mass (kg; kg per metre of depth in 2D).
+    Mass(f32),
+}
+
+/// A rigid body of a scene: its shape where it starts, its mass, how it starts moving and what
+/// it may not do.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Body<V: Vector> {
+    /// The shape (box, sphere or mesh), where the body is at t = 0.
+    pub shape: Shape<V>,
+    /// Its density or mass; the inertia follows from the shape.
+    pub mass: BodyMass,
+    /// Initial velocity of the centre of mass (m/s).
+    pub velocity: V,
+    /// Initial angular velocity (rad/s; in 2D only z).
+    pub angular_velocity: [f32; 3],
+    /// Axes (x, y, z) along which the body may not move.
+    pub fixed_translation: [bool; 3],
+    /// Whether the body may not turn.
+    pub fixed_rotation: bool,
+}
+
+impl<V: Vector> Body<V> {
+    /// A free body of `shape` with density `density`, at rest.
+    pub fn new(shape: Shape<V>, density: f32) -> Self {
+        Self {
+            shape,
+            mass: BodyMass::Density(density),
+            velocity: V::ZERO,
+            angular_velocity: [0.0; 3],
+            fixed_translation: [false; 3],
+            fixed_rotation: false,
+        }
+    }
+
+    /// The collider of the shape.
+    pub(crate) fn collider(&self) -> ColliderShape {
+        collider_of(&self.shape)
+    }
+}
+
+/// The engine's collider of an eddy shape.
+pub(crate) fn collider_of<V: Vector>(shape: &Shape<V>) -> ColliderShape {
+    match shape {
+        Shape::Box { lo, hi } => {
+            ColliderShape::Cuboid { center: ((*lo + *hi) * 0.5).to_xyz(), half: ((*hi - *lo) * 0.5).to_xyz() }
+        }
+        Shape::Sphere { center, radius } => ColliderShape::Ball { center: center.to_xyz(), radius: *radius },
+        Shape::Mesh(surface) => {
+            let mut vertices: Vec<[f32; 3]> = Vec::new();
+            let mut index = |p: glam::Vec3| {
+                let p = p.to_array();
+                match vertices.iter().position(|v| *v == p) {
+                    Some(k) => k as u32,
+                    None => {
+                        vertices.push(p);
+                        vertices.len() as u32 - 1
+                    }
+                }
+            };
+            let indices = surface.faces.iter().map(|f| [index(f[0]), index(f[1]), index(f[2])]).collect();
+            ColliderShape::Mesh { vertices, indices }
+        }
+    }
+}
+
+/// What a body is doing at a step, for outputs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyState {
+    /// Centre of mass (m).
+    pub center: [f32; 3],
+    /// Orientation, a unit quaternion (x, y, z, w); in 2D a turn about z.
+    pub orientation: [f32; 4],
+    /// Velocity of the centre of mass (m/s).
+    pub velocity: [f32; 3],
+    /// Angular velocity (rad/s).
+    pub angular_velocity: [f32; 3],
+    /// Mass (kg; per metre of depth in 2D).
+    pub mass: f32,
+    /// The fluid's load on it at the last step (torque about the origin).
+    pub load: Load,
+}
+
+/// The bodies of a world and what ties them to their boundary particles.
+pub(crate) struct Coupling<V: Vector> {
+    engine: Box<dyn Engine>,
+    /// The solid index ([`BoundaryParticles::solid`]) of body 0; body k is `first + k`.
+    pub first: u32,
+    /// Per sample (indexed by [`BoundaryParticles::point`]): its position and normal in its
+    /// body's frame.
+    rest: Vec<V>,
+    rest_normal: Vec<V>,
+    poses: Vec<Pose>,
+    /// The last loads, one per body.
+    loads: Vec<Load>,
+    /// The body particles' positions at the last build of the neighbour lists.
+    pub reference: Vec<V>,
+}
+
+impl<V: Vector> std::fmt::Debug for Coupling<V> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Coupling").field("bodies", &self.poses.len()).field("first", &self.first).finish()
+    }
+}
+
+impl<V: Vector> Coupling<V> {
+    /// The coupling of `bodies`, whose samples are the boundary particles of solids
+    /// `first`, `first + 1`, …; `fixed` are the colliders of the container and obstacles.
+    pub(crate) fn new(
+        bodies: &[Body<V>],
+        fixed: &[ColliderShape],
+        first: u32,
+        boundary: &BoundaryParticles<V>,
+    ) -> Self {
+        let engine_bodies: Vec<EngineBody> = bodies
+            .iter()
+            .map(|b| EngineBody {
+                shape: b.collider(),
+                mass: b.mass,
+                velocity: b.velocity.to_xyz(),
+                angular_velocity: b.angular_velocity,
+                fixed_translation: b.fixed_translation,
+                fixed_rotation: b.fixed_rotation,
+            })
+            .collect();
+        let engine = engine::engine(V::DIM, &engine_bodies, fixed);
+        let samples = boundary.point.iter().filter(|&&p| p != u32::MAX).count();
+        let (mut rest, mut rest_normal) = (vec![V::ZERO; samples], vec![V::ZERO; samples]);
+        for b in 0..boundary.len() {
+            let p = boundary.point[b];
+            if p != u32::MAX {
+                rest[p as usize] = boundary.position[b];
+                rest_normal[p as usize] = boundary.normal[b];
+            }
+        }
+        let poses = engine.poses();
+        let mut coupling = Self {
+            engine,
+            first,
+            rest,
+            rest_normal,
+            loads: vec![Load::default(); poses.len()],
+            poses,
+            reference: Vec::new(),
+        };
+        coupling.reference = coupling.rest.clone();
+        coupling
+    }
+
+    /// Advances the bodies by `dt` under `gravity` and the fluid's loads on every solid
+    /// (`loads`, indexed by solid), then moves their particles in `boundary`.
+    pub(crate) fn step(&mut self, dt: f32, gravity: V, loads: &[Load], boundary: &mut BoundaryParticles<V>) {
+        let first = self.first as usize;
+        self.loads = (0..self.poses.len()).map(|k| loads.get(first + k).copied().unwrap_or_default()).collect();
+        self.engine.step(dt, gravity.to_xyz(), &self.loads);
+        self.poses = self.engine.poses();
+        self.place(boundary);
+    }
+
+    /// Puts every body particle where its body's pose takes it, with the body's velocity there
+    /// and its normal turned with it.
+    pub(crate) fn place(&self, boundary: &mut BoundaryParticles<V>) {
+        let BoundaryParticles { position, normal, velocity, solid, point, .. } = boundary;
+        let (poses, first, rest, rest_normal) = (&self.poses, self.first, &self.rest, &self.rest_normal);
+        (position, normal, velocity, (solid, point)).into_par_iter().with_min_len(1024).for_each(
+            |(x, n, v, (s, p))| {
+                if *p == u32::MAX {
+                    return;
+                }
+                let pose = &poses[(*s - first) as usize];
+                let at = pose.point(rest[*p as usize].to_xyz());
+                *x = V::from_fn(|a| at[a]);
+                let turned = pose.vector(rest_normal[*p as usize].to_xyz());
+                *n = V::from_fn(|a| turned[a]);
+                let u = pose.velocity_at(at);
+                *v = V::from_fn(|a| u[a]);
+            },
+        );
+    }
+
+    /// The largest distance a body particle has moved since the last list build.
+    pub(crate) fn drift(&self, boundary: &BoundaryParticles<V>) -> f32 {
+        let reference = &self.reference;
+        (boundary.position.par_iter(), boundary.point.par_iter())
+            .into_par_iter()
+            .with_min_len(4096)
+            .map(|(x, &p)| if p == u32::MAX { 0.0 } else { (*x - reference[p as usize]).length_squared() })
+            .reduce(|| 0.0, f32::max)
+            .sqrt()
+    }
+
+    /// Keeps the body particles' positions of this list build.
+    pub(crate) fn rebuilt(&mut self, boundary: &BoundaryParticles<V>) {
+        for (x, &p) in boundary.position.iter().zip(&boundary.point) {
+            if p != u32::MAX {
+                self.reference[p as usize] = *x;
+            }
+        }
+    }
+
+    /// What each body is doing.
+    pub(crate) fn states(&self) -> Vec<BodyState> {
+        self.poses
+            .iter()
+            .zip(&self.loads)
+            .map(|(p, load)| BodyState {
+                center: p.center,
+                orientation: p.quaternion,
+                velocity: p.velocity,
+                angular_velocity: p.angular_velocity,
+                mass: p.mass,
+                load: *load,
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,254 @@
+//! Rigid bodies in the water ([`eddy::bodies`]): Archimedes' draft, contacts, momentum.
+
+use eddy::bodies::Body;
+use eddy::boundary::Shape;
+use eddy::glam::Vec2;
+use eddy::{Scene, World};
+
+/// The free surface's height between `from` and `to` (x): the mean top of the fluid's
+/// columns there, plus half a spacing.
+fn surface_2d(world: &World<Vec2>, from: f32, to: f32, dx: f32) -> f32 {
+    let columns = ((to - from) / dx) as usize;
+    let mut top = vec![f32::MIN; columns];
+    for x in &world.fluid.position {
+        let c = ((x.x - from) / dx).floor();
+        if c >= 0.0 && (c as usize) < columns {
+            top[c as usize] = top[c as usize].max(x.y);
+        }
+    }
+    top.iter().sum::<f32>() / columns as f32 + 0.5 * dx
+}
+
+/// A box `width` × `height` of `ratio` ρ0 floating in a tank 1.2 m wide, spacing `dx`, started
+/// at its draft in water 0.5 m deep (the fluid sampled around it): its draft (the free surface
+/// between the wall and the box, minus the box's bottom) averaged over `window` s after
+/// `settle` s, the mean of the fluid's vertical load over the box's weight, and the box's
+/// largest turn in the window (rad).
+fn floating(ratio: f32, width: f32, height: f32, dx: f32, settle: f64, window: f64) -> (f32, f64, f32) {
+    let (tank, surface) = (1.2, 0.5);
+    let bottom = surface - ratio * height;
+    let (left, right) = (0.5 * (tank - width), 0.5 * (tank + width));
+    let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(tank, 1.0), dx, (Vec2::ZERO, Vec2::new(tank, bottom)));
+    scene.fluid.push(Shape::Box { lo: Vec2::new(0.0, bottom), hi: Vec2::new(left, surface) });
+    scene.fluid.push(Shape::Box { lo: Vec2::new(right, bottom), hi: Vec2::new(tank, surface) });
+    let lo = Vec2::new(left, bottom);
+    scene.bodies.push(Body::new(Shape::Box { lo, hi: lo + Vec2::new(width, height) }, ratio * 1000.0));
+    scene.gravity_ramp = 0.3;
+    let mut world = scene.build().unwrap();
+    let (mut draft, mut load, mut duration, mut turn) = (0.0f64, 0.0f64, 0.0f64, 0.0f32);
+    while world.time < settle + window {
+        let dt = world.step().unwrap().dt as f64;
+        if world.time > settle {
+            let b = world.bodies()[0];
+            let d = surface_2d(&world, 0.1, left - 0.1, dx) - (b.center[1] - 0.5 * height);
+            draft += dt * d as f64;
+            load += dt * b.load.force[1] / (b.mass as f64 * 9.81);
+            duration += dt;
+            turn = turn.max(2.0 * b.orientation[2].abs().asin());
+        }
+    }
+    ((draft / duration) as f32, load / duration, turn)
+}
+
+/// Archimedes: a box twice as wide as high (stable upright at any density) of 0.3, 0.5 and
+/// 0.8 ρ0 floats at the draft (ρ_body/ρ0)·height, within half a spacing (the free surface and
+/// the boundary are resolved to a spacing; VALIDATION.md has the figures at two resolutions),
+/// held up by a load equal to its weight, and does not turn over.
+#[test]
+fn a_floating_box_settles_at_its_draft() {
+    let dx = 1.0 / 40.0;
+    for ratio in [0.3f32, 0.5, 0.8] {
+        let (draft, load, turn) = floating(ratio, 0.4, 0.2, dx, 1.0, 1.5);
+        let expected = ratio * 0.2;
+        println!(
+            "ratio {ratio} dx {dx}: draft {draft:.4} against {expected:.4} ({:+.2} %), load/weight {load:.4}, turn {turn:.4}",
+            100.0 * (draft / expected - 1.0)
+        );
+        assert!((draft - expected).abs() < 0.5 * dx, "ρ/ρ0 = {ratio}: draft {draft}, expected {expected}");
+        assert!((load - 1.0).abs() < 0.01, "ρ/ρ0 = {ratio}: the fluid holds {load} of the weight");
+        assert!(turn < 0.05, "ρ/ρ0 = {ratio}: turned {turn} rad");
+    }
+}
+
+/// A body heavier than water sinks and rests on the floor (the engine's contact with the
+/// container's wall), not through it, and stays there.
+#[test]
+fn a_heavy_box_sinks_to_the_floor_and_rests_there() {
+    let dx = 1.0 / 40.0;
+    let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.2, 1.0), dx, (Vec2::ZERO, Vec2::new(1.2, 0.3)));
+    let lo = Vec2::new(0.5, 0.3 + 0.5 * dx);
+    scene.bodies.push(Body::new(Shape::Box { lo, hi: lo + Vec2::new(0.2, 0.1) }, 1500.0));
+    let mut world = scene.build().unwrap();
+    world.run_until(1.5).unwrap();
+    let before = world.bodies()[0].center;
+    world.run_until(2.0).unwrap();
+    let b = world.bodies()[0];
+    // On the floor (its centre half its height up), not through it: the fluid's particles at its
+    // edges hold it up to a fraction of a spacing.
+    let gap = b.center[1] - 0.05;
+    assert!(gap > -1e-3 * dx && gap < 0.5 * dx, "the box rests at {:?}, {gap} above the floor", b.center);
+    // At rest: it rocks with the fluid's pressure noise (about a centimetre per second) but
+    // goes nowhere in the last half second.
+    let moved = ((b.center[0] - before[0]).powi(2) + (b.center[1] - before[1]).powi(2)).sqrt();
+    assert!(moved < 0.1 * dx, "moved {moved} m in the last 0.5 s, from {before:?} to {:?}", b.center);
+    let speed = (b.velocity[0].powi(2) + b.velocity[1].powi(2)).sqrt();
+    assert!(speed < 0.05, "still moving at {speed} m/s: {:?}", b.velocity);
+}
+
+/// Contacts without the fluid (a little water kept in a far corner): a box dropped on the
+/// floor and a second dropped on the first come to rest stacked, neither through the floor
+/// nor into the other, and stay still (rapier's contact tolerance).
+#[test]
+fn dropped_boxes_stack_on_the_floor_without_sinking_or_jitter() {
+    let dx = 1.0 / 40.0;
+    let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(2.0, 1.5), dx, (Vec2::ZERO, Vec2::new(0.1, 0.1)));
+    let size = Vec2::new(0.3, 0.1);
+    for y in [0.3, 0.6] {
+        let lo = Vec2::new(1.0, y);
+        scene.bodies.push(Body::new(Shape::Box { lo, hi: lo + size }, 800.0));
+    }
+    let mut world = scene.build().unwrap();
+    world.run_until(1.5).unwrap();
+    let before = [world.bodies()[0].center, world.bodies()[1].center];
+    world.run_until(2.0).unwrap();
+    let (a, b) = (world.bodies()[0], world.bodies()[1]);
+    // Resting: the lower box's bottom on the floor, the upper's on the lower's top, within
+    // the engine's allowed penetration (a few millimetres at most).
+    assert!((a.center[1] - 0.05).abs() < 0.005, "the lower box rests at {:?}", a.center);
+    assert!((b.center[1] - a.center[1] - 0.1).abs() < 0.005, "the upper box rests at {:?} on {:?}", b.center, a.center);
+    for (k, (body, start)) in [a, b].iter().zip(before).enumerate() {
+        let moved = ((body.center[0] - start[0]).powi(2) + (body.center[1] - start[1]).powi(2)).sqrt();
+        assert!(moved < 1e-4, "box {k} moved {moved} m in the last 0.5 s");
+        let speed = (body.velocity[0].powi(2) + body.velocity[1].powi(2)).sqrt();
+        assert!(speed < 1e-3 && body.angular_velocity[2].abs() < 1e-2, "box {k} jitters: {body:?}");
+        assert!(body.load.force.iter().all(|f| *f == 0.0), "box {k} has no water on it: {:?}", body.load);
+    }
+}
+
+/// Bad bodies are refused with the reason: no mass, overlapping each other or the walls, with
+/// DFSPH; a body in the fluid displaces it.
+#[test]
+fn bad_bodies_are_refused() {
+    let scene = || Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.0), 0.05, (Vec2::ZERO, Vec2::new(1.0, 0.3)));
+    let square = |x: f32, y: f32| Shape::Box { lo: Vec2::new(x, y), hi: Vec2::new(x + 0.2, y + 0.2) };
+    let mut s = scene();
+    s.bodies.push(Body::new(square(0.1, 0.5), 0.0));
+    assert!(s.build().unwrap_err().to_string().contains("body.density"));
+    // A body in the fluid displaces it, as an obstacle does: no fluid is sampled inside.
+    let mut s = scene();
+    s.bodies.push(Body::new(square(0.1, 0.2), 500.0));
+    let world = s.build().unwrap();
+    let inside = |p: &Vec2| p.x > 0.1 && p.x < 0.3 && p.y > 0.2 && p.y < 0.4;
+    assert!(!world.fluid.position.iter().any(inside));
+    assert_eq!(world.fluid.len(), scene().build().unwrap().fluid.len() - 4 * 2, "the body holds 4 × 2 lattice points");
+    let mut s = scene();
+    s.bodies.push(Body::new(square(0.1, 0.5), 500.0));
+    s.bodies.push(Body::new(square(0.2, 0.6), 500.0));
+    assert!(s.build().unwrap_err().to_string().contains("body 1 overlaps body 0"));
+    let mut s = scene();
+    s.bodies.push(Body::new(square(0.9, 0.5), 500.0));
+    assert!(s.build().unwrap_err().to_string().contains("the domain's walls"));
+    let mut s = scene();
+    s.solver = eddy::Solver::Dfsph(Default::default());
+    s.bodies.push(Body::new(square(0.1, 0.5), 500.0));
+    assert!(s.build().unwrap_err().to_string().contains("weakly compressible"));
+}
+
+/// Newton's third law through the coupling: a disc shot into a block of fluid without gravity,
+/// away from the walls, exchanges momentum with the fluid and the sum stays what it was.
+#[test]
+fn the_coupled_system_conserves_momentum() {
+    let dx = 1.0 / 40.0;
+    let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::splat(3.0), dx, (Vec2::splat(1.0), Vec2::splat(2.0)));
+    scene.gravity = Vec2::ZERO;
+    scene.sound_speed = eddy::params::SoundSpeed::Speed(20.0);
+    let mut disc = Body::new(Shape::Sphere { center: Vec2::new(0.8, 1.45), radius: 0.15 }, 700.0);
+    disc.velocity = Vec2::new(1.5, 0.0);
+    disc.angular_velocity = [0.0, 0.0, 2.0];
+    scene.bodies.push(disc);
+    let mut world = scene.build().unwrap();
+    let momentum = |world: &World<Vec2>| {
+        let m = world.fluid.mass as f64;
+        let (mut p, mut l) = ([0.0f64; 2], 0.0f64);
+        for (x, v) in world.fluid.position.iter().zip(&world.fluid.velocity) {
+            p[0] += m * v.x as f64;
+            p[1] += m * v.y as f64;
+            l += m * (x.x as f64 * v.y as f64 - x.y as f64 * v.x as f64);
+        }
+        let b = world.bodies()[0];
+        let (c, v, mb) = (b.center.map(f64::from), b.velocity.map(f64::from), b.mass as f64);
+        p[0] += mb * v[0];
+        p[1] += mb * v[1];
+        // The disc's spin: I ω with I = m r²/2.
+        l += mb * (c[0] * v[1] - c[1] * v[0]) + 0.5 * mb * 0.15f64.powi(2) * b.angular_velocity[2] as f64;
+        (p, l)
+    };
+    let (p0, l0) = momentum(&world);
+    let scale = world.bodies()[0].mass as f64 * 1.5;
+    for step in 0..1000 {
+        world.step().unwrap();
+        let (p, l) = momentum(&world);
+        assert!(
+            (p[0] - p0[0]).abs() < 1e-4 * scale && (p[1] - p0[1]).abs() < 1e-4 * scale,
+            "step {step}: momentum {p:?}, at the start {p0:?}"
+        );
+        assert!((l - l0).abs() < 1e-4 * scale * 1.5, "step {step}: angular momentum {l}, at the start {l0}");
+    }
+    let b = world.bodies()[0];
+    assert!(b.velocity[0] < 1.4, "the disc was not slowed by the fluid: {:?}", b.velocity);
+}
+
+/// The third law in 3D (rapier3d's side): a ball shot spinning into a block of fluid without
+/// gravity keeps the system's momentum and angular momentum, and is slowed.
+#[test]
+fn the_coupled_system_conserves_momentum_in_3d() {
+    use eddy::glam::Vec3A as Vec3;
+    let dx = 1.0 / 20.0;
+    let mut scene = Scene::<Vec3>::new(Vec3::ZERO, Vec3::splat(2.4), dx, (Vec3::splat(0.7), Vec3::splat(1.7)));
+    scene.gravity = Vec3::ZERO;
+    scene.sound_speed = eddy::params::SoundSpeed::Speed(20.0);
+    let radius = 0.2;
+    let mut ball = Body::new(Shape::Sphere { center: Vec3::new(0.45, 1.2, 1.15), radius }, 700.0);
+    ball.velocity = Vec3::new(1.5, 0.0, 0.0);
+    ball.angular_velocity = [0.0, 1.0, 2.0];
+    scene.bodies.push(ball);
+    let mut world = scene.build().unwrap();
+    let momentum = |world: &World<Vec3>| {
+        let m = world.fluid.mass as f64;
+        let (mut p, mut l) = ([0.0f64; 3], [0.0f64; 3]);
+        let mut add = |m: f64, x: [f64; 3], v: [f64; 3]| {
+            for a in 0..3 {
+                let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+                p[a] += m * v[a];
+                l[a] += m * (x[b] * v[c] - x[c] * v[b]);
+            }
+        };
+        for (x, v) in world.fluid.position.iter().zip(&world.fluid.velocity) {
+            add(m, x.to_array().map(f64::from), v.to_array().map(f64::from));
+        }
+        let b = world.bodies()[0];
+        let mb = b.mass as f64;
+        add(mb, b.center.map(f64::from), b.velocity.map(f64::from));
+        // The ball's spin: I ω with I = 2 m r²/5.
+        for (l, w) in l.iter_mut().zip(b.angular_velocity) {
+            *l += 0.4 * mb * (radius as f64).powi(2) * w as f64;
+        }
+        (p, l)
+    };
+    let (p0, l0) = momentum(&world);
+    let scale = world.bodies()[0].mass as f64 * 1.5;
+    for step in 0..400 {
+        world.step().unwrap();
+        let (p, l) = momentum(&world);
+        for a in 0..3 {
+            assert!((p[a] - p0[a]).abs() < 1e-4 * scale, "step {step}: momentum {p:?}, at the start {p0:?}");
+            assert!(
+                (l[a] - l0[a]).abs() < 2e-4 * scale * 1.2,
+                "step {step}: angular momentum {l:?}, at the start {l0:?}"
+            );
+        }
+    }
+    let b = world.bodies()[0];
+    assert!(b.center[0] > 0.8, "the ball did not reach the fluid: {:?}", b.center);
+    assert!(b.velocity[0] < 1.4, "the ball was not slowed by the fluid: {:?}", b.velocity);
+}
