@@ -149,6 +149,10 @@ fn bad_bodies_are_refused() {
     s.bodies.push(Body::new(square(0.9, 0.5), 500.0));
     assert!(s.build().unwrap_err().to_string().contains("the domain's walls"));
     let mut s = scene();
+    s.periodic[0] = true;
+    s.bodies.push(Body::new(square(0.1, 0.5), 500.0));
+    assert!(s.build().unwrap_err().to_string().contains("periodic"));
+    let mut s = scene();
     s.solver = eddy::Solver::Dfsph(Default::default());
     s.bodies.push(Body::new(square(0.1, 0.5), 500.0));
     assert!(s.build().unwrap_err().to_string().contains("weakly compressible"));

@@ -364,10 +364,15 @@ impl<V: Vector> Scene<V> {
                     allowed: "finite velocities and angular velocities",
                 });
             }
+            if self.periodic.iter().any(|&p| p) {
+                return Err(SetupError::InvalidParameter {
+                    field: "body",
+                    value: 1.0,
+                    allowed: "a domain without periodic axes (a body does not cross a periodic face yet)",
+                });
+            }
             let (lo, hi) = body.shape.bounds();
-            let inside = (0..V::DIM).all(|a| {
-                (self.periodic[a] || lo.get(a) >= self.domain_lo.get(a)) && hi.get(a) <= self.domain_hi.get(a)
-            });
+            let inside = (0..V::DIM).all(|a| lo.get(a) >= self.domain_lo.get(a) && hi.get(a) <= self.domain_hi.get(a));
             if !inside {
                 return Err(SetupError::BodyOverlap { body: k, other: "the domain's walls".into() });
             }
