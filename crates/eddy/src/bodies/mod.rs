@@ -9,6 +9,24 @@
 //! The step is symplectic Euler for both: the load of step n (from the positions and
 //! velocities at its start) advances the bodies over the same Δt as the fluid, so the fluid's
 //! and the bodies' momenta change by opposite amounts.
+//!
+//! ```
+//! use eddy::bodies::Body;
+//! use eddy::boundary::Shape;
+//! use eddy::glam::Vec2;
+//! use eddy::Scene;
+//!
+//! // A box of half water's density let go just above a pool.
+//! let pool = (Vec2::ZERO, Vec2::new(1.0, 0.4));
+//! let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.0), 0.05, pool);
+//! let lo = Vec2::new(0.4, 0.45);
+//! scene.bodies.push(Body::new(Shape::Box { lo, hi: lo + Vec2::new(0.2, 0.1) }, 500.0));
+//! let mut world = scene.build()?;
+//! world.run_until(0.1)?;
+//! let b = world.bodies()[0];
+//! assert!(b.center[1] < 0.5 && b.velocity[1] < 0.0, "falling: {b:?}");
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 pub(crate) mod engine;
 
