@@ -77,8 +77,8 @@ pub(crate) trait Engine: Send + Sync {
     /// Advances every body by `dt` under `gravity` and the fluid's `loads` (one per body,
     /// torque about the origin), with contacts.
     fn step(&mut self, dt: f32, gravity: [f32; 3], loads: &[Load]);
-    /// Every body's pose.
-    fn poses(&self) -> Vec<Pose>;
+    /// Every body's pose, into `out` (cleared first).
+    fn poses(&self, out: &mut Vec<Pose>);
 }
 
 /// The engine of a `dim`-dimensional scene.
@@ -152,23 +152,21 @@ macro_rules! rapier_engine {
                 self.world.step();
             }
 
-            fn poses(&self) -> Vec<Pose> {
-                self.handles
-                    .iter()
-                    .map(|&handle| {
-                        let body = &self.world.bodies[handle];
-                        let pose = body.position();
-                        Pose {
-                            rotation: matrix(&pose.rotation),
-                            translation: xyz(pose.translation),
-                            center: xyz(body.center_of_mass()),
-                            velocity: xyz(body.linvel()),
-                            angular_velocity: angular_xyz(body.angvel()),
-                            quaternion: quaternion(&pose.rotation),
-                            mass: body.mass(),
-                        }
-                    })
-                    .collect()
+            fn poses(&self, out: &mut Vec<Pose>) {
+                out.clear();
+                out.extend(self.handles.iter().map(|&handle| {
+                    let body = &self.world.bodies[handle];
+                    let pose = body.position();
+                    Pose {
+                        rotation: matrix(&pose.rotation),
+                        translation: xyz(pose.translation),
+                        center: xyz(body.center_of_mass()),
+                        velocity: xyz(body.linvel()),
+                        angular_velocity: angular_xyz(body.angvel()),
+                        quaternion: quaternion(&pose.rotation),
+                        mass: body.mass(),
+                    }
+                }));
             }
         }
     };

@@ -32,7 +32,7 @@ pub(crate) mod engine;
 
 use rayon::prelude::*;
 
-use crate::boundary::{BoundaryParticles, Shape};
+use crate::boundary::{BoundaryParticles, Shape, STATIC};
 use crate::loads::Load;
 use crate::vector::Vector;
 
@@ -169,16 +169,17 @@ impl<V: Vector> Coupling<V> {
             })
             .collect();
         let engine = engine::engine(V::DIM, &engine_bodies, fixed);
-        let samples = boundary.point.iter().filter(|&&p| p != u32::MAX).count();
+        let samples = boundary.point.iter().filter(|&&p| p != STATIC).count();
         let (mut rest, mut rest_normal) = (vec![V::ZERO; samples], vec![V::ZERO; samples]);
         for b in 0..boundary.len() {
             let p = boundary.point[b];
-            if p != u32::MAX {
+            if p != STATIC {
                 rest[p as usize] = boundary.position[b];
                 rest_normal[p as usize] = boundary.normal[b];
             }
         }
-        let poses = engine.poses();
+        let mut poses = Vec::new();
+        engine.poses(&mut poses);
         let mut coupling = Self {
             engine,
             first,
@@ -196,9 +197,11 @@ impl<V: Vector> Coupling<V> {
     /// (`loads`, indexed by solid), then moves their particles in `boundary`.
     pub(crate) fn step(&mut self, dt: f32, gravity: V, loads: &[Load], boundary: &mut BoundaryParticles<V>) {
         let first = self.first as usize;
-        self.loads = (0..self.poses.len()).map(|k| loads.get(first + k).copied().unwrap_or_default()).collect();
+        for (k, load) in self.loads.iter_mut().enumerate() {
+            *load = loads.get(first + k).copied().unwrap_or_default();
+        }
         self.engine.step(dt, gravity.to_xyz(), &self.loads);
-        self.poses = self.engine.poses();
+        self.engine.poses(&mut self.poses);
         self.place(boundary);
     }
 
@@ -209,7 +212,7 @@ impl<V: Vector> Coupling<V> {
         let (poses, first, rest, rest_normal) = (&self.poses, self.first, &self.rest, &self.rest_normal);
         (position, normal, velocity, (solid, point)).into_par_iter().with_min_len(1024).for_each(
             |(x, n, v, (s, p))| {
-                if *p == u32::MAX {
+                if *p == STATIC {
                     return;
                 }
                 let pose = &poses[(*s - first) as usize];
@@ -229,7 +232,7 @@ impl<V: Vector> Coupling<V> {
         (boundary.position.par_iter(), boundary.point.par_iter())
             .into_par_iter()
             .with_min_len(4096)
-            .map(|(x, &p)| if p == u32::MAX { 0.0 } else { (*x - reference[p as usize]).length_squared() })
+            .map(|(x, &p)| if p == STATIC { 0.0 } else { (*x - reference[p as usize]).length_squared() })
             .reduce(|| 0.0, f32::max)
             .sqrt()
     }
@@ -237,7 +240,7 @@ impl<V: Vector> Coupling<V> {
     /// Keeps the body particles' positions of this list build.
     pub(crate) fn rebuilt(&mut self, boundary: &BoundaryParticles<V>) {
         for (x, &p) in boundary.position.iter().zip(&boundary.point) {
-            if p != u32::MAX {
+            if p != STATIC {
                 self.reference[p as usize] = *x;
             }
         }

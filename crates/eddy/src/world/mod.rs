@@ -137,7 +137,8 @@ pub struct World<V: Vector> {
     /// domain-decomposed run ([`crate::distributed`]), moved with the others but left out of
     /// every reduction. Empty when the world holds no ghosts.
     pub(crate) ghost: Vec<bool>,
-    /// The fluid's loads on each solid at the last step, when measured.
+    /// The fluid's loads on each solid at the last step; `None` unless [`World::measure_loads`]
+    /// turned them on.
     loads: Option<Vec<Load>>,
     /// The rigid bodies and their engine, if the scene has bodies.
     bodies: Option<Coupling<V>>,
@@ -474,7 +475,7 @@ impl<V: Vector> World<V> {
     }
 
     /// Measures the fluid's loads on the solids at every step from now on (or stops): the
-    /// container's walls and each obstacle ([`World::loads`]).
+    /// container's walls, each obstacle and each body ([`World::loads`]).
     /// A world with rigid bodies always measures them (they move with them).
     pub fn measure_loads(&mut self, on: bool) -> Result<(), SetupError> {
         if !on {
@@ -496,8 +497,8 @@ impl<V: Vector> World<V> {
     }
 
     /// The fluid's loads on each solid at the last step — index [`crate::boundary::CONTAINER`]
-    /// the container's walls, `k + 1` the scene's obstacle `k` — from the pressures and
-    /// velocities the step's forces were computed from; `None` unless measured
+    /// the container's walls, `k + 1` the scene's obstacle `k`, then the bodies — from the
+    /// pressures and velocities the step's forces were computed from; `None` unless turned on
     /// ([`World::measure_loads`]). In a split run, a rank's share: its own particles'.
     pub fn loads(&self) -> Option<&[Load]> {
         self.loads.as_deref()
