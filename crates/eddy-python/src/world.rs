@@ -79,22 +79,22 @@ impl AnyWorld {
 
     /// Positions in id order, `dimension` floats per particle.
     pub fn positions(&self) -> Vec<f32> {
-        with_world!(self, w => flat_by_id(&w.fluid.id, &w.fluid.position))
+        with_world!(self, w => flat_by_id(&w.fluid.slots_by_id(), &w.fluid.position))
     }
 
     /// Velocities in id order.
     pub fn velocities(&self) -> Vec<f32> {
-        with_world!(self, w => flat_by_id(&w.fluid.id, &w.fluid.velocity))
+        with_world!(self, w => flat_by_id(&w.fluid.slots_by_id(), &w.fluid.velocity))
     }
 
     /// Densities in id order.
     pub fn densities(&self) -> Vec<f32> {
-        with_world!(self, w => scalars_by_id(&w.fluid.id, &w.fluid.density))
+        with_world!(self, w => scalars_by_id(&w.fluid.slots_by_id(), &w.fluid.density))
     }
 
     /// Pressures in id order.
     pub fn pressures(&self) -> Vec<f32> {
-        with_world!(self, w => scalars_by_id(&w.fluid.id, &w.fluid.pressure))
+        with_world!(self, w => scalars_by_id(&w.fluid.slots_by_id(), &w.fluid.pressure))
     }
 
     /// The particles' ids, ascending: the id of each row of the arrays above.
@@ -163,15 +163,12 @@ fn flat<V: Vector>(values: &[V]) -> Vec<f32> {
     out
 }
 
-/// `values` (in storage order) gathered into id order, `V::DIM` floats each, in one pass.
-fn flat_by_id<V: Vector>(ids: &[u32], values: &[V]) -> Vec<f32> {
-    let d = V::DIM;
-    let mut out = vec![0.0; values.len() * d];
-    for (&id, v) in ids.iter().zip(values) {
-        let row = &mut out[id as usize * d..id as usize * d + d];
-        for (a, x) in row.iter_mut().enumerate() {
-            *x = v.get(a);
-        }
+/// `values` (in storage order) gathered into ascending id order (`slots`, from
+/// [`eddy::Fluid::slots_by_id`]), `V::DIM` floats each.
+fn flat_by_id<V: Vector>(slots: &[usize], values: &[V]) -> Vec<f32> {
+    let mut out = Vec::with_capacity(values.len() * V::DIM);
+    for &k in slots {
+        out.extend((0..V::DIM).map(|a| values[k].get(a)));
     }
     out
 }
@@ -180,10 +177,6 @@ fn vectors<V: Vector>(values: &[f32]) -> Vec<V> {
     values.chunks_exact(V::DIM).map(|c| V::from_fn(|a| c[a])).collect()
 }
 
-fn scalars_by_id(ids: &[u32], values: &[f32]) -> Vec<f32> {
-    let mut out = vec![0.0; values.len()];
-    for (&id, &x) in ids.iter().zip(values) {
-        out[id as usize] = x;
-    }
-    out
+fn scalars_by_id(slots: &[usize], values: &[f32]) -> Vec<f32> {
+    slots.iter().map(|&k| values[k]).collect()
 }

@@ -51,6 +51,18 @@ pub enum SetupError {
         /// What it overlaps ("the domain's walls", "obstacle 0", "body 2").
         other: String,
     },
+    /// An emitter or a sink that cannot work as given.
+    #[error("{what} {index}: {message}")]
+    Opening {
+        /// `"emitter"` or `"sink"`.
+        what: &'static str,
+        /// Its index.
+        index: usize,
+        /// The key at fault (`"velocity"`, `"width"`, `"center"`, …).
+        key: &'static str,
+        /// What is wrong and what is allowed.
+        message: String,
+    },
     /// More particles than the safety limit.
     #[error("the scene would have {count} particles, more than the limit of {limit}: use a larger spacing")]
     TooManyParticles {

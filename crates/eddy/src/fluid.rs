@@ -4,6 +4,8 @@ use crate::vector::Vector;
 
 /// Fluid particles. Every array has one entry per particle, in the neighbour grid's cell order
 /// (which changes every step); [`Fluid::id`] is the particle's original index and never changes.
+/// Without emitters and sinks the ids are 0 to n − 1; with them, distinct and increasing in the
+/// order the particles were created ([`crate::emitters`]).
 #[derive(Debug, Clone)]
 pub struct Fluid<V: Vector> {
     /// Positions x (m).
@@ -47,7 +49,8 @@ impl<V: Vector> Fluid<V> {
         self.position.is_empty()
     }
 
-    /// Total mass, particle count × particle mass (exactly conserved: neither changes).
+    /// Total mass, particle count × particle mass (exactly conserved: neither changes, unless
+    /// emitters and sinks create and remove particles).
     pub fn total_mass(&self) -> f64 {
         self.len() as f64 * self.mass as f64
     }
@@ -62,6 +65,24 @@ impl<V: Vector> Fluid<V> {
         -(self.mass as f64) * self.position.iter().map(|&x| gravity.dot(x) as f64).sum::<f64>()
     }
 
+    /// The slots of the particles in ascending id order: `slots_by_id()[i]` holds the particle
+    /// with the i-th smallest id (the particle of id i when the ids are 0 to n − 1).
+    pub fn slots_by_id(&self) -> Vec<usize> {
+        let n = self.len();
+        let dense = self.id.iter().all(|&id| (id as usize) < n);
+        if dense {
+            let mut slots = vec![0; n];
+            for (k, &id) in self.id.iter().enumerate() {
+                slots[id as usize] = k;
+            }
+            slots
+        } else {
+            let mut slots: Vec<usize> = (0..n).collect();
+            slots.sort_unstable_by_key(|&k| self.id[k]);
+            slots
+        }
+    }
+
     /// Positions in the original particle order (by id).
     pub fn positions_by_id(&self) -> Vec<V> {
         self.by_id(&self.position)
@@ -73,10 +94,6 @@ impl<V: Vector> Fluid<V> {
     }
 
     fn by_id(&self, data: &[V]) -> Vec<V> {
-        let mut out = vec![V::ZERO; self.len()];
-        for (&id, &x) in self.id.iter().zip(data) {
-            out[id as usize] = x;
-        }
-        out
+        self.slots_by_id().into_iter().map(|k| data[k]).collect()
     }
 }

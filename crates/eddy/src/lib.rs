@@ -46,6 +46,7 @@ pub mod boundary;
 mod context;
 mod density;
 pub mod distributed;
+pub mod emitters;
 pub mod error;
 pub mod fluid;
 pub mod forces;

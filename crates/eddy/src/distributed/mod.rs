@@ -140,10 +140,17 @@ struct Exchange<C: Communicator> {
 
 /// A split run of a world with rigid bodies is refused: their loads would be a global sum and
 /// their engine one per run.
-fn no_bodies<V: Vector>(world: &World<V>) -> Result<(), SetupError> {
+fn splittable<V: Vector>(world: &World<V>) -> Result<(), SetupError> {
     if world.first_body_solid().is_some() {
         return Err(SetupError::Distribution {
             message: "rigid bodies ([[body]]) are not split between ranks yet: run the scene in one process".into(),
+        });
+    }
+    if world.flow().is_some() {
+        return Err(SetupError::Distribution {
+            message: "emitters and sinks ([[emitter]], [[sink]]) are not split between ranks yet: run the scene in \
+                      one process"
+                .into(),
         });
     }
     Ok(())
@@ -174,7 +181,7 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
     /// own cells — so no rank holds the whole fluid. The same run as
     /// `Distributed::new(scene.build()?, comm)`, particle for particle.
     pub fn from_scene(mut empty: World<V>, scene: &Scene<V>, mut comm: C) -> Result<Self, SetupError> {
-        no_bodies(&empty)?;
+        splittable(&empty)?;
         if !empty.fluid.is_empty() || empty.step > 0 {
             return Err(SetupError::Distribution {
                 message: "a split run starts from its scene's world without fluid (Scene::build_without_fluid)".into(),
@@ -220,7 +227,7 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
     }
 
     fn split(mut world: World<V>, mut comm: C, curve: Option<Curve>) -> Result<Self, SetupError> {
-        no_bodies(&world)?;
+        splittable(&world)?;
         let restored = world.step > 0;
         if restored && world.reference().is_none() {
             return Err(SetupError::Distribution {
@@ -439,6 +446,7 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
             id: rows.iter().map(|r| r[2]).collect(),
             reference: reference.map(|_| rows.iter().map(|r| vector(r, 3 + 2 * d)).collect()),
             solver_state: self.world.solver.state_of(rows.iter().map(|r| &r[3 + 3 * d..])),
+            flow: None,
         }))
     }
 

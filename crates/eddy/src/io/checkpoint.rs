@@ -5,17 +5,19 @@
 //! Layout (version 2): `EDDY-CHECKPOINT\0`, u32 version, u32 dimension, u64 particle count n,
 //! u64 step, f64 time, u64 rebuilds, u8 has-reference, n·D f32 positions, n·D f32 velocities,
 //! n u32 ids, [n·D f32 reference positions], u64 solver-state length s, s f32 solver state,
-//! u64 extra length, extra bytes, u32 CRC-32 (version 3: the same layout). Versions 1 (no
-//! solver state) and 2 (DFSPH's density warm start stored as π Δt_last², converted to π on
-//! reading) are still read.
+//! [version 4: u8 has-flow, then with it u32 next id, u64 created, u64 removed, u64 emitter
+//! count e, e f64 distances travelled], u64 extra length, extra bytes, u32 CRC-32 (version 3:
+//! the same layout without the flow). Versions 1 (no solver state), 2 (DFSPH's density warm
+//! start stored as π Δt_last², converted to π on reading) and 3 are still read.
 
+use crate::emitters::Flow;
 use crate::vector::Vector;
 use crate::world::WorldState;
 
 const MAGIC: &[u8; 16] = b"EDDY-CHECKPOINT\0";
 
 /// The format version written and read.
-pub const VERSION: u32 = 3;
+pub const VERSION: u32 = 4;
 
 /// A checkpoint that cannot be read.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -72,6 +74,16 @@ pub fn encode<V: Vector>(state: &WorldState<V>, extra: &[u8]) -> Vec<u8> {
     out.extend_from_slice(&(state.solver_state.len() as u64).to_le_bytes());
     for x in &state.solver_state {
         out.extend_from_slice(&x.to_le_bytes());
+    }
+    out.push(u8::from(state.flow.is_some()));
+    if let Some(flow) = &state.flow {
+        out.extend_from_slice(&flow.next_id.to_le_bytes());
+        out.extend_from_slice(&flow.created.to_le_bytes());
+        out.extend_from_slice(&flow.removed.to_le_bytes());
+        out.extend_from_slice(&(flow.travelled.len() as u64).to_le_bytes());
+        for t in &flow.travelled {
+            out.extend_from_slice(&t.to_le_bytes());
+        }
     }
     out.extend_from_slice(&(extra.len() as u64).to_le_bytes());
     out.extend_from_slice(extra);
@@ -172,12 +184,27 @@ pub fn decode<V: Vector>(bytes: &[u8]) -> Result<(WorldState<V>, Vec<u8>), Check
             }
         }
     }
+    let mut flow = None;
+    if version >= 4 && r.take(1)?[0] != 0 {
+        let next_id = r.u32()?;
+        let created = r.u64()?;
+        let removed = r.u64()?;
+        let e = r.u64()? as usize;
+        if e > body.len() {
+            return Err(CheckpointError::Damaged(format!("{e} emitters cannot fit in {} bytes", body.len())));
+        }
+        let mut travelled = Vec::with_capacity(e);
+        for _ in 0..e {
+            travelled.push(f64::from_le_bytes(r.take(8)?.try_into().expect("8 bytes")));
+        }
+        flow = Some(Flow { next_id, created, removed, travelled });
+    }
     let extra_len = r.u64()? as usize;
     let extra = r.take(extra_len)?.to_vec();
     if r.at != body.len() {
         return Err(CheckpointError::Damaged(format!("{} bytes left over", body.len() - r.at)));
     }
-    Ok((WorldState { step, time, rebuilds, position, velocity, id, reference, solver_state }, extra))
+    Ok((WorldState { step, time, rebuilds, position, velocity, id, reference, solver_state, flow }, extra))
 }
 
 #[cfg(test)]
@@ -195,14 +222,39 @@ mod tests {
             id: vec![1, 0],
             reference: Some(vec![Vec2::new(1.0, 2.5), Vec2::new(3.0, 4.5)]),
             solver_state: vec![0.01, 1.0, 2.0, -3.0, 4.0],
+            flow: None,
         }
+    }
+
+    /// `bytes` of the current version, whose extra is `extra` bytes long, rewritten as version
+    /// `version`: without the flow's byte (0), which sits before the extra's length.
+    fn as_version(bytes: &[u8], extra: usize, version: u32) -> Vec<u8> {
+        let flag = bytes.len() - 4 - extra - 8 - 1;
+        assert_eq!(bytes[flag], 0);
+        let mut old: Vec<u8> = [&bytes[..flag], &bytes[flag + 1..bytes.len() - 4]].concat();
+        old[16..20].copy_from_slice(&version.to_le_bytes());
+        let crc = crc32fast::hash(&old);
+        old.extend_from_slice(&crc.to_le_bytes());
+        old
+    }
+
+    #[test]
+    fn the_flow_round_trips_and_version_3_files_are_read() {
+        let mut with_flow = state();
+        with_flow.flow = Some(Flow { next_id: 9, created: 7, removed: 3, travelled: vec![0.25, f64::NAN] });
+        let (back, extra) = decode::<Vec2>(&encode(&with_flow, b"x")).unwrap();
+        let flow = back.flow.clone().unwrap();
+        assert_eq!((flow.next_id, flow.created, flow.removed, flow.travelled[0]), (9, 7, 3, 0.25));
+        assert!(flow.travelled[1].is_nan() && extra == b"x");
+        let v3 = as_version(&encode(&state(), b"extra"), 5, 3);
+        assert_eq!(decode::<Vec2>(&v3).unwrap(), (state(), b"extra".to_vec()));
     }
 
     #[test]
     fn version_1_files_are_still_read() {
         let mut old_state = state();
         old_state.solver_state.clear();
-        let bytes = encode(&old_state, b"extra");
+        let bytes = as_version(&encode(&old_state, b"extra"), 5, 3);
         // Version 1 had no solver state: drop its (zero) length and the CRC, set version 1.
         let at = 16 + 4 + 4 + 8 + 8 + 8 + 8 + 1 + 2 * (2 * 2 * 4) + 2 * 4 + 2 * 2 * 4;
         assert_eq!(&bytes[at..at + 8], &0u64.to_le_bytes());
@@ -219,7 +271,7 @@ mod tests {
         // Two particles: [Δt_last, step cap, (π Δt², π^v Δt) × 2].
         let mut old_state = state();
         old_state.solver_state = vec![0.01, 0.005, 2e-4, 3.0, -1e-4, 4.0];
-        let mut v2 = encode(&old_state, b"");
+        let mut v2 = as_version(&encode(&old_state, b""), 0, 3);
         v2.truncate(v2.len() - 4);
         v2[16..20].copy_from_slice(&2u32.to_le_bytes());
         let crc = crc32fast::hash(&v2);

@@ -1,6 +1,7 @@
 //! Particle frames: position, velocity, density and pressure of every fluid particle, in the
 //! particles' original order (by id), so that frame k's vertex i is the same particle in every
-//! frame.
+//! frame — with emitters and sinks, which change the count, in ascending id order (the ids of
+//! the rows are [`crate::Fluid::slots_by_id`]'s).
 
 use std::io::Write;
 
@@ -25,17 +26,17 @@ pub struct ParticleFrame {
 }
 
 impl ParticleFrame {
-    /// The fluid's state, reordered by particle id.
+    /// The fluid's state, in ascending particle id order.
     pub fn from_fluid<V: Vector>(fluid: &Fluid<V>, time: f64) -> Self {
-        let mut frame = Self::zeroed(V::DIM, time, fluid.len());
-        for (k, &id) in fluid.id.iter().enumerate() {
-            let i = id as usize;
-            frame.position[i] = fluid.position[k].to_xyz();
-            frame.velocity[i] = fluid.velocity[k].to_xyz();
-            frame.density[i] = fluid.density[k];
-            frame.pressure[i] = fluid.pressure[k];
+        let slots = fluid.slots_by_id();
+        Self {
+            dimension: V::DIM,
+            time,
+            position: slots.iter().map(|&k| fluid.position[k].to_xyz()).collect(),
+            velocity: slots.iter().map(|&k| fluid.velocity[k].to_xyz()).collect(),
+            density: slots.iter().map(|&k| fluid.density[k]).collect(),
+            pressure: slots.iter().map(|&k| fluid.pressure[k]).collect(),
         }
-        frame
     }
 
     /// `n` particles at rest at the origin, to be filled by id.

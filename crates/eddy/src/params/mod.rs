@@ -154,6 +154,9 @@ pub struct ParameterInputs {
     pub cfl: Option<f32>,
     /// The Verlet skin of the neighbour lists, a fraction of h (`None`: the solver's default).
     pub neighbor_skin: Option<f32>,
+    /// The fastest prescribed inflow (m/s): the emitters' speeds ([`crate::emitters`]), 0 if none.
+    /// The reference speed of the speed of sound is at least this.
+    pub inflow_speed: f32,
 }
 
 impl ParameterInputs {
@@ -173,6 +176,7 @@ impl ParameterInputs {
             solver: Solver::default(),
             forces: ForceOptions::default(),
             time_step: None,
+            inflow_speed: 0.0,
             cfl: None,
             neighbor_skin: None,
         }
@@ -196,8 +200,8 @@ pub struct Parameters {
     pub rest_density: f32,
     /// Particle mass m (kg): the initial lattice sits exactly at ρ0.
     pub mass: f32,
-    /// The fastest free-fall speed √(2gH) (m/s; 1 m/s without gravity), the reference of the
-    /// speed of sound.
+    /// The fastest free-fall speed √(2gH) (m/s; 1 m/s without gravity), or the fastest inflow
+    /// when that is faster: the reference of the speed of sound.
     pub reference_speed: f32,
     /// Numerical speed of sound c0 (m/s).
     pub sound_speed: f32,
@@ -271,8 +275,9 @@ impl Parameters {
         let (sum, lattice_neighbors) = lattice_kernel_sum(kernel, dimension, spacing, support_radius);
         let mass = (rest_density as f64 / sum) as f32;
         let naive = rest_density as f64 * (spacing as f64).powi(dimension as i32);
-        // With no gravity, a reference speed of 1 m/s.
-        let reference_speed = (2.0 * gravity * fluid_height).sqrt().max(if gravity > 0.0 { 0.0 } else { 1.0 });
+        // With no gravity, a reference speed of 1 m/s; at least the fastest inflow.
+        let reference_speed =
+            (2.0 * gravity * fluid_height).sqrt().max(if gravity > 0.0 { 0.0 } else { 1.0 }).max(inputs.inflow_speed);
         let kind = inputs.solver.wcsph().map_or(EosKind::Tait, |o| o.equation_of_state);
         let (sound_speed, equation_of_state) = match inputs.sound_speed {
             SoundSpeed::Factor(factor) => {

@@ -7,6 +7,7 @@ use crate::bodies::{collider_of, Body, BodyMass};
 use crate::boundary::{
     sample_container_walls, sample_solid, visit_lattice, BoundaryParticles, BoxWalls, Shape, CONTAINER,
 };
+use crate::emitters::{Emitter, Face, Sink};
 use crate::error::SetupError;
 use crate::fluid::Fluid;
 use crate::kernel::KernelChoice;
@@ -46,6 +47,10 @@ pub struct Scene<V: Vector> {
     /// Rigid bodies coupled with the fluid ([`crate::bodies`]), sampled as boundary particles
     /// that move with them.
     pub bodies: Vec<Body<V>>,
+    /// Faces that create fluid ([`crate::emitters`]).
+    pub emitters: Vec<Emitter<V>>,
+    /// Regions and open faces of the domain that remove fluid.
+    pub sinks: Vec<Sink<V>>,
     /// Wall model of the container.
     pub boundary: BoundaryModel,
     /// Rest density ρ0 (kg/m³).
@@ -101,6 +106,8 @@ impl<V: Vector> Scene<V> {
             fluid: vec![Shape::Box { lo: block.0, hi: block.1 }],
             obstacles: Vec::new(),
             bodies: Vec::new(),
+            emitters: Vec::new(),
+            sinks: Vec::new(),
             boundary: BoundaryModel::Particles,
             rest_density: 1000.0,
             gravity,
@@ -168,7 +175,13 @@ impl<V: Vector> Scene<V> {
         inputs.time_step = self.time_step;
         inputs.cfl = self.cfl;
         inputs.neighbor_skin = self.neighbor_skin;
+        inputs.inflow_speed = self.emitters.iter().map(|e| e.velocity.length()).fold(0.0, f32::max);
         inputs
+    }
+
+    /// Whether the domain's face on `axis` (the upper one if `upper`) is an open face sink.
+    pub fn is_open(&self, axis: usize, upper: bool) -> bool {
+        self.sinks.contains(&Sink::Face { axis, upper })
     }
 
     /// The derived parameters.
@@ -288,7 +301,7 @@ impl<V: Vector> Scene<V> {
                 return Err(SetupError::OverlappingFluid { first: other, second: index });
             }
         }
-        if count == 0 {
+        if count == 0 && self.emitters.is_empty() {
             return Err(SetupError::NoFluid { spacing: dx });
         }
         Ok(count)
@@ -303,10 +316,17 @@ impl<V: Vector> Scene<V> {
         let mut boundary = BoundaryParticles::default();
         if self.boundary == BoundaryModel::Particles {
             // No walls on periodic faces: the shell is cut to the period along those axes.
+            // None on open faces either: the shell is cut at the face.
             let (lo, hi, periodic) = (self.domain_lo, self.domain_hi, self.periodic);
-            let walls = sample_container_walls(lo, hi, dx, layers)
-                .into_iter()
-                .filter(|p| (0..V::DIM).all(|a| !periodic[a] || (p.get(a) >= lo.get(a) && p.get(a) < hi.get(a))));
+            let open: Vec<[bool; 2]> = (0..V::DIM).map(|a| [self.is_open(a, false), self.is_open(a, true)]).collect();
+            let walls = sample_container_walls(lo, hi, dx, layers).into_iter().filter(|p| {
+                (0..V::DIM).all(|a| {
+                    let (below, above) = (p.get(a) < lo.get(a), p.get(a) > hi.get(a));
+                    (!periodic[a] || !(below || p.get(a) >= hi.get(a)))
+                        && !(open[a][0] && below)
+                        && !(open[a][1] && above)
+                })
+            });
             // The container's solid is everything outside the box.
             let inside = Shape::Box { lo, hi };
             boundary.extend(walls, params.mass, CONTAINER, |p| -inside.signed_distance(p));
@@ -396,6 +416,73 @@ impl<V: Vector> Scene<V> {
         Ok(())
     }
 
+    /// The emitters' and sinks' checks: an emitter's velocity finite and not zero, its face at
+    /// least a spacing across, a start ≥ 0 before its stop, its face and held zone inside the
+    /// domain; a face sink on an axis of the scene that is not periodic, given once.
+    pub(crate) fn check_openings(&self, params: &Parameters) -> Result<(), SetupError> {
+        let dx = self.spacing;
+        for (index, e) in self.emitters.iter().enumerate() {
+            let fail = |key, message: String| Err(SetupError::Opening { what: "emitter", index, key, message });
+            let speed = e.velocity.length();
+            if !(speed > 0.0 && speed.is_finite()) {
+                return fail(
+                    "velocity",
+                    format!("|u| = {speed} m/s: a finite, non-zero velocity (the face is normal to it)"),
+                );
+            }
+            let (size, key) = match e.face {
+                Face::Rectangle { height, .. } if V::DIM == 3 && height < dx => (height, "height"),
+                Face::Rectangle { width, .. } => (width, "width"),
+                Face::Disc { radius } => (2.0 * radius, "radius"),
+            };
+            if !(size >= dx && size.is_finite()) {
+                return fail(key, format!("a face {size} m across: at least one particle spacing ({dx} m)"));
+            }
+            if !(e.start >= 0.0 && e.start.is_finite()) {
+                return fail("start", format!("{} s: a time ≥ 0", e.start));
+            }
+            if e.stop.partial_cmp(&e.start) != Some(std::cmp::Ordering::Greater) {
+                return fail("stop", format!("{} s: after the start ({} s)", e.stop, e.start));
+            }
+            let (normal, _, _) = e.basis();
+            let depth = (params.support_radius / dx).ceil() * dx;
+            let points = e.face_points(dx);
+            let outside = points
+                .iter()
+                .flat_map(|&p| [e.center + p, e.center + p + normal * depth])
+                .find(|x| (0..V::DIM).any(|a| x.get(a) < self.domain_lo.get(a) || x.get(a) > self.domain_hi.get(a)));
+            if let Some(x) = outside {
+                return fail(
+                    "center",
+                    format!(
+                        "the face and its held zone (a support radius deep along the velocity) reach {:?}, outside \
+                         the domain: an emitter lies inside it",
+                        &x.to_xyz()[..V::DIM]
+                    ),
+                );
+            }
+        }
+        for (index, sink) in self.sinks.iter().enumerate() {
+            let fail = |key, message: String| Err(SetupError::Opening { what: "sink", index, key, message });
+            match sink {
+                Sink::Face { axis, .. } if *axis >= V::DIM => {
+                    return fail("face", format!("axis {axis} is not an axis of a {}D scene", V::DIM));
+                }
+                Sink::Face { axis, .. } if self.periodic[*axis] => {
+                    return fail("face", "the face is on a periodic axis: it has no wall to open".into());
+                }
+                Sink::Face { .. } if self.sinks[..index].contains(sink) => {
+                    return fail("face", "this face is already open".into());
+                }
+                Sink::Region(Shape::Mesh(surface)) if surface.dimension != V::DIM => {
+                    return fail("shape", "a surface of the scene's dimension: a polygon in 2D, a mesh in 3D".into());
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
     /// The colliders the bodies meet that do not move: the container's walls (none on periodic
     /// faces), slabs as thick as the domain is wide outside each face, and the obstacles.
     fn fixed_colliders(&self) -> Vec<ColliderShape> {
@@ -404,6 +491,9 @@ impl<V: Vector> Scene<V> {
         let mut colliders = Vec::new();
         for a in (0..V::DIM).filter(|&a| !self.periodic[a]) {
             for (face, outward) in [(lo[a], -1.0), (hi[a], 1.0)] {
+                if self.is_open(a, outward > 0.0) {
+                    continue;
+                }
                 let mut center = [0.0; 3];
                 let mut half = [0.0; 3];
                 for b in 0..V::DIM {
@@ -424,6 +514,7 @@ impl<V: Vector> Scene<V> {
         let params = self.parameters()?;
         self.check()?;
         self.check_bodies()?;
+        self.check_openings(&params)?;
         let positions = self.sample_fluid()?;
         self.world_of(params, positions)
     }
@@ -442,19 +533,31 @@ impl<V: Vector> Scene<V> {
         let boundary = self.sample_boundary(&params);
         let layers = (params.support_radius / self.spacing).ceil() as usize;
         let margin = V::splat(layers as f32 * self.spacing + params.support_radius);
+        // Open faces have no box wall.
+        let mut walls = BoxWalls { lo: self.domain_lo, hi: self.domain_hi, restitution: self.restitution };
+        for sink in &self.sinks {
+            if let Sink::Face { axis, upper } = *sink {
+                if upper {
+                    walls.hi.set(axis, f32::INFINITY);
+                } else {
+                    walls.lo.set(axis, f32::NEG_INFINITY);
+                }
+            }
+        }
         let mut world = World::new(WorldParts {
             fluid: Fluid::new(positions, params.mass, params.rest_density),
             boundary,
             params,
             gravity: self.gravity,
             gravity_ramp: self.gravity_ramp,
-            walls: Some(BoxWalls { lo: self.domain_lo, hi: self.domain_hi, restitution: self.restitution }),
+            walls: Some(walls),
             grid_box: (self.domain_lo - margin, self.domain_hi + margin),
             domain: (self.domain_lo, self.domain_hi),
             periodic: self.periodic,
         })?;
         world.gravity_ramp = self.gravity_ramp;
         world.couple_bodies(&self.bodies, &self.fixed_colliders(), self.first_body_solid())?;
+        world.open(&self.emitters, &self.sinks, (self.domain_lo, self.domain_hi));
         Ok(world)
     }
 }

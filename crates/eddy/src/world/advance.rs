@@ -7,6 +7,7 @@ use rayon::prelude::*;
 
 use super::{Halo, Peers, StepReport, World, MAX_DISPLACEMENT};
 use crate::boundary::BoxWalls;
+use crate::emitters::Zone;
 use crate::error::{SimError, BLOW_UP_HINT};
 use crate::forces::shifting::Shift;
 use crate::neighbors::Periodicity;
@@ -82,6 +83,8 @@ struct Mover<'a, V: Vector> {
     hi: V,
     images: Periodicity<V>,
     periodic: bool,
+    /// The emitters' held zones: a particle in one moves at its velocity.
+    zones: &'a [Zone<V>],
 }
 
 impl<V: Vector> Mover<'_, V> {
@@ -91,17 +94,11 @@ impl<V: Vector> Mover<'_, V> {
     #[allow(clippy::too_many_arguments)]
     fn particle(&self, k: usize, x: &mut V, v: &mut V, a: V, smooth: V, id: u32, out: &mut Moved) {
         let dt = self.dt;
-        if !self.corrected {
-            *v += a * dt;
-        }
-        let displacement = match &self.shift {
-            Some(shift) => shift.of(self.gradients[k]),
-            None => V::ZERO,
-        };
-        let smooth = if self.corrected { V::ZERO } else { smooth * self.eps };
-        *x += (*v + smooth) * dt + displacement;
-        if self.periodic {
-            *x = self.images.wrap(*x);
+        if let Some(zone) = self.zones.iter().find(|z| z.holds(*x)) {
+            *v = zone.velocity;
+            *x += *v * dt;
+        } else {
+            self.free(k, x, v, a, smooth);
         }
         if let Some(w) = &self.walls {
             out.contacts += usize::from(w.collide(x, v));
@@ -117,6 +114,25 @@ impl<V: Vector> Mover<'_, V> {
             out.bad_position = !x.is_finite();
         }
         out.max_speed2 = out.max_speed2.max(v.length_squared());
+    }
+
+    /// The move of a particle no emitter holds: v += a dt (unless corrected), the XSPH term and
+    /// the shift, the periodic wrap.
+    #[inline(always)]
+    fn free(&self, k: usize, x: &mut V, v: &mut V, a: V, smooth: V) {
+        let dt = self.dt;
+        if !self.corrected {
+            *v += a * dt;
+        }
+        let displacement = match &self.shift {
+            Some(shift) => shift.of(self.gradients[k]),
+            None => V::ZERO,
+        };
+        let smooth = if self.corrected { V::ZERO } else { smooth * self.eps };
+        *x += (*v + smooth) * dt + displacement;
+        if self.periodic {
+            *x = self.images.wrap(*x);
+        }
     }
 }
 
@@ -237,6 +253,11 @@ impl<V: Vector> World<V> {
     /// velocities, x += (v + ε v_xsph) dt, the XSPH term then already in v), the shift, the
     /// periodic wrap and the box walls.
     fn move_particles(&mut self, dt: f32, max_speed: f32, corrected: bool) -> Moved {
+        let mut zones = std::mem::take(&mut self.zones);
+        match &self.openings {
+            Some(openings) => openings.zones(self.time, &mut zones),
+            None => zones.clear(),
+        }
         let mover = Mover {
             dt,
             corrected,
@@ -248,6 +269,7 @@ impl<V: Vector> World<V> {
             hi: self.grid_hi,
             images: self.images,
             periodic: self.images.any(),
+            zones: &zones,
         };
         let xsph = &self.forces.xsph;
         let ghost = &self.ghost;
@@ -255,7 +277,7 @@ impl<V: Vector> World<V> {
         let (acceleration, id) = (&fluid.acceleration, &fluid.id);
         // In chunks with a plain loop inside, so the per-particle body inlines; the reduction
         // (sums of counts, maxima, minima) does not depend on how the particles are grouped.
-        fluid
+        let moved = fluid
             .position
             .par_chunks_mut(MOVE_CHUNK)
             .zip(fluid.velocity.par_chunks_mut(MOVE_CHUNK))
@@ -277,7 +299,9 @@ impl<V: Vector> World<V> {
                 }
                 out
             })
-            .reduce(|| Moved::EMPTY, Moved::merge)
+            .reduce(|| Moved::EMPTY, Moved::merge);
+        self.zones = zones;
+        moved
     }
 
     /// The checks of the moved state (after the step's count and time advanced): non-finite

@@ -22,6 +22,7 @@ use crate::bodies::{BodyState, Coupling};
 use crate::boundary::{BoundaryParticles, BoxWalls};
 use crate::context::StepContext;
 use crate::density::DensityPass;
+use crate::emitters::{Emitter, Exchange, Flow, Openings, Sink, Zone};
 use crate::error::{SetupError, SimError};
 use crate::fluid::Fluid;
 use crate::forces::Forces;
@@ -142,6 +143,10 @@ pub struct World<V: Vector> {
     loads: Option<Vec<Load>>,
     /// The rigid bodies and their engine, if the scene has bodies.
     bodies: Option<Coupling<V>>,
+    /// The emitters and sinks, if the scene has any.
+    openings: Option<Openings<V>>,
+    /// This step's held zones of the emitters.
+    zones: Vec<Zone<V>>,
 }
 
 /// The points where a domain-decomposed step talks to the other ranks; the single-process step
@@ -327,6 +332,8 @@ impl<V: Vector> World<V> {
             ghost: Vec::new(),
             loads: None,
             bodies: None,
+            openings: None,
+            zones: Vec::new(),
         })
     }
 
@@ -386,6 +393,9 @@ impl<V: Vector> World<V> {
             self.advance(&mut solver_report, halo).map(|r| StepReport { rebuilt, pressure_solver: solver_report, ..r });
         if let (Ok(report), Some(bodies)) = (&report, &mut self.bodies) {
             bodies.step(report.dt, gravity, self.loads.as_deref().unwrap_or_default(), &mut self.boundary);
+        }
+        if let Ok(report) = &report {
+            self.exchange(report.dt);
         }
         let done = Instant::now();
         let correction = std::mem::take(&mut self.correction_time);
@@ -540,6 +550,81 @@ impl<V: Vector> World<V> {
         self.bodies.as_ref().map(|b| b.first)
     }
 
+    /// Opens the world's emitters and sinks ([`crate::emitters`]): new particles take ids
+    /// from the largest so far + 1; an emitter that starts at 0 creates its first layer now.
+    pub(crate) fn open(&mut self, emitters: &[Emitter<V>], sinks: &[Sink<V>], domain: (V, V)) {
+        if emitters.is_empty() && sinks.is_empty() {
+            return;
+        }
+        let next_id = self.fluid.id.iter().max().map_or(0, |&id| id + 1);
+        let p = &self.params;
+        let constants = (p.spacing, p.support_radius, p.rest_density);
+        self.openings = Some(Openings::new(emitters, sinks, domain, constants, next_id));
+        self.exchange(0.0);
+    }
+
+    /// The emitters' and sinks' counts so far (`None` when the scene has neither).
+    pub fn flow(&self) -> Option<Flow> {
+        self.openings.as_ref().map(Openings::flow)
+    }
+
+    /// The end of a step of `dt` with emitters or sinks: the particles in a sink are removed,
+    /// then the emitters' due layers created (at rest density and pressure 0, the solver's
+    /// state cold); the neighbour lists are rebuilt at the next step when the particles changed.
+    fn exchange(&mut self, dt: f32) -> Exchange {
+        let Some(openings) = &mut self.openings else { return Exchange::default() };
+        let n = self.fluid.len();
+        let carried = self.solver.carried();
+        let mut rows: Vec<u32> = Vec::new();
+        let mut removed = 0;
+        if openings.has_sinks() {
+            let o = &*openings;
+            let remove: Vec<bool> = self.fluid.position.par_iter().with_min_len(4096).map(|&x| o.sinks(x)).collect();
+            removed = remove.iter().filter(|&&r| r).count();
+            if removed > 0 {
+                if carried > 0 {
+                    for k in (0..n).filter(|&k| !remove[k]) {
+                        self.solver.carry(k, &mut rows);
+                    }
+                }
+                let fluid = &mut self.fluid;
+                retain(&mut fluid.position, &remove);
+                retain(&mut fluid.velocity, &remove);
+                retain(&mut fluid.acceleration, &remove);
+                retain(&mut fluid.density, &remove);
+                retain(&mut fluid.pressure, &remove);
+                retain(&mut fluid.id, &remove);
+                openings.count_removed(removed);
+            }
+        }
+        let kept = self.fluid.len();
+        let fluid = &mut self.fluid;
+        openings.emit(dt, self.time, &mut fluid.position, &mut fluid.velocity, &mut fluid.id);
+        let m = fluid.len();
+        let created = m - kept;
+        if created > 0 {
+            fluid.acceleration.resize(m, V::ZERO);
+            fluid.density.resize(m, openings.rest_density());
+            fluid.pressure.resize(m, 0.0);
+        }
+        if removed + created > 0 {
+            if carried > 0 {
+                if removed == 0 {
+                    for k in 0..kept {
+                        self.solver.carry(k, &mut rows);
+                    }
+                }
+                // A new particle's row: the cold start of a particle the solver has no state for.
+                for _ in kept..m {
+                    self.solver.carry(usize::MAX, &mut rows);
+                }
+                self.solver.set_carried(rows.chunks_exact(carried));
+            }
+            self.reference = None;
+        }
+        Exchange { removed, created }
+    }
+
     /// The step's context and the parts the passes write to.
     fn split(&mut self, gravity: V) -> (StepContext<'_, V>, &mut Fluid<V>, &mut PressureSolver<V>, &mut Forces<V>) {
         let ctx = StepContext {
@@ -637,6 +722,12 @@ pub fn step_2d(world: &mut World<glam::Vec2>) -> Result<StepReport, SimError> {
 #[inline(never)]
 pub fn step_3d(world: &mut World<glam::Vec3A>) -> Result<StepReport, SimError> {
     world.step_here()
+}
+
+/// Keeps the entries of `values` whose `remove` flag is false, in order.
+fn retain<T>(values: &mut Vec<T>, remove: &[bool]) {
+    let mut flags = remove.iter();
+    values.retain(|_| !flags.next().copied().unwrap_or(false));
 }
 
 /// Sorts the boundary along `grid` and reorders its arrays.

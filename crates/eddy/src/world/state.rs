@@ -2,6 +2,7 @@
 
 use super::World;
 use crate::density::{self, DensityPass};
+use crate::emitters::Flow;
 use crate::error::SetupError;
 use crate::vector::Vector;
 
@@ -27,6 +28,8 @@ pub struct WorldState<V: Vector> {
     /// step's Δt, the step cap, then the warm starts (π and π^v Δt per particle, in the current
     /// order) and, with the continuity density, the densities.
     pub solver_state: Vec<f32>,
+    /// The emitters' and sinks' counts and progress (`None` when the scene has neither).
+    pub flow: Option<Flow>,
 }
 
 impl<V: Vector> World<V> {
@@ -41,12 +44,15 @@ impl<V: Vector> World<V> {
             id: self.fluid.id.clone(),
             reference: self.reference.clone(),
             solver_state: self.solver.state(),
+            flow: self.flow(),
         }
     }
 
     /// Continues from `state` (taken from a world built from the same scene): afterwards the
     /// run is bit-identical to the one the state was taken from. The neighbour lists are rebuilt
-    /// from the positions of their last build, so they are the lists that run was using.
+    /// from the positions of their last build, so they are the lists that run was using. With
+    /// emitters or sinks the state may hold another number of particles than the scene's start;
+    /// their ids must be distinct and below the state's next id.
     pub fn restore(&mut self, state: WorldState<V>) -> Result<(), SetupError> {
         if self.bodies.is_some() && state.step > 0 {
             return Err(SetupError::InvalidState {
@@ -56,13 +62,22 @@ impl<V: Vector> World<V> {
                     .into(),
             });
         }
-        let n = self.fluid.len();
+        let open = self.openings.is_some();
+        let n = if open { state.position.len() } else { self.fluid.len() };
         let mut ids = state.id.clone();
         ids.sort_unstable();
+        let ids_consistent = match (&state.flow, open) {
+            (Some(flow), true) => ids.windows(2).all(|w| w[0] < w[1]) && ids.last().is_none_or(|&id| id < flow.next_id),
+            // A state from before the first step of a run with emitters holds no counts.
+            (None, true) => state.step == 0 && ids.iter().enumerate().all(|(i, &id)| id as usize == i),
+            (None, false) => ids.iter().enumerate().all(|(i, &id)| id as usize == i),
+            (Some(_), false) => false,
+        };
         let consistent = state.position.len() == n
             && state.velocity.len() == n
+            && state.id.len() == n
             && state.reference.as_ref().is_none_or(|r| r.len() == n)
-            && ids.iter().enumerate().all(|(i, &id)| id as usize == i);
+            && ids_consistent;
         if !consistent {
             return Err(SetupError::InvalidParameter {
                 field: "checkpoint",
@@ -71,6 +86,19 @@ impl<V: Vector> World<V> {
             });
         }
         self.solver.restore(&state.solver_state, n)?;
+        if let (Some(openings), Some(flow)) = (&mut self.openings, &state.flow) {
+            if !openings.restore(flow) {
+                return Err(SetupError::InvalidParameter {
+                    field: "checkpoint",
+                    value: flow.travelled.len() as f32,
+                    allowed: "a state of a run with the scene's emitters",
+                });
+            }
+        }
+        let fluid = &mut self.fluid;
+        fluid.acceleration.resize(n, V::ZERO);
+        fluid.density.resize(n, self.params.rest_density);
+        fluid.pressure.resize(n, 0.0);
         self.step = state.step;
         self.time = state.time;
         self.rebuilds = state.rebuilds;
@@ -114,8 +142,9 @@ impl<V: Vector> World<V> {
         self.reference.as_deref()
     }
 
-    /// Sets the fluid's positions, given in id order (`positions[i]` for the particle of id
-    /// `i`, as [`crate::Fluid::positions_by_id`] returns them). Each must be finite and inside the
+    /// Sets the fluid's positions, given in id order (`positions[i]` for the particle with the
+    /// i-th smallest id — of id `i` without emitters and sinks — as
+    /// [`crate::Fluid::positions_by_id`] returns them). Each must be finite and inside the
     /// grid's box (the domain, widened by the boundary's layers); the neighbour lists are
     /// rebuilt at the next step, and the densities and pressures are those of the last step
     /// until then.
@@ -137,8 +166,8 @@ impl<V: Vector> World<V> {
                 ),
             });
         }
-        for (k, &id) in self.fluid.id.iter().enumerate() {
-            self.fluid.position[k] = positions[id as usize];
+        for (i, k) in self.fluid.slots_by_id().into_iter().enumerate() {
+            self.fluid.position[k] = positions[i];
         }
         self.reference = None;
         Ok(())
@@ -147,8 +176,8 @@ impl<V: Vector> World<V> {
     /// Sets the fluid's velocities, given in id order; each must be finite.
     pub fn set_velocities_by_id(&mut self, velocities: &[V]) -> Result<(), SetupError> {
         self.check_by_id("velocities", velocities)?;
-        for (k, &id) in self.fluid.id.iter().enumerate() {
-            self.fluid.velocity[k] = velocities[id as usize];
+        for (i, k) in self.fluid.slots_by_id().into_iter().enumerate() {
+            self.fluid.velocity[k] = velocities[i];
         }
         Ok(())
     }

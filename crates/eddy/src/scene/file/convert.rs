@@ -7,6 +7,7 @@ use super::schema::*;
 use super::{setup_field, SceneFile};
 use crate::bodies::{Body, BodyMass};
 use crate::boundary::Shape;
+use crate::emitters::{Emitter, Face, Sink};
 use crate::kernel::KernelChoice;
 use crate::params::Solver;
 use crate::params::{
@@ -211,12 +212,14 @@ impl SceneFile {
         let spacing = self.checked_spacing(lo, hi)?;
         let mut scene = Scene::new(lo, hi, spacing, (lo, hi));
         self.regions(&mut scene)?;
+        self.openings(&mut scene)?;
         self.walls(&mut scene)?;
         self.physics(&mut scene)?;
         self.solver_choices(&mut scene)?;
         self.check_output()?;
-        scene.parameters().map_err(setup_field)?;
+        let params = scene.parameters().map_err(setup_field)?;
         scene.check().map_err(setup_field)?;
+        scene.check_openings(&params).map_err(setup_field)?;
         Ok(scene)
     }
 
@@ -242,9 +245,79 @@ impl SceneFile {
         Ok(spacing)
     }
 
+    /// `[[emitter]]` and `[[sink]]`.
+    fn openings<V: Vector>(&self, scene: &mut Scene<V>) -> Result<(), FieldError> {
+        scene.emitters.clear();
+        for (i, e) in self.emitters.iter().enumerate() {
+            let field = format!("emitter[{i}]");
+            let center: V = vector(&format!("{field}.center"), &e.center)?;
+            let velocity: V = vector(&format!("{field}.velocity"), &e.velocity)?;
+            let length = |key: &str, x: Option<f32>| match x {
+                Some(x) if x > 0.0 && x.is_finite() => Ok(Some(x)),
+                Some(x) => {
+                    Err(field_error(format!("{field}.{key}"), format!("{x} is not allowed: a length > 0 in metres")))
+                }
+                None => Ok(None),
+            };
+            let (width, height, radius) =
+                (length("width", e.width)?, length("height", e.height)?, length("radius", e.radius)?);
+            let face = match (width, height, radius) {
+                (None, None, Some(radius)) => Face::Disc { radius },
+                (Some(_), _, Some(_)) | (_, Some(_), Some(_)) => {
+                    return Err(field_error(
+                        format!("{field}.radius"),
+                        "give a disc's `radius` or a rectangle's `width` (and `height` in 3D), not both",
+                    ));
+                }
+                (Some(width), None, None) if V::DIM == 2 => Face::Rectangle { width, height: 0.0 },
+                (_, Some(_), None) if V::DIM == 2 => {
+                    return Err(field_error(
+                        format!("{field}.height"),
+                        "a 2D emitter's face is a segment: `width` only",
+                    ));
+                }
+                (Some(width), Some(height), None) => Face::Rectangle { width, height },
+                _ => {
+                    let needs = if V::DIM == 2 { "`width` (its length)" } else { "`width` and `height`, or `radius`" };
+                    return Err(field_error(field, format!("an emitter's face needs {needs}")));
+                }
+            };
+            let mut emitter = Emitter::new(center, velocity, face);
+            emitter.start = e.start.unwrap_or(0.0);
+            emitter.stop = e.stop.unwrap_or(f64::INFINITY);
+            scene.emitters.push(emitter);
+        }
+        scene.sinks.clear();
+        for (i, s) in self.sinks.iter().enumerate() {
+            let field = format!("sink[{i}]");
+            let region = s.region();
+            let sink = match s.face {
+                Some(side) => {
+                    if let Some(key) = region.given().first() {
+                        return Err(field_error(
+                            format!("{field}.{key}"),
+                            "a sink is an open `face` or a region (shape keys), not both",
+                        ));
+                    }
+                    let (axis, upper) = side.axis_and_side();
+                    if axis >= V::DIM {
+                        return Err(field_error(
+                            format!("{field}.face"),
+                            format!("{side:?} is not a face of a {}D domain", V::DIM),
+                        ));
+                    }
+                    Sink::Face { axis, upper }
+                }
+                None => Sink::Region(region.shape::<V>(&field)?),
+            };
+            scene.sinks.push(sink);
+        }
+        Ok(())
+    }
+
     /// `[[fluid]]` (inside the domain) and `[[obstacle]]`.
     fn regions<V: Vector>(&self, scene: &mut Scene<V>) -> Result<(), FieldError> {
-        if self.fluid.is_empty() {
+        if self.fluid.is_empty() && self.emitters.is_empty() {
             return Err(field_error("fluid", "no fluid: add at least one [[fluid]] region (min/max or center/radius)"));
         }
         let (lo, hi) = (scene.domain_lo, scene.domain_hi);

@@ -37,8 +37,9 @@ impl SceneFile {
             .parent()
             .filter(|f| f.is_dir() && !f.as_os_str().is_empty())
             .unwrap_or(std::path::Path::new("."));
-        for region in scene.fluid.iter_mut().chain(scene.obstacles.iter_mut()) {
-            if let Some(path) = region.file.as_mut() {
+        let files = scene.fluid.iter_mut().chain(scene.obstacles.iter_mut()).chain(scene.bodies.iter_mut());
+        for path in files.map(|r| &mut r.file).chain(scene.sinks.iter_mut().map(|s| &mut s.file)) {
+            if let Some(path) = path.as_mut() {
                 if std::path::Path::new(path.as_str()).is_relative() {
                     let joined = folder.join(path.as_str());
                     let absolute =
@@ -175,6 +176,7 @@ pub fn setup_field(error: SetupError) -> FieldError {
         SetupError::FluidOutsideDomain { index, .. } => format!("fluid[{index}]"),
         SetupError::OverlappingFluid { second, .. } => format!("fluid[{second}]"),
         SetupError::BodyOverlap { body, .. } => format!("body[{body}]"),
+        SetupError::Opening { what, index, key, .. } => format!("{what}[{index}].{key}"),
         SetupError::TooManyParticles { .. } => "particles".to_string(),
         SetupError::Grid(_) => "domain".to_string(),
         SetupError::InvalidState { quantity, .. } => quantity.to_string(),
@@ -183,6 +185,7 @@ pub fn setup_field(error: SetupError) -> FieldError {
     let message = match error {
         // The field is named beside the message.
         SetupError::InvalidParameter { value, allowed, .. } => format!("{value} is not allowed: {allowed}"),
+        SetupError::Opening { message, .. } => message,
         other => other.to_string(),
     };
     FieldError { field, message }

@@ -4,7 +4,8 @@
 use serde::{Deserialize, Serialize};
 
 /// A scene file. Sections: `[domain]`, `[particles]`, `[physics]`, `[[fluid]]`,
-/// `[[obstacle]]`, `[[body]]`, `[solver]`, `[output]`; `dimension` and `duration` at the top.
+/// `[[obstacle]]`, `[[body]]`, `[[emitter]]`, `[[sink]]`, `[solver]`, `[output]`; `dimension`
+/// and `duration` at the top.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SceneFile {
@@ -33,6 +34,12 @@ pub struct SceneFile {
     /// `velocity`, `angular_velocity`, `fixed`).
     #[serde(default, rename = "body", skip_serializing_if = "Vec::is_empty")]
     pub bodies: Vec<Region>,
+    /// Faces that create fluid ([`crate::emitters`]).
+    #[serde(default, rename = "emitter", skip_serializing_if = "Vec::is_empty")]
+    pub emitters: Vec<EmitterTable>,
+    /// Regions and open faces of the domain that remove fluid.
+    #[serde(default, rename = "sink", skip_serializing_if = "Vec::is_empty")]
+    pub sinks: Vec<SinkTable>,
     /// The solver and its options.
     #[serde(default)]
     pub solver: SolverSection,
@@ -77,6 +84,88 @@ pub struct MovingWall {
     pub side: WallSide,
     /// Its velocity (m/s), one number per axis; zero along the wall's normal axis.
     pub velocity: Vec<f32>,
+}
+
+/// `[[emitter]]`: a face that creates fluid at `velocity` (normal to the face), from `start` to
+/// `stop`: a segment `width` long in 2D, a rectangle `width` × `height` or a disc of `radius`
+/// in 3D ([`crate::emitters::Face`] says which tangent each side runs along).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EmitterTable {
+    /// Centre of the face (m).
+    pub center: Vec<f32>,
+    /// Inflow velocity (m/s).
+    pub velocity: Vec<f32>,
+    /// The face's width (m): the segment in 2D, the rectangle's first side in 3D.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub width: Option<f32>,
+    /// The rectangle's second side (m, 3D).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub height: Option<f32>,
+    /// A disc's radius (m), instead of `width` and `height`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f32>,
+    /// When it starts (s), default 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<f64>,
+    /// When it stops (s), default never.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop: Option<f64>,
+}
+
+/// `[[sink]]`: where fluid is removed: `face = "+x"` (that face of the domain made open), or a
+/// region's shape keys (`shape`, `min`/`max`, `center`/`radius`, `points`, `file`).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SinkTable {
+    /// An open face of the domain: `"-x"`, `"+x"`, `"-y"`, `"+y"`, `"-z"`, `"+z"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub face: Option<WallSide>,
+    /// A region's shape (`"box"` default, `"sphere"`, `"polygon"`, `"mesh"`).
+    #[serde(default)]
+    pub shape: ShapeKind,
+    /// Lower corner of a box (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<Vec<f32>>,
+    /// Upper corner of a box (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<Vec<f32>>,
+    /// Centre of a sphere (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub center: Option<Vec<f32>>,
+    /// Radius of a sphere (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f32>,
+    /// Corners of a polygon (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub points: Option<Vec<Vec<f32>>>,
+    /// A mesh's OBJ file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
+    /// A mesh's scale factor.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale: Option<f32>,
+    /// A mesh's offset (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offset: Option<Vec<f32>>,
+}
+
+impl SinkTable {
+    /// The region its shape keys describe.
+    pub(super) fn region(&self) -> Region {
+        Region {
+            shape: self.shape,
+            min: self.min.clone(),
+            max: self.max.clone(),
+            center: self.center.clone(),
+            radius: self.radius,
+            points: self.points.clone(),
+            file: self.file.clone(),
+            scale: self.scale,
+            offset: self.offset.clone(),
+            ..Region::default()
+        }
+    }
 }
 
 /// A wall of the container.

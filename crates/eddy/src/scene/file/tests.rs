@@ -381,3 +381,67 @@ fn bodies_read_from_the_scene_file_and_bad_ones_are_located() {
         assert!(e.location.is_some(), "{text}: no line in {e}");
     }
 }
+
+#[test]
+fn emitters_and_sinks_read_from_the_scene_file_and_bad_ones_are_located() {
+    let with = |tables: &str| format!("{TANK}\n{tables}\n");
+    let text = with(
+        "[[emitter]]\ncenter = [0.2, 0.8]\nvelocity = [1.0, 0.0]\nwidth = 0.1\nstart = 0.1\nstop = 0.5\n\
+         [[sink]]\nface = \"+x\"\n[[sink]]\nshape = \"sphere\"\ncenter = [0.5, 0.1]\nradius = 0.1\n",
+    );
+    let file = SceneFile::parse("fountain.toml", &text, &[]).unwrap();
+    let scene = file.scene::<glam::Vec2>().unwrap();
+    assert_eq!(scene.emitters.len(), 1);
+    let e = &scene.emitters[0];
+    assert_eq!((e.center, e.velocity, e.start, e.stop), (glam::Vec2::new(0.2, 0.8), glam::Vec2::X, 0.1, 0.5));
+    assert_eq!(e.face, crate::emitters::Face::Rectangle { width: 0.1, height: 0.0 });
+    assert_eq!(scene.sinks[0], crate::emitters::Sink::Face { axis: 0, upper: true });
+    assert!(matches!(scene.sinks[1], crate::emitters::Sink::Region(crate::boundary::Shape::Sphere { .. })));
+    assert_eq!(file, SceneFile::parse("t", &file.to_toml(), &[]).unwrap(), "round trip");
+    let world = scene.build().unwrap();
+    assert_eq!(world.flow().unwrap().created, 0, "the emitter starts at 0.1 s");
+    // No [[fluid]] is needed when an emitter brings it.
+    let empty = text.replace("[[fluid]]\nmin = [0.0, 0.0]\nmax = [1.0, 0.5]\n", "");
+    let scene = SceneFile::parse("fountain.toml", &empty, &[]).unwrap().scene::<glam::Vec2>().unwrap();
+    assert!(scene.fluid.is_empty());
+    let mut world = scene.build().unwrap();
+    assert_eq!(world.fluid.len(), 0);
+    // An empty world steps until its emitter starts.
+    while world.time < 0.2 {
+        world.step().unwrap();
+    }
+    assert!(world.fluid.len() >= 2 * 2, "two layers of the face's two points at least: {}", world.fluid.len());
+
+    let error = |text: String| match SceneFile::parse("fountain.toml", &text, &[]) {
+        Err(e) => e,
+        Ok(file) => match file.scene::<glam::Vec2>() {
+            Err(e) => locate_field("fountain.toml", &text, e),
+            Ok(_) => panic!("accepted: {text}"),
+        },
+    };
+    let emitter = |keys: &str| with(&format!("[[emitter]]\ncenter = [0.2, 0.8]\nvelocity = [1.0, 0.0]\n{keys}"));
+    let cases = [
+        (emitter("width = 0.1\nradius = 0.1"), "emitter[0].radius", "not both"),
+        (emitter(""), "emitter[0]", "needs `width`"),
+        (emitter("width = -0.1"), "emitter[0].width", "length > 0"),
+        (emitter("width = 0.01"), "emitter[0].width", "at least one particle spacing"),
+        (emitter("width = 0.1\nheight = 0.1"), "emitter[0].height", "segment"),
+        (emitter("width = 0.1\nstop = -1"), "emitter[0].stop", "after the start"),
+        (emitter("width = 2.0"), "emitter[0].center", "outside the domain"),
+        (
+            with("[[emitter]]\ncenter = [0.2, 0.8]\nvelocity = [0.0, 0.0]\nwidth = 0.1"),
+            "emitter[0].velocity",
+            "non-zero",
+        ),
+        (with("[[sink]]\nface = \"+z\""), "sink[0].face", "not a face of a 2D domain"),
+        (with("[[sink]]\nface = \"+x\"\nradius = 1"), "sink[0].radius", "not both"),
+        (with("[[sink]]\nface = \"+x\"\n[[sink]]\nface = \"+x\""), "sink[1].face", "already open"),
+        (with("[[sink]]\nshape = \"sphere\"\ncenter = [0.5, 0.1]"), "sink[0]", "`center` and `radius`"),
+    ];
+    for (text, field, message) in cases {
+        let e = error(text.clone());
+        assert_eq!(e.field, field, "{text}: {e}");
+        assert!(e.to_string().contains(message), "{text}: {e}");
+        assert!(e.location.is_some(), "{text}: no line in {e}");
+    }
+}
