@@ -105,7 +105,7 @@ pub struct Summary {
     /// Of it, the time in the step loop (s): the sum of the phases but output, up to the
     /// timers' own overhead.
     pub step_time: f64,
-    /// Fluid particles × steps / wall time.
+    /// Fluid particle-steps (Σ over steps of the particle count) / wall time.
     pub particle_steps_per_second: f64,
     /// Neighbour pairs evaluated per second of stepping (fluid and boundary pairs of the lists).
     pub pair_interactions_per_second: f64,
@@ -131,6 +131,18 @@ pub struct Summary {
     /// A run split between ranks: each rank's share.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ranks: Option<Vec<RankSummary>>,
+    /// With emitters or sinks: the particles they created and removed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flow: Option<FlowSummary>,
+}
+
+/// What the emitters and sinks did over the run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FlowSummary {
+    /// Particles created.
+    pub created: u64,
+    /// Particles removed.
+    pub removed: u64,
 }
 
 /// One rank's share of a split run, at its end.
@@ -161,7 +173,16 @@ impl Summary {
         let mut rows: Vec<(String, String)> = vec![
             ("scene".into(), self.preset.clone().or(self.scene.clone()).unwrap_or_default()),
             ("solver".into(), format!("{} ({}D)", self.solver, self.dimension)),
-            ("particles".into(), format!("{} fluid, {} boundary", self.particles, self.boundary_particles)),
+            (
+                "particles".into(),
+                match self.flow {
+                    Some(f) => format!(
+                        "{} fluid ({} created, {} removed), {} boundary",
+                        self.particles, f.created, f.removed, self.boundary_particles
+                    ),
+                    None => format!("{} fluid, {} boundary", self.particles, self.boundary_particles),
+                },
+            ),
             ("steps".into(), format!("{} (neighbour lists rebuilt in {})", self.steps, self.neighbor_rebuilds)),
             ("simulated time".into(), format!("{:.3} s", self.simulated_time)),
             ("wall time".into(), format!("{:.2} s on {} threads", self.wall_time, self.threads)),

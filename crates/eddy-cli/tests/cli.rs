@@ -845,3 +845,41 @@ fn mpirun_without_the_mpi_feature_is_told_so() {
     assert_eq!(with(&[("OMPI_COMM_WORLD_SIZE", "3"), ("OMPI_COMM_WORLD_RANK", "2")]), "");
     assert_eq!(with(&[("PMI_SIZE", "1")]), "");
 }
+
+#[test]
+fn a_run_with_an_emitter_and_a_sink_writes_changing_counts_and_resumes_bit_identically() {
+    let root = tempfile::tempdir().unwrap();
+    let (straight, stopped) = (root.path().join("straight"), root.path().join("stopped"));
+    let scene = |duration: &str, out: &Path| {
+        let output = eddy()
+            .args(["run", "--preset", "fountain-2d", "--quiet", "--set", "particles.spacing=0.02"])
+            .args(["--set", &format!("duration={duration}"), "--set", "output.every=0.05"])
+            .args(["--set", "output.formats=['vtk', 'csv']", "--out", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(output.status.success(), "{}", text(&output.stderr));
+    };
+    scene("0.3", &straight);
+    let s = summary(&straight);
+    let (created, removed) = (s["flow"]["created"].as_u64().unwrap(), s["flow"]["removed"].as_u64().unwrap());
+    assert!(created > 0, "{s}");
+    // The pool's particles, plus those created, less those removed.
+    let pool = 100 * 5;
+    assert_eq!(s["particles"].as_u64().unwrap(), pool + created - removed, "{s}");
+    // Each frame holds the particles of its time: more as the jet runs.
+    let counts: Vec<usize> = files(&straight.join("frames"), "csv")
+        .iter()
+        .map(|f| std::fs::read_to_string(f).unwrap().lines().count() - 1)
+        .collect();
+    assert!(counts.windows(2).all(|w| w[1] > w[0]), "{counts:?}");
+    assert!(files(&straight.join("frames"), "vtu").iter().all(|f| vtu_is_whole(f)));
+
+    // Stopped at 0.15 s and continued to 0.3 s: the same run.
+    scene("0.15", &stopped);
+    let saved = std::fs::read_to_string(stopped.join("scene.toml")).unwrap();
+    std::fs::write(stopped.join("scene.toml"), saved.replace("duration = 0.15", "duration = 0.3")).unwrap();
+    let output = eddy().args(["resume", "--quiet"]).arg(&stopped).output().unwrap();
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    assert_eq!(std::fs::read(straight.join("final.vtu")).unwrap(), std::fs::read(stopped.join("final.vtu")).unwrap());
+    assert_eq!(summary(&stopped)["flow"], s["flow"]);
+}

@@ -28,7 +28,8 @@ fn boundary_points<V: Vector>(world: &World<V>, bodies: bool) -> Vec<[f32; 3]> {
 }
 
 /// How the frames are drawn: the scene's `[output]` choices, and a colour range fixed for the
-/// whole run (so colours compare between frames): speed 0 to √(2gH), pressure 0 to ρ0·g·H,
+/// whole run (so colours compare between frames): speed 0 to √(2gH) (or the fastest emitter's
+/// speed, if faster), pressure 0 to ρ0·g·H,
 /// density ρ0 ± 2 %; without gravity but with surface tension, the capillary speed and twice
 /// the Laplace pressure of a drop of the fluid's volume.
 pub fn style_of<V: Vector>(world: &World<V>, file: &SceneFile) -> FrameStyle {
@@ -44,7 +45,9 @@ pub fn style_for<V: Vector>(world: &World<V>, file: &SceneFile, particles: usize
         Some(ColorName::Density) => ColorBy::Density,
     };
     // The scene's fluid height, not the current one: a resumed run draws as the first did.
-    let height = file.scene::<V>().map(|s| s.fluid_top()).unwrap_or(1.0).max(world.params.spacing);
+    let scene = file.scene::<V>().ok();
+    let height = scene.as_ref().map_or(1.0, |s| s.fluid_top()).max(world.params.spacing);
+    let inflow = scene.as_ref().map_or(0.0, |s| s.parameter_inputs().inflow_speed);
     let g = world.gravity.length();
     let rho = world.params.rest_density;
     // Weightless with surface tension: the scales of a drop of the fluid's volume, its
@@ -58,7 +61,7 @@ pub fn style_for<V: Vector>(world: &World<V>, file: &SceneFile, particles: usize
     let range = match color_by {
         ColorBy::Speed if capillary => (0.0, (sigma / (rho * r)).sqrt()),
         ColorBy::Pressure if capillary => (0.0, 2.0 * (dim - 1) as f32 * sigma / r),
-        ColorBy::Speed => (0.0, if g > 0.0 { (2.0 * g * height).sqrt() } else { 1.0 }),
+        ColorBy::Speed => (0.0, if g > 0.0 { (2.0 * g * height).sqrt() } else { 1.0 }.max(inflow)),
         ColorBy::Pressure => (0.0, if g > 0.0 { rho * g * height } else { rho }),
         ColorBy::Density => (0.98 * rho, 1.02 * rho),
     };

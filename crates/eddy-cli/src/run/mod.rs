@@ -49,6 +49,9 @@ struct Book {
     /// Fluid–boundary pairs among them.
     #[serde(default)]
     boundary_pair_sum: f64,
+    /// Σ over steps of the fluid particles stepped (emitters and sinks change the count).
+    #[serde(default)]
+    particle_steps: f64,
     /// Wall time of earlier sessions (s).
     wall_time: f64,
     /// Time spent stepping in earlier sessions (s).
@@ -69,7 +72,8 @@ const CHECKPOINT: &str = "checkpoint.bin";
 
 impl Book {
     /// A step's report added to the run's totals.
-    fn add(&mut self, r: &eddy::StepReport) {
+    fn add(&mut self, r: &eddy::StepReport, particles: usize) {
+        self.particle_steps += particles as f64;
         self.max_density_error = self.max_density_error.max(r.max_density_error as f64);
         self.density_error_sum += r.mean_density_error as f64;
         self.pair_sum += (r.fluid_pairs + r.boundary_pairs) as f64;
@@ -446,7 +450,7 @@ fn drive_in_pool<V: Vector>(
                 break;
             }
         };
-        book.add(&r);
+        book.add(&r, world.fluid.len());
         if world.time + 1e-9 * every >= book.frame_index as f64 * every {
             write(&world, &mut book, &mut output_time)?;
         }
@@ -581,7 +585,12 @@ fn summary_of<V: Vector>(
         simulated_time: world.time,
         wall_time: wall,
         step_time: stepping,
-        particle_steps_per_second: n as f64 * steps as f64 / wall.max(1e-9),
+        // A book from before the sum was kept: the particles now, for every step.
+        particle_steps_per_second: if book.particle_steps > 0.0 {
+            book.particle_steps
+        } else {
+            (n as u64 * steps) as f64
+        } / wall.max(1e-9),
         pair_interactions_per_second: book.pair_sum / stepping.max(1e-9),
         boundary_pair_fraction: book.boundary_pair_sum / book.pair_sum.max(1.0),
         max_density_error: book.max_density_error,
@@ -596,5 +605,6 @@ fn summary_of<V: Vector>(
             Err(e) => e.to_string(),
         },
         ranks: None,
+        flow: world.flow().map(|f| crate::summary::FlowSummary { created: f.created, removed: f.removed }),
     }
 }

@@ -264,7 +264,7 @@ fn rank_loop<V: Vector, C: Communicator>(
                 break;
             }
         };
-        book.add(&r);
+        book.add(&r, 0);
         if run.world.time + 1e-9 * every >= book.frame_index as f64 * every {
             let stem = format!("frames/frame_{:05}", book.frame_index);
             write(&mut run, &mut book, &stem, &mut output_time)?;

@@ -27,6 +27,7 @@ presets!(
     "drop-into-pool-2d",
     "drop-into-pool-3d",
     "floating-boxes-2d",
+    "fountain-2d",
     "hydrostatic-tank-2d",
     "hydrostatic-tank-3d",
     "dam-break-obstacle-3d",
