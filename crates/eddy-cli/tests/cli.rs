@@ -446,6 +446,7 @@ fn a_run_with_bodies_writes_their_motion_and_loads_to_bodies_csv() {
     let output = eddy()
         .args(["run", "--preset", "floating-boxes-2d", "--quiet", "--set", "particles.spacing=0.025"])
         .args(["--set", "duration=0.1", "--set", "output.every=0.05", "--set", "physics.gravity_ramp=0"])
+        .args(["--set", "output.formats=['vtk', 'ply', 'png']"])
         .args(["--out", dir.path().to_str().unwrap()])
         .output()
         .unwrap();
@@ -466,6 +467,25 @@ fn a_run_with_bodies_writes_their_motion_and_loads_to_bodies_csv() {
         assert!((last[10] + 9.81 * 0.1).abs() < 1e-2, "body {k} falls at {} m/s", last[10]);
         assert!(last[15..].iter().all(|f| *f == 0.0), "no load before the water: {last:?}");
     }
+    // The bodies' particles in frames of their own, each with its body: they fall with them.
+    let bodies = |k: usize| {
+        let bytes = std::fs::read(dir.path().join(format!("frames/bodies_{k:05}.vtu"))).unwrap();
+        assert!(text(&bytes).contains("Name=\"body\""));
+        eddy::io::particles::ParticleFrame::read_vtu(&bytes).unwrap()
+    };
+    let (first, last) = (bodies(0), bodies(2));
+    assert_eq!(first.len(), last.len());
+    assert!(first.len() > 0);
+    let mean_y =
+        |f: &eddy::io::particles::ParticleFrame| f.position.iter().map(|p| p[1] as f64).sum::<f64>() / f.len() as f64;
+    let fall = mean_y(&first) - mean_y(&last);
+    assert!((fall - 0.5 * 9.81 * 0.01).abs() < 1e-3, "the body particles fell {fall} m in 0.1 s");
+    assert!(last.velocity.iter().all(|v| (v[1] + 0.981).abs() < 1e-2), "they carry the bodies' velocity");
+    let ply = std::fs::read(dir.path().join("frames/bodies_00002.ply")).unwrap();
+    let header = ply.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+    assert!(text(&ply[..header]).contains("property uint body"));
+    assert_eq!(ply.len() - header, last.len() * 36, "nine values per particle");
+    assert!(std::fs::read_to_string(dir.path().join("bodies.pvd")).unwrap().contains("frames/bodies_00002.vtu"));
     assert!(summary(dir.path())["outputs"]
         .as_array()
         .unwrap()

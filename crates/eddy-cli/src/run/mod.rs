@@ -348,6 +348,33 @@ fn drive<V: Vector>(
     pool.install(|| drive_in_pool(file, world, book, out, report, threads))
 }
 
+/// The rigid bodies' particles of one frame, with their `body` field, as `{stem}.vtu` and
+/// `{stem}.ply` (for the VTK and PLY formats among `formats`); the paths written (none without
+/// bodies).
+fn write_bodies<V: Vector>(
+    world: &World<V>,
+    formats: &[Format],
+    out: &Path,
+    stem: &str,
+) -> anyhow::Result<Vec<String>> {
+    if world.first_body_solid().is_none() {
+        return Ok(Vec::new());
+    }
+    let (frame, body) = world.body_particles();
+    let mut written = Vec::new();
+    for format in formats {
+        let (name, write): (String, &dyn Fn(&mut dyn std::io::Write) -> std::io::Result<()>) = match format {
+            Format::Vtk => (format!("{stem}.vtu"), &|w| frame.write_vtu_with_field("body", &body, w)),
+            Format::Ply => (format!("{stem}.ply"), &|w| frame.write_ply_with_field("body", &body, w)),
+            _ => continue,
+        };
+        let path = out.join(&name);
+        write_atomic(&path, write).with_context(|| format!("writing {}", path.display()))?;
+        written.push(name);
+    }
+    Ok(written)
+}
+
 /// The columns of `bodies.csv`: one row per body and frame; 2D rows have z = 0 and the
 /// orientation a turn about z.
 const BODIES_HEADER: &str = "time,body,x,y,z,qx,qy,qz,qw,vx,vy,vz,wx,wy,wz,fx,fy,fz,tx,ty,tz\n";
@@ -406,12 +433,22 @@ fn drive_in_pool<V: Vector>(
         let moved = world.first_body_solid().map(|_| geometry_of(world, file));
         let written =
             write_frame(&frame, &file.output.formats, out, &stem, moved.as_ref().unwrap_or(&geometry), &style)?;
+        let body_stem = format!("frames/bodies_{:05}", book.frame_index);
+        book.outputs.extend(write_bodies(world, &file.output.formats, out, &body_stem)?);
         if file.output.formats.contains(&Format::Vtk) {
             book.vtk_frames.push((world.time, format!("{stem}.vtu")));
             let frames = &book.vtk_frames;
             write_atomic(&out.join("particles.pvd"), |w| write_pvd(w, frames))
                 .with_context(|| format!("writing {}", out.join("particles.pvd").display()))?;
             book.outputs.insert("particles.pvd".into());
+            if world.first_body_solid().is_some() {
+                // The bodies' series beside the fluid's, frame for frame.
+                let bodies: Vec<(f64, String)> =
+                    frames.iter().map(|(t, name)| (*t, name.replace("frames/frame_", "frames/bodies_"))).collect();
+                write_atomic(&out.join("bodies.pvd"), |w| write_pvd(w, &bodies))
+                    .with_context(|| format!("writing {}", out.join("bodies.pvd").display()))?;
+                book.outputs.insert("bodies.pvd".into());
+            }
         }
         book.outputs.extend(written);
         book.frame_index += 1;
@@ -486,6 +523,7 @@ fn drive_in_pool<V: Vector>(
         let final_written =
             write_frame(&frame, &file.output.formats, out, "final", moved.as_ref().unwrap_or(&geometry), &style)?;
         book.outputs.extend(final_written);
+        book.outputs.extend(write_bodies(&world, &file.output.formats, out, "final_bodies")?);
         if file.output.video.unwrap_or(true) && file.output.formats.contains(&Format::Png) {
             let (written, note) = make_video(out, file.output.fps.unwrap_or(20.0))?;
             book.outputs.extend(written);

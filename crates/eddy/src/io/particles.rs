@@ -111,10 +111,17 @@ impl ParticleFrame {
     /// A piece of a split frame as `.vtu`: [`ParticleFrame::write_vtu`] with the point array
     /// `id` (UInt32), the particles' ids.
     pub fn write_vtu_piece(&self, ids: &[u32], out: &mut dyn Write) -> std::io::Result<()> {
-        self.write_vtu_with(Some(ids), out)
+        self.write_vtu_with(Some(("id", ids)), out)
     }
 
-    fn write_vtu_with(&self, ids: Option<&[u32]>, out: &mut dyn Write) -> std::io::Result<()> {
+    /// [`ParticleFrame::write_vtu`] with one more point array, `name` (UInt32), one value per
+    /// particle: the `body` of each body particle ([`crate::World::body_particles`]).
+    pub fn write_vtu_with_field(&self, name: &str, values: &[u32], out: &mut dyn Write) -> std::io::Result<()> {
+        self.write_vtu_with(Some((name, values)), out)
+    }
+
+    fn write_vtu_with(&self, extra: Option<(&str, &[u32])>, out: &mut dyn Write) -> std::io::Result<()> {
+        let ids = extra.map(|(_, values)| values);
         let n = self.len();
         let mut arrays: Vec<(&str, &str, usize, usize)> = vec![
             ("velocity", "Float32", 3, 4),
@@ -126,8 +133,8 @@ impl ParticleFrame {
             ("offsets", "Int64", 1, 8),
             ("types", "UInt8", 1, 1),
         ];
-        if ids.is_some() {
-            arrays.push(("id", "UInt32", 1, 4));
+        if let Some((name, _)) = extra {
+            arrays.push((name, "UInt32", 1, 4));
         }
         let mut offsets = vec![0usize; arrays.len()];
         let mut offset = 0;
@@ -265,6 +272,16 @@ impl ParticleFrame {
 
     /// Binary little-endian PLY: vertices with x y z, vx vy vz, density, pressure (floats).
     pub fn write_ply(&self, out: &mut dyn Write) -> std::io::Result<()> {
+        self.write_ply_with(None, out)
+    }
+
+    /// [`ParticleFrame::write_ply`] with one more vertex property, `name` (uint), after the
+    /// floats: the `body` of each body particle.
+    pub fn write_ply_with_field(&self, name: &str, values: &[u32], out: &mut dyn Write) -> std::io::Result<()> {
+        self.write_ply_with(Some((name, values)), out)
+    }
+
+    fn write_ply_with(&self, extra: Option<(&str, &[u32])>, out: &mut dyn Write) -> std::io::Result<()> {
         writeln!(out, "ply")?;
         writeln!(out, "format binary_little_endian 1.0")?;
         writeln!(out, "comment eddy SPH particles, t = {} s, {}D", self.time, self.dimension)?;
@@ -272,8 +289,12 @@ impl ParticleFrame {
         for name in ["x", "y", "z", "vx", "vy", "vz", "density", "pressure"] {
             writeln!(out, "property float {name}")?;
         }
+        if let Some((name, _)) = extra {
+            writeln!(out, "property uint {name}")?;
+        }
         writeln!(out, "end_header")?;
-        let mut record = [0u8; 32];
+        let mut record = [0u8; 36];
+        let size = if extra.is_some() { 36 } else { 32 };
         for i in 0..self.len() {
             let values = [
                 self.position[i][0],
@@ -288,7 +309,10 @@ impl ParticleFrame {
             for (k, v) in values.iter().enumerate() {
                 record[4 * k..4 * k + 4].copy_from_slice(&v.to_le_bytes());
             }
-            out.write_all(&record)?;
+            if let Some((_, extra)) = extra {
+                record[32..].copy_from_slice(&extra[i].to_le_bytes());
+            }
+            out.write_all(&record[..size])?;
         }
         Ok(())
     }

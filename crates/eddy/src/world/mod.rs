@@ -545,6 +545,27 @@ impl<V: Vector> World<V> {
         self.bodies.as_ref().map(|b| b.states()).unwrap_or_default()
     }
 
+    /// The rigid bodies' particles as a frame ([`crate::io::particles`]), in the order they were
+    /// sampled, with each one's body: positions and the rigid velocity v + ω × (x − c) they
+    /// carry; their density is ρ0 and their pressure 0 (a body particle holds neither). Empty
+    /// without bodies.
+    pub fn body_particles(&self) -> (crate::io::particles::ParticleFrame, Vec<u32>) {
+        let first = self.first_body_solid().unwrap_or(u32::MAX);
+        let b = &self.boundary;
+        let mut slots: Vec<usize> = (0..b.len()).filter(|&k| b.solid[k] >= first).collect();
+        slots.sort_unstable_by_key(|&k| b.point[k]);
+        let n = slots.len();
+        let frame = crate::io::particles::ParticleFrame {
+            dimension: V::DIM,
+            time: self.time,
+            position: slots.iter().map(|&k| b.position[k].to_xyz()).collect(),
+            velocity: slots.iter().map(|&k| b.velocity[k].to_xyz()).collect(),
+            density: vec![self.params.rest_density; n],
+            pressure: vec![0.0; n],
+        };
+        (frame, slots.iter().map(|&k| b.solid[k] - first).collect())
+    }
+
     /// The solid index ([`BoundaryParticles::solid`]) of rigid body 0, if there are bodies.
     pub fn first_body_solid(&self) -> Option<u32> {
         self.bodies.as_ref().map(|b| b.first)
