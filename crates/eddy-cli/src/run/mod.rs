@@ -363,13 +363,18 @@ fn write_bodies<V: Vector>(
     let (frame, body) = world.body_particles();
     let mut written = Vec::new();
     for format in formats {
-        let (name, write): (String, &dyn Fn(&mut dyn std::io::Write) -> std::io::Result<()>) = match format {
-            Format::Vtk => (format!("{stem}.vtu"), &|w| frame.write_vtu_with_field("body", &body, w)),
-            Format::Ply => (format!("{stem}.ply"), &|w| frame.write_ply_with_field("body", &body, w)),
+        let name = match format {
+            Format::Vtk => format!("{stem}.vtu"),
+            Format::Ply => format!("{stem}.ply"),
             _ => continue,
         };
         let path = out.join(&name);
-        write_atomic(&path, write).with_context(|| format!("writing {}", path.display()))?;
+        let result = if *format == Format::Vtk {
+            write_atomic(&path, |w| frame.write_vtu_with_field("body", &body, w))
+        } else {
+            write_atomic(&path, |w| frame.write_ply_with_field("body", &body, w))
+        };
+        result.with_context(|| format!("writing {}", path.display()))?;
         written.push(name);
     }
     Ok(written)
