@@ -475,7 +475,7 @@ fn a_run_with_bodies_writes_their_motion_and_loads_to_bodies_csv() {
     };
     let (first, last) = (bodies(0), bodies(2));
     assert_eq!(first.len(), last.len());
-    assert!(first.len() > 0);
+    assert!(!first.is_empty());
     let mean_y =
         |f: &eddy::io::particles::ParticleFrame| f.position.iter().map(|p| p[1] as f64).sum::<f64>() / f.len() as f64;
     let fall = mean_y(&first) - mean_y(&last);
