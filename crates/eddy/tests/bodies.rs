@@ -256,3 +256,41 @@ fn the_coupled_system_conserves_momentum_in_3d() {
     assert!(b.center[0] > 0.8, "the ball did not reach the fluid: {:?}", b.center);
     assert!(b.velocity[0] < 1.4, "the ball was not slowed by the fluid: {:?}", b.velocity);
 }
+
+/// A bar hinged at its top swings as a physical pendulum, T = 2π √(I_pivot / (m g d)), with
+/// I_pivot = m (L² + w²)/12 + m d² and d = L/2, and its centre stays d from the hinge.
+#[test]
+fn a_hinged_bar_swings_with_the_physical_pendulums_period() {
+    let dx = 1.0 / 40.0;
+    let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.0), dx, (Vec2::ZERO, Vec2::new(0.1, 0.1)));
+    let (w, l) = (0.05, 0.4);
+    let pivot = Vec2::new(0.5, 0.9);
+    let lo = pivot - Vec2::new(0.5 * w, l);
+    let mut bar = Body::new(Shape::Box { lo, hi: lo + Vec2::new(w, l) }, 800.0);
+    bar.angular_velocity = [0.0, 0.0, 0.4];
+    bar.hinge = Some(eddy::bodies::Hinge { point: pivot, axis: [0.0, 0.0, 1.0] });
+    scene.bodies.push(bar);
+    let mut world = scene.build().unwrap();
+    let d = 0.5 * l;
+    let expected = 2.0 * std::f64::consts::PI * (((l * l + w * w) / 12.0 + d * d) as f64 / (9.81 * d as f64)).sqrt();
+    // The times the angular velocity changes sign (the turning points), over three periods.
+    let (mut turns, mut last, mut worst) = (Vec::new(), 0.4f32, 0.0f32);
+    while world.time < 3.2 * expected {
+        world.step().unwrap();
+        let b = world.bodies()[0];
+        let omega = b.angular_velocity[2];
+        if omega * last < 0.0 {
+            turns.push(world.time);
+        }
+        last = omega;
+        let arm = Vec2::new(b.center[0], b.center[1]) - pivot;
+        worst = worst.max((arm.length() - d).abs());
+    }
+    assert!(turns.len() >= 5, "{turns:?}");
+    // Turning points are half a period apart.
+    let period = 2.0 * (turns[turns.len() - 1] - turns[0]) / (turns.len() - 1) as f64;
+    let error = (period - expected) / expected;
+    eprintln!("period {period:.4} s, expected {expected:.4} s ({:+.2} %), arm drift {worst:.2e} m", 100.0 * error);
+    assert!(error.abs() < 0.01, "period {period} s, the physical pendulum's {expected} s");
+    assert!(worst < 1e-3, "the centre strayed {worst} m from the hinge's arm");
+}

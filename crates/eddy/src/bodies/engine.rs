@@ -31,6 +31,9 @@ pub(crate) struct EngineBody {
     pub fixed_translation: [bool; 3],
     /// Whether the body may not turn.
     pub fixed_rotation: bool,
+    /// A revolute joint to the scene: its point (in the scene's frame at t = 0, the body's
+    /// frame) and axis (3D).
+    pub hinge: Option<([f32; 3], [f32; 3])>,
 }
 
 /// Where a body is and how it moves: its pose maps the body's frame (the scene's at t = 0)
@@ -112,7 +115,11 @@ macro_rules! rapier_engine {
                 for shape in fixed {
                     world.insert_collider(collider(shape), None);
                 }
-                let handles = bodies
+                // The scene's anchor for the hinges: a fixed body at the origin, so its frame is
+                // the scene's.
+                let anchor =
+                    bodies.iter().any(|b| b.hinge.is_some()).then(|| world.insert_body(RigidBodyBuilder::fixed()));
+                let handles: Vec<RigidBodyHandle> = bodies
                     .iter()
                     .map(|b| {
                         let mut body = RigidBodyBuilder::dynamic()
@@ -131,6 +138,13 @@ macro_rules! rapier_engine {
                         world.insert(body, shape).0
                     })
                     .collect();
+                for (b, &handle) in bodies.iter().zip(&handles) {
+                    if let (Some((point, axis)), Some(anchor)) = (b.hinge, anchor) {
+                        // The body's frame is the scene's at t = 0: the same anchor in both.
+                        let joint = revolute(axis).local_anchor1(vector(point)).local_anchor2(vector(point));
+                        world.insert_impulse_joint(anchor, handle, joint);
+                    }
+                }
                 Self { world, handles }
             }
         }
@@ -203,6 +217,9 @@ mod two {
     fn lock_translations(body: RigidBodyBuilder, fixed: [bool; 3]) -> RigidBodyBuilder {
         body.enabled_translations(!fixed[0], !fixed[1])
     }
+    fn revolute(_axis: [f32; 3]) -> RevoluteJointBuilder {
+        RevoluteJointBuilder::new()
+    }
     fn matrix(r: &Rotation) -> [[f32; 3]; 3] {
         let (c, s) = (r.cos(), r.sin());
         [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
@@ -244,6 +261,9 @@ mod three {
     }
     fn lock_translations(body: RigidBodyBuilder, fixed: [bool; 3]) -> RigidBodyBuilder {
         body.enabled_translations(!fixed[0], !fixed[1], !fixed[2])
+    }
+    fn revolute(axis: [f32; 3]) -> RevoluteJointBuilder {
+        RevoluteJointBuilder::new(vector(axis).normalize())
     }
     fn matrix(r: &Rotation) -> [[f32; 3]; 3] {
         let m = Mat3::from_quat(*r);

@@ -63,6 +63,18 @@ pub struct Body<V: Vector> {
     pub fixed_translation: [bool; 3],
     /// Whether the body may not turn.
     pub fixed_rotation: bool,
+    /// A hinge: the body turns about this axis through this point (a revolute joint to the
+    /// scene), and does not move otherwise.
+    pub hinge: Option<Hinge<V>>,
+}
+
+/// A hinge that holds a body at a point of the scene, about which it turns.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hinge<V: Vector> {
+    /// The hinge's point (m), in the scene at t = 0 (and always: it does not move).
+    pub point: V,
+    /// The axis it turns about (3D; a unit vector after normalising); in 2D z.
+    pub axis: [f32; 3],
 }
 
 impl<V: Vector> Body<V> {
@@ -75,6 +87,7 @@ impl<V: Vector> Body<V> {
             angular_velocity: [0.0; 3],
             fixed_translation: [false; 3],
             fixed_rotation: false,
+            hinge: None,
         }
     }
 
@@ -166,6 +179,7 @@ impl<V: Vector> Coupling<V> {
                 angular_velocity: b.angular_velocity,
                 fixed_translation: b.fixed_translation,
                 fixed_rotation: b.fixed_rotation,
+                hinge: b.hinge.map(|h| (h.point.to_xyz(), h.axis)),
             })
             .collect();
         let engine = engine::engine(V::DIM, &engine_bodies, fixed);

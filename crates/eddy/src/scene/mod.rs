@@ -384,6 +384,17 @@ impl<V: Vector> Scene<V> {
                     allowed: "finite velocities and angular velocities",
                 });
             }
+            if let Some(h) = &body.hinge {
+                let axis = h.axis;
+                let length = axis.iter().map(|a| a * a).sum::<f32>().sqrt();
+                if !(h.point.is_finite() && length > 0.0 && length.is_finite()) {
+                    return Err(SetupError::InvalidParameter {
+                        field: "body.hinge",
+                        value: length,
+                        allowed: "a finite point and a finite, non-zero axis",
+                    });
+                }
+            }
             if self.periodic.iter().any(|&p| p) {
                 return Err(SetupError::InvalidParameter {
                     field: "body",

@@ -5,7 +5,7 @@
 use super::errors::{field_error, FieldError};
 use super::schema::*;
 use super::{setup_field, SceneFile};
-use crate::bodies::{Body, BodyMass};
+use crate::bodies::{Body, BodyMass, Hinge};
 use crate::boundary::Shape;
 use crate::emitters::{Emitter, Face, Sink};
 use crate::kernel::KernelChoice;
@@ -19,7 +19,7 @@ use crate::vector::Vector;
 
 /// `values` as a point of `V`, or which field is wrong.
 /// The keys only a `[[body]]` has.
-const BODY_KEYS: [&str; 5] = ["density", "mass", "velocity", "angular_velocity", "fixed"];
+const BODY_KEYS: [&str; 7] = ["density", "mass", "velocity", "angular_velocity", "fixed", "hinge", "hinge_axis"];
 
 impl Region {
     /// A region that is not a body has none of a body's keys.
@@ -86,6 +86,28 @@ impl Region {
                     ));
                 }
             }
+        }
+        if let Some(point) = &self.hinge {
+            let point = vector(&format!("{field}.hinge"), point)?;
+            let axis = match &self.hinge_axis {
+                None => [0.0, 0.0, 1.0],
+                Some(_) if V::DIM == 2 => {
+                    return Err(field_error(
+                        format!("{field}.hinge_axis"),
+                        "a 2D body turns about z: a hinge axis is for 3D scenes",
+                    ));
+                }
+                Some(a) => {
+                    let a: V = vector(&format!("{field}.hinge_axis"), a)?;
+                    if a.length() == 0.0 {
+                        return Err(field_error(format!("{field}.hinge_axis"), "a direction, not zero"));
+                    }
+                    a.to_xyz()
+                }
+            };
+            body.hinge = Some(Hinge { point, axis });
+        } else if self.hinge_axis.is_some() {
+            return Err(field_error(format!("{field}.hinge_axis"), "a hinge axis needs its `hinge` point"));
         }
         Ok(body)
     }

@@ -309,7 +309,8 @@ pub enum ShapeKind {
 
 /// `[[fluid]]`, `[[obstacle]]` and `[[body]]`: a box (`min`, `max`), a sphere (`center`,
 /// `radius`), a polygon (2D: `points`) or a triangle mesh (3D: `file`, `scale`, `offset`); a
-/// body's keys besides (`density` or `mass`, `velocity`, `angular_velocity`, `fixed`).
+/// body's keys besides (`density` or `mass`, `velocity`, `angular_velocity`, `fixed`, `hinge`,
+/// `hinge_axis`).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Region {
@@ -356,6 +357,12 @@ pub struct Region {
     /// What a body may not do: `"x"`, `"y"`, `"z"` (move along that axis), `"rotation"` (turn).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fixed: Option<Vec<String>>,
+    /// A body's hinge (m): the point of the scene it turns about, and is held at.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hinge: Option<Vec<f32>>,
+    /// The hinge's axis (3D, default z).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hinge_axis: Option<Vec<f32>>,
 }
 
 impl Region {
@@ -376,6 +383,8 @@ impl Region {
             ("velocity", self.velocity.is_some()),
             ("angular_velocity", self.angular_velocity.is_some()),
             ("fixed", self.fixed.is_some()),
+            ("hinge", self.hinge.is_some()),
+            ("hinge_axis", self.hinge_axis.is_some()),
         ] {
             if set {
                 out.push(name);

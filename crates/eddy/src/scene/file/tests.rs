@@ -330,7 +330,7 @@ fn bodies_read_from_the_scene_file_and_bad_ones_are_located() {
     let file = SceneFile::parse(
         "boat.toml",
         &with(
-            "min = [0.4, 0.5]\nmax = [0.6, 0.6]\ndensity = 500\nvelocity = [0.1, 0]\nangular_velocity = [0.5]\nfixed = [\"x\"]",
+            "min = [0.4, 0.5]\nmax = [0.6, 0.6]\ndensity = 500\nvelocity = [0.1, 0]\nangular_velocity = [0.5]\nfixed = [\"x\"]\nhinge = [0.5, 0.6]",
         ),
         &[],
     )
@@ -343,6 +343,7 @@ fn bodies_read_from_the_scene_file_and_bad_ones_are_located() {
     assert_eq!(body.angular_velocity, [0.0, 0.0, 0.5]);
     assert_eq!(body.fixed_translation, [true, false, false]);
     assert!(!body.fixed_rotation);
+    assert_eq!(body.hinge, Some(crate::bodies::Hinge { point: glam::Vec2::new(0.5, 0.6), axis: [0.0, 0.0, 1.0] }));
     assert_eq!(file, SceneFile::parse("t", &file.to_toml(), &[]).unwrap(), "round trip");
     let world = scene.build().unwrap();
     assert_eq!(world.bodies().len(), 1);
@@ -363,6 +364,9 @@ fn bodies_read_from_the_scene_file_and_bad_ones_are_located() {
         (with(&format!("{box_at}mass = 1\nangular_velocity = [1, 2]")), "body[0].angular_velocity", "one, about z"),
         (with(&format!("{box_at}mass = 1\nfixed = [\"z\"]")), "body[0].fixed[0]", "\"rotation\""),
         (with("min = [0.4, -0.1]\nmax = [0.6, 0.2]\nmass = 1"), "body[0]", "walls"),
+        (with(&format!("{box_at}mass = 1\nhinge = [0.5, 0.6]\nhinge_axis = [0, 0, 1]")), "body[0].hinge_axis", "3D"),
+        (with(&format!("{box_at}mass = 1\nhinge_axis = [0, 0, 1]")), "body[0].hinge_axis", "`hinge` point"),
+        (with(&format!("{box_at}mass = 1\nhinge = [0.5]")), "body[0].hinge", "a point needs 2"),
         (
             TANK.to_string() + "[[obstacle]]\nmin = [0.4, 0.6]\nmax = [0.6, 0.7]\ndensity = 1\n",
             "obstacle[0].density",
