@@ -154,7 +154,7 @@ fn the_mesh_example_runs_and_its_folder_renders_from_anywhere() {
 fn every_preset_runs_a_few_steps() {
     let presets = text(&run(&["presets"], Path::new(".")).stdout);
     let names: Vec<String> = presets.lines().map(|l| l.split_whitespace().next().unwrap().to_string()).collect();
-    assert_eq!(names.len(), 14, "{presets}");
+    assert_eq!(names.len(), 15, "{presets}");
     for name in &names {
         // The DFSPH presets say so, with their solvers' iterations (the droplet's surface
         // tension needs DFSPH too). Their first step is DFSPH's longest, 5 ms.
@@ -883,8 +883,8 @@ fn a_run_with_an_emitter_and_a_sink_writes_changing_counts_and_resumes_bit_ident
     let s = summary(&straight);
     let (created, removed) = (s["flow"]["created"].as_u64().unwrap(), s["flow"]["removed"].as_u64().unwrap());
     assert!(created > 0, "{s}");
-    // The pool's particles, plus those created, less those removed.
-    let pool = 100 * 5;
+    // The pool's particles (1.8 × 0.1 m at 0.02 m), plus those created, less those removed.
+    let pool = 90 * 5;
     assert_eq!(s["particles"].as_u64().unwrap(), pool + created - removed, "{s}");
     // Each frame holds the particles of its time: more as the jet runs.
     let counts: Vec<usize> = files(&straight.join("frames"), "csv")

@@ -294,3 +294,58 @@ fn a_hinged_bar_swings_with_the_physical_pendulums_period() {
     assert!(error.abs() < 0.01, "period {period} s, the physical pendulum's {expected} s");
     assert!(worst < 1e-3, "the centre strayed {worst} m from the hinge's arm");
 }
+
+/// Archimedes in 3D: a box 0.32 × 0.16 × 0.32 m of 0.5 ρ0, started at its draft in water 0.4 m
+/// deep (spacing 0.04 m), floats at (ρ_body/ρ0)·height within half a spacing, held up by a load
+/// equal to its weight, upright. (The draft reads short by the volume of a gap of about a
+/// quarter spacing between the fluid and the box's submerged faces, VALIDATION.md.)
+#[test]
+fn a_floating_box_settles_at_its_draft_in_3d() {
+    use eddy::glam::Vec3A as Vec3;
+    let dx = 0.04;
+    let (tank, depth, ratio) = (0.8f32, 0.4f32, 0.5f32);
+    let (width, height) = (0.32f32, 0.16f32);
+    let mut scene =
+        Scene::<Vec3>::new(Vec3::ZERO, Vec3::new(tank, 0.7, tank), dx, (Vec3::ZERO, Vec3::new(tank, depth, tank)));
+    let lo = Vec3::new(0.5 * (tank - width), depth - ratio * height, 0.5 * (tank - width));
+    scene.bodies.push(Body::new(Shape::Box { lo, hi: lo + Vec3::new(width, height, width) }, ratio * 1000.0));
+    scene.gravity_ramp = 0.3;
+    let mut world = scene.build().unwrap();
+    // The free surface: the mean top of the fluid's columns between the wall and the box
+    // (x below 0.2 m, every z), plus half a spacing.
+    let surface = |world: &World<Vec3>| {
+        let n = (tank / dx) as usize;
+        let mut top = vec![f32::MIN; n * n];
+        for x in &world.fluid.position {
+            let (i, k) = ((x.x / dx).floor() as usize, (x.z / dx).floor() as usize);
+            if x.x < 0.2 && i < n && k < n {
+                top[i * n + k] = top[i * n + k].max(x.y);
+            }
+        }
+        let columns: Vec<f32> = top.into_iter().filter(|&t| t > f32::MIN).collect();
+        columns.iter().sum::<f32>() / columns.len() as f32 + 0.5 * dx
+    };
+    let (settle, window) = (1.0, 1.0);
+    let (mut draft, mut load, mut duration, mut turn) = (0.0f64, 0.0f64, 0.0f64, 0.0f32);
+    while world.time < settle + window {
+        let dt = world.step().unwrap().dt as f64;
+        if world.time > settle {
+            let b = world.bodies()[0];
+            draft += dt * (surface(&world) - (b.center[1] - 0.5 * height)) as f64;
+            load += dt * b.load.force[1] / (b.mass as f64 * 9.81);
+            duration += dt;
+            let q = b.orientation;
+            turn = turn.max(2.0 * (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt().asin());
+        }
+    }
+    let (draft, load) = ((draft / duration) as f32, load / duration);
+    let expected = ratio * height;
+    println!(
+        "3D ratio {ratio} dx {dx}: draft {draft:.4} against {expected:.4} ({:+.2} %, {:+.2} dx), load/weight {load:.4}, turn {turn:.4}",
+        100.0 * (draft / expected - 1.0),
+        (draft - expected) / dx
+    );
+    assert!((draft - expected).abs() < 0.5 * dx, "draft {draft}, expected {expected}");
+    assert!((load - 1.0).abs() < 0.01, "the fluid holds {load} of the weight");
+    assert!(turn < 0.05, "turned {turn} rad");
+}
