@@ -15,7 +15,8 @@
 use eddy::bodies::Body;
 use eddy::boundary::Shape;
 use eddy::glam::Vec2;
-use eddy::{Scene, World};
+use eddy::measure::free_surface;
+use eddy::Scene;
 
 use crate::plot::{Plot, Series, Style};
 use crate::{output, Figure, Outcome, Settings, ValidateError};
@@ -42,25 +43,6 @@ pub struct Floating {
     pub turn: f64,
 }
 
-/// The free surface's height over the columns of width `dx` in [`from`, `to`): the mean of
-/// each column's top particle, plus half a spacing.
-fn surface(world: &World<Vec2>, ranges: &[(f32, f32)], dx: f32) -> f32 {
-    let mut tops = Vec::new();
-    for &(from, to) in ranges {
-        let columns = ((to - from) / dx) as usize;
-        let start = tops.len();
-        tops.resize(start + columns, f32::MIN);
-        for x in &world.fluid.position {
-            let c = ((x.x - from) / dx).floor();
-            if c >= 0.0 && (c as usize) < columns {
-                let top = &mut tops[start + c as usize];
-                *top = top.max(x.y);
-            }
-        }
-    }
-    tops.iter().sum::<f32>() / tops.len() as f32 + 0.5 * dx
-}
-
 /// Runs a box of `ratio` ρ0 at spacing `dx` for `duration` s and averages over the last
 /// `window` s.
 pub fn float(ratio: f32, dx: f32, duration: f64, window: f64) -> Result<Floating, ValidateError> {
@@ -74,14 +56,15 @@ pub fn float(ratio: f32, dx: f32, duration: f64, window: f64) -> Result<Floating
     let g = world.gravity.length() as f64;
     let expected = (ratio * HEIGHT) as f64;
     // The surface away from the walls' and the box's menisci.
-    let ranges = [(0.1, left - 0.1), (right + 0.1, TANK - 0.1)];
+    let ranges =
+        [(Vec2::new(0.1, 0.0), Vec2::new(left - 0.1, 0.0)), (Vec2::new(right + 0.1, 0.0), Vec2::new(TANK - 0.1, 0.0))];
     let (mut drafts, mut next) = (Vec::new(), 0.0);
     let (mut draft, mut load, mut time, mut turn) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     while world.time < duration {
         let dt = world.step()?.dt as f64;
         let b = world.bodies()[0];
         let bottom = b.center[1] - 0.5 * HEIGHT;
-        let d = (surface(&world, &ranges, dx) - bottom) as f64;
+        let d = (free_surface(&world, &ranges) - bottom) as f64;
         if world.time >= next {
             drafts.push((world.time, d / expected));
             next += 0.01;

@@ -19,6 +19,36 @@ pub fn surge_front<V: Vector>(world: &World<V>) -> f32 {
     x + 0.5 * world.params.spacing
 }
 
+/// The free surface's height (m) over the horizontal `ranges` (boxes; their vertical extent is
+/// ignored): the mean over the lattice columns (a spacing wide along each horizontal axis,
+/// counted from each range's lower corner) of the highest fluid particle in the column, plus
+/// half a spacing (a particle stands for the cell around it). Columns without fluid are left
+/// out; NaN if every column is empty.
+pub fn free_surface<V: Vector>(world: &World<V>, ranges: &[(V, V)]) -> f32 {
+    let dx = world.params.spacing;
+    let horizontal: Vec<usize> = (0..V::DIM).filter(|&a| a != 1).collect();
+    let mut tops = Vec::new();
+    for &(lo, hi) in ranges {
+        let columns: Vec<usize> = horizontal.iter().map(|&a| ((hi.get(a) - lo.get(a)) / dx) as usize).collect();
+        let start = tops.len();
+        tops.resize(start + columns.iter().product::<usize>(), f32::MIN);
+        'particles: for x in &world.fluid.position {
+            let mut index = 0;
+            for (&a, &n) in horizontal.iter().zip(&columns) {
+                let c = ((x.get(a) - lo.get(a)) / dx).floor();
+                if !(c >= 0.0 && (c as usize) < n) {
+                    continue 'particles;
+                }
+                index = index * n + c as usize;
+            }
+            let top = &mut tops[start + index];
+            *top = top.max(x.get(1));
+        }
+    }
+    let filled: Vec<f32> = tops.into_iter().filter(|&t| t > f32::MIN).collect();
+    filled.iter().sum::<f32>() / filled.len() as f32 + 0.5 * dx
+}
+
 /// The outline of a convex 2D body of particles: their convex hull grown by half a spacing
 /// (each particle stands for the cell around it), measured from the particles' centroid.
 #[derive(Debug, Clone, Copy, PartialEq)]

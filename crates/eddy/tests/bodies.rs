@@ -3,21 +3,8 @@
 use eddy::bodies::Body;
 use eddy::boundary::Shape;
 use eddy::glam::Vec2;
+use eddy::measure::free_surface;
 use eddy::{Scene, World};
-
-/// The free surface's height between `from` and `to` (x): the mean top of the fluid's
-/// columns there, plus half a spacing.
-fn surface_2d(world: &World<Vec2>, from: f32, to: f32, dx: f32) -> f32 {
-    let columns = ((to - from) / dx) as usize;
-    let mut top = vec![f32::MIN; columns];
-    for x in &world.fluid.position {
-        let c = ((x.x - from) / dx).floor();
-        if c >= 0.0 && (c as usize) < columns {
-            top[c as usize] = top[c as usize].max(x.y);
-        }
-    }
-    top.iter().sum::<f32>() / columns as f32 + 0.5 * dx
-}
 
 /// A box `width` × `height` of `ratio` ρ0 floating in a tank 1.2 m wide, spacing `dx`, started
 /// at its draft in water 0.5 m deep (the fluid sampled around it): its draft (the free surface
@@ -40,7 +27,8 @@ fn floating(ratio: f32, width: f32, height: f32, dx: f32, settle: f64, window: f
         let dt = world.step().unwrap().dt as f64;
         if world.time > settle {
             let b = world.bodies()[0];
-            let d = surface_2d(&world, 0.1, left - 0.1, dx) - (b.center[1] - 0.5 * height);
+            let d = free_surface(&world, &[(Vec2::new(0.1, 0.0), Vec2::new(left - 0.1, 0.0))])
+                - (b.center[1] - 0.5 * height);
             draft += dt * d as f64;
             load += dt * b.load.force[1] / (b.mass as f64 * 9.81);
             duration += dt;
@@ -311,27 +299,15 @@ fn a_floating_box_settles_at_its_draft_in_3d() {
     scene.bodies.push(Body::new(Shape::Box { lo, hi: lo + Vec3::new(width, height, width) }, ratio * 1000.0));
     scene.gravity_ramp = 0.3;
     let mut world = scene.build().unwrap();
-    // The free surface: the mean top of the fluid's columns between the wall and the box
-    // (x below 0.2 m, every z), plus half a spacing.
-    let surface = |world: &World<Vec3>| {
-        let n = (tank / dx) as usize;
-        let mut top = vec![f32::MIN; n * n];
-        for x in &world.fluid.position {
-            let (i, k) = ((x.x / dx).floor() as usize, (x.z / dx).floor() as usize);
-            if x.x < 0.2 && i < n && k < n {
-                top[i * n + k] = top[i * n + k].max(x.y);
-            }
-        }
-        let columns: Vec<f32> = top.into_iter().filter(|&t| t > f32::MIN).collect();
-        columns.iter().sum::<f32>() / columns.len() as f32 + 0.5 * dx
-    };
+    // The free surface between the wall and the box (x below 0.2 m, every z).
+    let region = [(Vec3::ZERO, Vec3::new(0.2, 0.0, tank))];
     let (settle, window) = (1.0, 1.0);
     let (mut draft, mut load, mut duration, mut turn) = (0.0f64, 0.0f64, 0.0f64, 0.0f32);
     while world.time < settle + window {
         let dt = world.step().unwrap().dt as f64;
         if world.time > settle {
             let b = world.bodies()[0];
-            draft += dt * (surface(&world) - (b.center[1] - 0.5 * height)) as f64;
+            draft += dt * (free_surface(&world, &region) - (b.center[1] - 0.5 * height)) as f64;
             load += dt * b.load.force[1] / (b.mass as f64 * 9.81);
             duration += dt;
             let q = b.orientation;

@@ -100,7 +100,9 @@ impl Parameters {
                 "fluid_height",
                 self.inputs.fluid_height as f64,
                 "m",
-                if self.inputs.gravity > 0.0 {
+                if self.inputs.inflow_speed > 0.0 && self.reference_speed == self.inputs.inflow_speed {
+                    format!("H; the emitters' inflow, {:.4} m/s, is the fastest speed here", self.reference_speed)
+                } else if self.inputs.gravity > 0.0 {
                     format!("H, which sets the fastest free-fall speed √(2gH) = {:.4} m/s", self.reference_speed)
                 } else {
                     "H (without gravity the reference speed is 1 m/s)".to_string()
@@ -135,6 +137,15 @@ impl Parameters {
         let c = self.sound_speed;
         let mach = self.reference_speed / c;
         let sound = match self.inputs.sound_speed {
+            SoundSpeed::Factor(factor)
+                if self.inputs.inflow_speed > 0.0 && self.reference_speed == self.inputs.inflow_speed =>
+            {
+                format!(
+                    "c0 = {factor}·|u| of the fastest emitter: the Mach number stays below {mach:.2} and the density \
+                     varies by about {:.2} %",
+                    100.0 * mach * mach
+                )
+            }
             SoundSpeed::Factor(factor) => format!(
                 "c0 = {factor}·√(2gH): the Mach number stays below {mach:.2} and the density varies by about {:.2} %",
                 100.0 * mach * mach
