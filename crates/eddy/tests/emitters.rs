@@ -239,3 +239,37 @@ fn an_open_face_has_no_wall() {
     assert!(open.boundary.position.iter().all(|p| p.x <= 0.6));
     assert!(closed.boundary.position.iter().any(|p| p.x > 0.6));
 }
+
+#[test]
+fn a_disc_emitter_in_3d_creates_its_layers_at_the_inflow_rate() {
+    use eddy::glam::Vec3A as Vec3;
+    let dx = 0.02;
+    let mut scene = Scene::new(Vec3::ZERO, Vec3::splat(0.4), dx, (Vec3::ZERO, Vec3::splat(0.4)));
+    scene.fluid.clear();
+    let face = Face::Disc { radius: 0.05 };
+    let u = Vec3::new(0.0, -1.0, 0.0);
+    scene.emitters.push(Emitter::new(Vec3::new(0.2, 0.35, 0.2), u, face));
+    scene.sinks.push(Sink::Face { axis: 1, upper: false });
+    let points = scene.emitters[0].face_points(dx).len();
+    // The lattice points of a disc five spacings across: about π r²/dx².
+    assert!((points as f32 - std::f32::consts::PI * 6.25).abs() < 4.0, "{points}");
+    let mut world = scene.build().unwrap();
+    assert_eq!(world.fluid.len(), points);
+    while world.time < 0.1 {
+        world.step().unwrap();
+    }
+    // A layer every dx/|u| = 20 ms, and the first at the start: 6 layers by 0.1 s.
+    let flow = world.flow().unwrap();
+    let layers = (world.time / 0.02).floor() as usize + 1;
+    assert_eq!(flow.created as usize, layers * points, "{flow:?} at t = {}", world.time);
+    assert_eq!(world.fluid.len(), layers * points);
+    // The held zone (two spacings) moves at u; beyond it (by more than the step that took a
+    // particle out) the jet falls faster.
+    for (x, v) in world.fluid.position.iter().zip(&world.fluid.velocity) {
+        if x.y > 0.35 - 2.0 * dx + 1e-4 {
+            assert_eq!(*v, u, "a particle in the held zone at {x}");
+        } else if x.y < 0.35 - 2.25 * dx {
+            assert!(v.y < -1.0, "a particle below the zone at {x} moves at {v}");
+        }
+    }
+}
