@@ -14,6 +14,8 @@ pub const BACKGROUND: [u8; 3] = [245, 245, 245];
 pub const SOLID: [u8; 3] = [90, 90, 96];
 /// The colour of the rigid bodies.
 pub const BODY: [u8; 3] = [190, 115, 50];
+/// The colour of the emitters' faces.
+pub const EMITTER: [u8; 3] = [200, 40, 40];
 /// The fill of the reconstructed surface.
 pub const SURFACE_FILL: [u8; 3] = [120, 170, 215];
 
@@ -103,13 +105,22 @@ pub fn render(frame: &ParticleFrame, geometry: &Geometry, style: &FrameStyle) ->
     let thick = (0.5 * geometry.spacing * scale).max(2.0);
     let (l, r, b, t) = (l.round() as i64, r.round() as i64, b.round() as i64, t.round() as i64);
     let th = thick.round() as i64;
-    image.fill_rect(l - th, t, l, b + th, SOLID);
-    image.fill_rect(r, t, r + th, b + th, SOLID);
-    image.fill_rect(l - th, b, r + th, b + th, SOLID);
-    image.fill_rect(l - th, t - th, r + th, t, SOLID);
+    let open = geometry.open;
+    if !open[0][0] {
+        image.fill_rect(l - th, t, l, b + th, SOLID);
+    }
+    if !open[0][1] {
+        image.fill_rect(r, t, r + th, b + th, SOLID);
+    }
+    if !open[1][0] {
+        image.fill_rect(l - th, b, r + th, b + th, SOLID);
+    }
+    if !open[1][1] {
+        image.fill_rect(l - th, t - th, r + th, t, SOLID);
+    }
     // Discs of radius dx/√2 cover the lattice without gaps.
     let radius = (std::f32::consts::FRAC_1_SQRT_2 * geometry.spacing * scale).max(0.5);
-    for (points, color) in [(&geometry.solids, SOLID), (&geometry.bodies, BODY)] {
+    for (points, color) in [(&geometry.solids, SOLID), (&geometry.bodies, BODY), (&geometry.emitters, EMITTER)] {
         for &p in points {
             let (x, y) = view.pixel(p);
             image.fill_disc(x, y, radius, color);
@@ -170,6 +181,8 @@ mod tests {
             mass: (1000.0 / sum) as f32,
             solids: Vec::new(),
             bodies: Vec::new(),
+            emitters: Vec::new(),
+            open: [[false; 2]; 3],
         };
         (frame, geometry)
     }

@@ -326,6 +326,8 @@ mod tests {
             mass: (1000.0 / sum) as f32,
             solids: Vec::new(),
             bodies: Vec::new(),
+            emitters: Vec::new(),
+            open: [[false; 2]; 3],
         };
         (frame, geometry)
     }

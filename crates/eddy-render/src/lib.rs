@@ -102,6 +102,11 @@ pub struct Geometry {
     pub solids: Vec<[f32; 3]>,
     /// Boundary particles of the rigid bodies (where they are now), drawn in their own colour.
     pub bodies: Vec<[f32; 3]>,
+    /// The emitters' faces: their lattice points a spacing behind the face (upstream), drawn as
+    /// the nozzle the fluid comes out of.
+    pub emitters: Vec<[f32; 3]>,
+    /// The domain's open faces (sinks), per axis (lower, upper): no wall drawn there.
+    pub open: [[bool; 2]; 3],
 }
 
 /// How a frame is drawn.

@@ -10,6 +10,23 @@ use crate::{ColorBy, FrameStyle, Geometry};
 
 /// The geometry the renderer needs, from the world.
 pub fn geometry_of<V: Vector>(world: &World<V>, file: &SceneFile) -> Geometry {
+    let scene = file.scene::<V>().ok();
+    let dx = world.params.spacing;
+    let emitters = scene
+        .iter()
+        .flat_map(|s| &s.emitters)
+        .flat_map(|e| {
+            // A spacing behind the face, so the particles it creates do not hide it.
+            let behind = e.center - e.basis().0 * dx;
+            e.face_points(dx).into_iter().map(move |p| (behind + p).to_xyz())
+        })
+        .collect();
+    let mut open = [[false; 2]; 3];
+    for (a, sides) in open.iter_mut().enumerate().take(V::DIM) {
+        for (upper, side) in sides.iter_mut().enumerate() {
+            *side = scene.as_ref().is_some_and(|s| s.is_open(a, upper == 1));
+        }
+    }
     Geometry {
         lo: V::from_fn(|a| file.domain.min[a]).to_xyz(),
         hi: V::from_fn(|a| file.domain.max[a]).to_xyz(),
@@ -18,6 +35,8 @@ pub fn geometry_of<V: Vector>(world: &World<V>, file: &SceneFile) -> Geometry {
         mass: world.params.mass,
         solids: boundary_points(world, false),
         bodies: boundary_points(world, true),
+        emitters,
+        open,
     }
 }
 
@@ -75,5 +94,28 @@ pub fn style_for<V: Vector>(world: &World<V>, file: &SceneFile, particles: usize
             grid_ratio: file.output.surface_grid_ratio.unwrap_or(0.5),
             iso: file.output.surface_iso.unwrap_or(0.5),
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use eddy::scene::presets::preset;
+
+    #[test]
+    fn the_fountain_draws_its_nozzle_and_no_wall_on_its_open_side() {
+        let p = preset("fountain-2d").unwrap();
+        let file = SceneFile::parse(p.name, p.text, &["particles.spacing=0.02".into()]).unwrap();
+        let world = file.scene::<eddy::glam::Vec2>().unwrap().build().unwrap();
+        let geometry = geometry_of(&world, &file);
+        assert_eq!(geometry.open, [[false, true], [false, false], [false, false]]);
+        // The nozzle: its face's two points a spacing behind the face (0.25, 0.3).
+        assert_eq!(geometry.emitters.len(), 2);
+        for p in &geometry.emitters {
+            let d = ((p[0] - 0.25).powi(2) + (p[1] - 0.3).powi(2)).sqrt();
+            assert!(d < 0.03, "{p:?}");
+        }
+        let speed = style_of(&world, &file).range.1;
+        assert!((speed - (1.5f32 * 1.5 + 9.0).sqrt()).abs() < 1e-4, "speed colours up to the jet's: {speed}");
     }
 }

@@ -123,6 +123,8 @@ fn run_with(settings: &Settings, dfsph: bool) -> Result<Outcome, ValidateError> 
             mass: world.params.mass,
             solids: world.boundary.position.iter().map(|p| p.to_xyz()).collect(),
             bodies: Vec::new(),
+            emitters: Vec::new(),
+            open: [[false; 2]; 3],
         };
         let style = eddy_render::FrameStyle {
             width: 800,

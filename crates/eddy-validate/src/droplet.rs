@@ -191,6 +191,8 @@ pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
         mass: 1000.0 * result.scale.1 * result.scale.1,
         solids: Vec::new(),
         bodies: Vec::new(),
+        emitters: Vec::new(),
+        open: [[false; 2]; 3],
     };
     let style = eddy_render::FrameStyle {
         width: 600,
