@@ -10,11 +10,10 @@ use crate::{ColorBy, FrameStyle, Geometry};
 
 /// The geometry the renderer needs, from the world.
 pub fn geometry_of<V: Vector>(world: &World<V>, file: &SceneFile) -> Geometry {
-    let scene = file.scene::<V>().ok();
     let dx = world.params.spacing;
-    let emitters = scene
-        .iter()
-        .flat_map(|s| &s.emitters)
+    let emitters = world
+        .emitters()
+        .into_iter()
         .flat_map(|e| {
             // A spacing behind the face, so the particles it creates do not hide it.
             let behind = e.center - e.basis().0 * dx;
@@ -24,7 +23,7 @@ pub fn geometry_of<V: Vector>(world: &World<V>, file: &SceneFile) -> Geometry {
     let mut open = [[false; 2]; 3];
     for (a, sides) in open.iter_mut().enumerate().take(V::DIM) {
         for (upper, side) in sides.iter_mut().enumerate() {
-            *side = scene.as_ref().is_some_and(|s| s.is_open(a, upper == 1));
+            *side = world.is_open(a, upper == 1);
         }
     }
     Geometry {

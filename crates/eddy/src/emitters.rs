@@ -281,6 +281,16 @@ impl<V: Vector> Openings<V> {
         })
     }
 
+    /// The emitters, in the scene's order.
+    pub fn emitters(&self) -> Vec<&Emitter<V>> {
+        self.emitters.iter().map(|e| &e.emitter).collect()
+    }
+
+    /// Whether the domain's face on `axis` (the upper one if `upper`) is an open face sink.
+    pub fn is_open(&self, axis: usize, upper: bool) -> bool {
+        self.sinks.contains(&Sink::Face { axis, upper })
+    }
+
     /// Whether there are any sinks.
     pub fn has_sinks(&self) -> bool {
         !self.sinks.is_empty()

@@ -28,7 +28,11 @@ pub struct ParticleFrame {
 impl ParticleFrame {
     /// The fluid's state, in ascending particle id order.
     pub fn from_fluid<V: Vector>(fluid: &Fluid<V>, time: f64) -> Self {
-        let slots = fluid.slots_by_id();
+        Self::of_slots(fluid, time, &fluid.slots_by_id())
+    }
+
+    /// The particles of `fluid` in `slots`, in that order.
+    fn of_slots<V: Vector>(fluid: &Fluid<V>, time: f64, slots: &[usize]) -> Self {
         Self {
             dimension: V::DIM,
             time,
@@ -66,15 +70,7 @@ impl ParticleFrame {
     pub fn piece_of<V: Vector>(fluid: &Fluid<V>, time: f64, keep: impl Fn(usize) -> bool) -> (Self, Vec<u32>) {
         let mut slots: Vec<usize> = (0..fluid.len()).filter(|&k| keep(k)).collect();
         slots.sort_unstable_by_key(|&k| fluid.id[k]);
-        let frame = Self {
-            dimension: V::DIM,
-            time,
-            position: slots.iter().map(|&k| fluid.position[k].to_xyz()).collect(),
-            velocity: slots.iter().map(|&k| fluid.velocity[k].to_xyz()).collect(),
-            density: slots.iter().map(|&k| fluid.density[k]).collect(),
-            pressure: slots.iter().map(|&k| fluid.pressure[k]).collect(),
-        };
-        (frame, slots.iter().map(|&k| fluid.id[k]).collect())
+        (Self::of_slots(fluid, time, &slots), slots.iter().map(|&k| fluid.id[k]).collect())
     }
 
     /// The whole frame from its pieces and their particles' ids: vertex i is particle i again.

@@ -147,6 +147,8 @@ pub struct World<V: Vector> {
     openings: Option<Openings<V>>,
     /// This step's held zones of the emitters.
     zones: Vec<Zone<V>>,
+    /// Per particle, whether a sink removes it this step (reused from step to step).
+    sunk: Vec<bool>,
 }
 
 /// The points where a domain-decomposed step talks to the other ranks; the single-process step
@@ -334,6 +336,7 @@ impl<V: Vector> World<V> {
             bodies: None,
             openings: None,
             zones: Vec::new(),
+            sunk: Vec::new(),
         })
     }
 
@@ -584,6 +587,16 @@ impl<V: Vector> World<V> {
         self.exchange(0.0);
     }
 
+    /// The emitters (empty without).
+    pub fn emitters(&self) -> Vec<&Emitter<V>> {
+        self.openings.as_ref().map(Openings::emitters).unwrap_or_default()
+    }
+
+    /// Whether the domain's face on `axis` (the upper one if `upper`) is open (a sink).
+    pub fn is_open(&self, axis: usize, upper: bool) -> bool {
+        self.openings.as_ref().is_some_and(|o| o.is_open(axis, upper))
+    }
+
     /// The emitters' and sinks' counts so far (`None` when the scene has neither).
     pub fn flow(&self) -> Option<Flow> {
         self.openings.as_ref().map(Openings::flow)
@@ -596,11 +609,15 @@ impl<V: Vector> World<V> {
         let Some(openings) = &mut self.openings else { return Exchange::default() };
         let n = self.fluid.len();
         let carried = self.solver.carried();
-        let mut rows: Vec<u32> = Vec::new();
+        // The solver's carried rows (in the sort's scratch, free between the sorts).
+        let mut rows = std::mem::take(&mut self.scratch_ids);
+        rows.clear();
         let mut removed = 0;
+        let mut remove = std::mem::take(&mut self.sunk);
         if openings.has_sinks() {
             let o = &*openings;
-            let remove: Vec<bool> = self.fluid.position.par_iter().with_min_len(4096).map(|&x| o.sinks(x)).collect();
+            remove.resize(n, false);
+            remove.par_iter_mut().zip(&self.fluid.position).with_min_len(4096).for_each(|(r, &x)| *r = o.sinks(x));
             removed = remove.iter().filter(|&&r| r).count();
             if removed > 0 {
                 if carried > 0 {
@@ -643,6 +660,8 @@ impl<V: Vector> World<V> {
             }
             self.reference = None;
         }
+        self.scratch_ids = rows;
+        self.sunk = remove;
         Exchange { removed, created }
     }
 
