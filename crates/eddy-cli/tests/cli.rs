@@ -154,7 +154,7 @@ fn the_mesh_example_runs_and_its_folder_renders_from_anywhere() {
 fn every_preset_runs_a_few_steps() {
     let presets = text(&run(&["presets"], Path::new(".")).stdout);
     let names: Vec<String> = presets.lines().map(|l| l.split_whitespace().next().unwrap().to_string()).collect();
-    assert_eq!(names.len(), 15, "{presets}");
+    assert_eq!(names.len(), 16, "{presets}");
     for name in &names {
         // The DFSPH presets say so, with their solvers' iterations (the droplet's surface
         // tension needs DFSPH too). Their first step is DFSPH's longest, 5 ms.
@@ -446,11 +446,26 @@ fn a_run_with_bodies_writes_their_motion_and_loads_to_bodies_csv() {
     let output = eddy()
         .args(["run", "--preset", "floating-boxes-2d", "--quiet", "--set", "particles.spacing=0.025"])
         .args(["--set", "duration=0.1", "--set", "output.every=0.05", "--set", "physics.gravity_ramp=0"])
-        .args(["--set", "output.formats=['vtk', 'ply', 'png']"])
+        .args(["--set", "output.formats=['vtk', 'ply', 'png', 'mesh']"])
         .args(["--out", dir.path().to_str().unwrap()])
         .output()
         .unwrap();
     assert!(output.status.success(), "{}", text(&output.stderr));
+    // The bodies' outlines where they are, with the mesh output: three boxes, fallen.
+    let outlines = |k: usize| {
+        let obj = std::fs::read_to_string(dir.path().join(format!("frames/bodies_{k:05}.obj"))).unwrap();
+        assert_eq!(obj.matches("\no body_").count(), 3, "{obj}");
+        assert_eq!(obj.lines().filter(|l| l.starts_with("l ")).count(), 12, "{obj}");
+        let ys: Vec<f64> = obj
+            .lines()
+            .filter(|l| l.starts_with("v "))
+            .map(|l| l.split(' ').nth(2).unwrap().parse().unwrap())
+            .collect();
+        ys.iter().sum::<f64>() / ys.len() as f64
+    };
+    let fall = outlines(0) - outlines(2);
+    assert!((fall - 0.5 * 9.81 * 0.01).abs() < 1e-3, "the outlines fell {fall} m in 0.1 s");
+    assert!(dir.path().join("final_bodies.obj").exists());
     let csv = std::fs::read_to_string(dir.path().join("bodies.csv")).unwrap();
     let mut lines = csv.lines();
     assert_eq!(lines.next(), Some("time,body,x,y,z,qx,qy,qz,qw,vx,vy,vz,wx,wy,wz,fx,fy,fz,tx,ty,tz"));
@@ -902,4 +917,30 @@ fn a_run_with_an_emitter_and_a_sink_writes_changing_counts_and_resumes_bit_ident
     assert!(output.status.success(), "{}", text(&output.stderr));
     assert_eq!(std::fs::read(straight.join("final.vtu")).unwrap(), std::fs::read(stopped.join("final.vtu")).unwrap());
     assert_eq!(summary(&stopped)["flow"], s["flow"]);
+}
+
+#[test]
+fn a_run_with_bodies_resumes_bit_identically_with_its_bodies_csv() {
+    let root = tempfile::tempdir().unwrap();
+    let (straight, stopped) = (root.path().join("straight"), root.path().join("stopped"));
+    let scene = |duration: &str, out: &Path| {
+        let output = eddy()
+            .args(["run", "--preset", "floating-boxes-2d", "--quiet", "--set", "particles.spacing=0.04"])
+            .args(["--set", &format!("duration={duration}"), "--set", "output.every=0.1"])
+            .args(["--set", "output.formats=['vtk']", "--out", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(output.status.success(), "{}", text(&output.stderr));
+    };
+    scene("0.6", &straight);
+    scene("0.3", &stopped);
+    let saved = std::fs::read_to_string(stopped.join("scene.toml")).unwrap();
+    std::fs::write(stopped.join("scene.toml"), saved.replace("duration = 0.3", "duration = 0.6")).unwrap();
+    let output = eddy().args(["resume", "--quiet"]).arg(&stopped).output().unwrap();
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    for file in ["final.vtu", "final_bodies.vtu", "bodies.csv", "bodies.pvd"] {
+        assert_eq!(std::fs::read(straight.join(file)).unwrap(), std::fs::read(stopped.join(file)).unwrap(), "{file}");
+    }
+    let csv = std::fs::read_to_string(stopped.join("bodies.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 3 * 7, "three bodies at seven frames:\n{csv}");
 }

@@ -179,6 +179,21 @@ impl<V: Vector> BoundaryParticles<V> {
         self.position.is_empty()
     }
 
+    /// Puts every array in the order `order` (`order[k]` = the old index of new slot k).
+    pub(crate) fn reorder(&mut self, order: &[u32]) {
+        use crate::neighbors::reorder;
+        let mut scratch = Vec::new();
+        reorder(&mut self.position, &mut scratch, order);
+        reorder(&mut self.normal, &mut scratch, order);
+        reorder(&mut self.velocity, &mut scratch, order);
+        let mut scalars = Vec::new();
+        reorder(&mut self.psi, &mut scalars, order);
+        reorder(&mut self.depth, &mut scalars, order);
+        let mut indices = Vec::new();
+        reorder(&mut self.solid, &mut indices, order);
+        reorder(&mut self.point, &mut indices, order);
+    }
+
     /// The particles `keep` (indices, in the order given).
     pub fn select(&self, keep: &[usize]) -> Self {
         Self {

@@ -10,8 +10,20 @@ use eddy::{Scene, World};
 /// at its draft in water 0.5 m deep (the fluid sampled around it): its draft (the free surface
 /// between the wall and the box, minus the box's bottom) averaged over `window` s after
 /// `settle` s, the mean of the fluid's vertical load over the box's weight, and the box's
-/// largest turn in the window (rad).
+/// largest turn in the window (rad). With `solver`, which pressure solver.
 fn floating(ratio: f32, width: f32, height: f32, dx: f32, settle: f64, window: f64) -> (f32, f64, f32) {
+    floating_with(eddy::Solver::Wcsph(Default::default()), ratio, width, height, dx, settle, window)
+}
+
+fn floating_with(
+    solver: eddy::Solver,
+    ratio: f32,
+    width: f32,
+    height: f32,
+    dx: f32,
+    settle: f64,
+    window: f64,
+) -> (f32, f64, f32) {
     let (tank, surface) = (1.2, 0.5);
     let bottom = surface - ratio * height;
     let (left, right) = (0.5 * (tank - width), 0.5 * (tank + width));
@@ -21,6 +33,7 @@ fn floating(ratio: f32, width: f32, height: f32, dx: f32, settle: f64, window: f
     let lo = Vec2::new(left, bottom);
     scene.bodies.push(Body::new(Shape::Box { lo, hi: lo + Vec2::new(width, height) }, ratio * 1000.0));
     scene.gravity_ramp = 0.3;
+    scene.solver = solver;
     let mut world = scene.build().unwrap();
     let (mut draft, mut load, mut duration, mut turn) = (0.0f64, 0.0f64, 0.0f64, 0.0f32);
     while world.time < settle + window {
@@ -50,6 +63,24 @@ fn a_floating_box_settles_at_its_draft() {
         let expected = ratio * 0.2;
         println!(
             "ratio {ratio} dx {dx}: draft {draft:.4} against {expected:.4} ({:+.2} %), load/weight {load:.4}, turn {turn:.4}",
+            100.0 * (draft / expected - 1.0)
+        );
+        assert!((draft - expected).abs() < 0.5 * dx, "ρ/ρ0 = {ratio}: draft {draft}, expected {expected}");
+        assert!((load - 1.0).abs() < 0.01, "ρ/ρ0 = {ratio}: the fluid holds {load} of the weight");
+        assert!(turn < 0.05, "ρ/ρ0 = {ratio}: turned {turn} rad");
+    }
+}
+
+/// Archimedes under DFSPH: the bodies' particle velocities enter its divergence and density
+/// solves, and their loads come from the solves' pressures.
+#[test]
+fn a_floating_box_settles_at_its_draft_under_dfsph() {
+    let dx = 1.0 / 40.0;
+    for ratio in [0.3f32, 0.5, 0.8] {
+        let (draft, load, turn) = floating_with(eddy::Solver::Dfsph(Default::default()), ratio, 0.4, 0.2, dx, 1.0, 1.5);
+        let expected = ratio * 0.2;
+        println!(
+            "DFSPH ratio {ratio} dx {dx}: draft {draft:.4} against {expected:.4} ({:+.2} %), load/weight {load:.4}, turn {turn:.4}",
             100.0 * (draft / expected - 1.0)
         );
         assert!((draft - expected).abs() < 0.5 * dx, "ρ/ρ0 = {ratio}: draft {draft}, expected {expected}");
@@ -113,8 +144,8 @@ fn dropped_boxes_stack_on_the_floor_without_sinking_or_jitter() {
     }
 }
 
-/// Bad bodies are refused with the reason: no mass, overlapping each other or the walls, with
-/// DFSPH; a body in the fluid displaces it.
+/// Bad bodies are refused with the reason: no mass, overlapping each other or the walls, in a
+/// periodic domain; a body in the fluid displaces it.
 #[test]
 fn bad_bodies_are_refused() {
     let scene = || Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.0), 0.05, (Vec2::ZERO, Vec2::new(1.0, 0.3)));
@@ -140,20 +171,32 @@ fn bad_bodies_are_refused() {
     s.periodic[0] = true;
     s.bodies.push(Body::new(square(0.1, 0.5), 500.0));
     assert!(s.build().unwrap_err().to_string().contains("periodic"));
-    let mut s = scene();
-    s.solver = eddy::Solver::Dfsph(Default::default());
-    s.bodies.push(Body::new(square(0.1, 0.5), 500.0));
-    assert!(s.build().unwrap_err().to_string().contains("weakly compressible"));
 }
 
-/// Newton's third law through the coupling: a disc shot into a block of fluid without gravity,
-/// away from the walls, exchanges momentum with the fluid and the sum stays what it was.
+/// Newton's third law through the coupling: a disc shot into a block of fluid without gravity
+/// exchanges momentum with the fluid and the sum, less what the container's walls gave, stays
+/// what it was, under
+/// both solvers (DFSPH's loads are its pressure solves'; without XSPH, whose velocity
+/// smoothing V_j W (v_j − v_i) exchanges momentum between particles of different densities
+/// unevenly, under DFSPH on the velocities themselves).
 #[test]
 fn the_coupled_system_conserves_momentum() {
+    momentum_2d(eddy::Solver::Wcsph(Default::default()));
+    momentum_2d(eddy::Solver::Dfsph(Default::default()));
+}
+
+fn momentum_2d(solver: eddy::Solver) {
     let dx = 1.0 / 40.0;
     let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::splat(3.0), dx, (Vec2::splat(1.0), Vec2::splat(2.0)));
     scene.gravity = Vec2::ZERO;
     scene.sound_speed = eddy::params::SoundSpeed::Speed(20.0);
+    if matches!(solver, eddy::Solver::Dfsph(_)) {
+        scene.forces.xsph = 0.0;
+        // About the weakly compressible run's span (its steps are the speed of sound's), so
+        // that a splash the disc throws does not reach the walls' backstop.
+        scene.time_step = Some(eddy::params::TimeStep::Fixed(4.5e-4));
+    }
+    scene.solver = solver;
     let mut disc = Body::new(Shape::Sphere { center: Vec2::new(0.8, 1.45), radius: 0.15 }, 700.0);
     disc.velocity = Vec2::new(1.5, 0.0);
     disc.angular_velocity = [0.0, 0.0, 2.0];
@@ -177,9 +220,19 @@ fn the_coupled_system_conserves_momentum() {
     };
     let (p0, l0) = momentum(&world);
     let scale = world.bodies()[0].mass as f64 * 1.5;
+    // What the container's walls gave the fluid (a splash the spinning disc throws may reach
+    // them): the opposite of the fluid's load on them, over each step.
+    let (mut walls, mut wall_spin) = ([0.0f64; 2], 0.0f64);
     for step in 0..1000 {
-        world.step().unwrap();
+        let report = world.step().unwrap();
+        let dt = report.dt as f64;
+        assert_eq!(report.wall_contacts, 0, "step {step}: a particle reached the walls' backstop");
+        let container = world.loads().unwrap()[eddy::boundary::CONTAINER as usize];
+        walls[0] -= dt * container.force[0];
+        walls[1] -= dt * container.force[1];
+        wall_spin -= dt * container.torque[2];
         let (p, l) = momentum(&world);
+        let (p, l) = ([p[0] - walls[0], p[1] - walls[1]], l - wall_spin);
         assert!(
             (p[0] - p0[0]).abs() < 1e-4 * scale && (p[1] - p0[1]).abs() < 1e-4 * scale,
             "step {step}: momentum {p:?}, at the start {p0:?}"
@@ -188,6 +241,15 @@ fn the_coupled_system_conserves_momentum() {
     }
     let b = world.bodies()[0];
     assert!(b.velocity[0] < 1.4, "the disc was not slowed by the fluid: {:?}", b.velocity);
+    println!("{}: at {} s the disc is at {:?} moving at {:?}", solver_name(&world), world.time, b.center, b.velocity);
+}
+
+fn solver_name<V: eddy::Vector>(world: &World<V>) -> &'static str {
+    if matches!(world.solver, eddy::solver::PressureSolver::Dfsph(_)) {
+        "DFSPH"
+    } else {
+        "WCSPH"
+    }
 }
 
 /// The third law in 3D (rapier3d's side): a ball shot spinning into a block of fluid without
@@ -324,4 +386,55 @@ fn a_floating_box_settles_at_its_draft_in_3d() {
     assert!((draft - expected).abs() < 0.5 * dx, "draft {draft}, expected {expected}");
     assert!((load - 1.0).abs() < 0.01, "the fluid holds {load} of the weight");
     assert!(turn < 0.05, "turned {turn} rad");
+}
+
+/// A checkpoint of a run with bodies (rapier's state with its contacts, the boundary's order,
+/// where the lists were built) resumes bit for bit, under both solvers, in 2D and 3D: a light
+/// box floating and a heavy one resting on the floor (its contacts' warm starts carried).
+#[test]
+fn a_run_with_bodies_resumes_bit_identically() {
+    use eddy::io::checkpoint::{decode, encode};
+    fn check<V: eddy::Vector>(scene: Scene<V>, settle: f64, steps: usize) {
+        let dx = scene.spacing;
+        let mut first = scene.build().unwrap();
+        first.run_until(settle).unwrap();
+        let (state, _) = decode::<V>(&encode(&first.state(), b"")).unwrap();
+        let mut resumed = scene.build().unwrap();
+        resumed.restore(state).unwrap();
+        for step in 0..steps {
+            first.step().unwrap();
+            resumed.step().unwrap();
+            assert_eq!(first.fluid.position, resumed.fluid.position, "{}D step {step}: positions", V::DIM);
+            assert_eq!(first.fluid.velocity, resumed.fluid.velocity, "{}D step {step}: velocities", V::DIM);
+            assert_eq!(first.bodies(), resumed.bodies(), "{}D step {step}: the bodies", V::DIM);
+        }
+        // The heavy box is on the floor (the fluid's particles under its edges hold it up to a
+        // fraction of a spacing; in 2D the engine's contact holds it).
+        let heavy = first.bodies()[1];
+        let gap = heavy.center[1] - 0.05;
+        println!("{}D at {:.3} s: the heavy box {gap:.5} m above the floor", V::DIM, first.time);
+        assert!(gap < 0.5 * dx, "{}D: the heavy box is not on the floor: {:?}", V::DIM, heavy.center);
+    }
+    for dfsph in [false, true] {
+        let solver =
+            if dfsph { eddy::Solver::Dfsph(Default::default()) } else { eddy::Solver::Wcsph(Default::default()) };
+        let dx = 1.0 / 40.0;
+        let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.2, 0.8), dx, (Vec2::ZERO, Vec2::new(1.2, 0.3)));
+        let lo = Vec2::new(0.2, 0.32);
+        scene.bodies.push(Body::new(Shape::Box { lo, hi: lo + Vec2::new(0.2, 0.1) }, 500.0));
+        let lo = Vec2::new(0.7, 0.5 * dx);
+        scene.bodies.push(Body::new(Shape::Box { lo, hi: lo + Vec2::new(0.2, 0.1) }, 1500.0));
+        scene.solver = solver;
+        check(scene, 0.4, 60);
+        use eddy::glam::Vec3A as Vec3;
+        let dx = 0.05;
+        let mut scene =
+            Scene::<Vec3>::new(Vec3::ZERO, Vec3::new(0.8, 0.6, 0.4), dx, (Vec3::ZERO, Vec3::new(0.8, 0.2, 0.4)));
+        let lo = Vec3::new(0.1, 0.22, 0.1);
+        scene.bodies.push(Body::new(Shape::Box { lo, hi: lo + Vec3::new(0.2, 0.1, 0.2) }, 500.0));
+        let lo = Vec3::new(0.5, 0.5 * dx, 0.1);
+        scene.bodies.push(Body::new(Shape::Box { lo, hi: lo + Vec3::new(0.2, 0.1, 0.2) }, 1500.0));
+        scene.solver = solver;
+        check(scene, 0.3, 30);
+    }
 }

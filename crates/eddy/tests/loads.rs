@@ -147,11 +147,57 @@ fn loads_do_not_depend_on_the_thread_count() {
     assert_eq!(run(1), run(2));
 }
 
+/// Under DFSPH the loads are its pressure solves' (the divergence solve's impulse, the density
+/// solve's pressure) and its walls' other terms: at every step of a dam break against an
+/// obstacle they are the opposite of the solids' push on the fluid, Σ_i m ((v_i' − v_i)/Δt − g)
+/// (without XSPH, which DFSPH applies to the velocities and which does not conserve momentum
+/// between particles of different densities).
 #[test]
-fn loads_are_refused_for_dfsph_with_the_reason() {
-    let mut scene = Scene::<Vec2>::dam_break(500);
-    scene.solver = eddy::Solver::Dfsph(Default::default());
-    let mut world = scene.build().unwrap();
-    let err = world.measure_loads(true).unwrap_err().to_string();
-    assert!(err.contains("weakly compressible"), "{err}");
+fn dfsph_loads_are_what_the_solids_push_the_fluid_with() {
+    fn check<V: Vector>(mut scene: Scene<V>, obstacle: Shape<V>, steps: usize) {
+        scene.obstacles.push(obstacle);
+        scene.solver = eddy::Solver::Dfsph(Default::default());
+        scene.forces.xsph = 0.0;
+        let mut world = scene.build().unwrap();
+        world.measure_loads(true).unwrap();
+        let momentum = |world: &World<V>| {
+            let m = world.fluid.mass as f64;
+            let mut p = [0.0f64; 3];
+            for v in &world.fluid.velocity {
+                for (sum, v) in p.iter_mut().zip(v.to_xyz()) {
+                    *sum += m * v as f64;
+                }
+            }
+            p
+        };
+        let mut before = momentum(&world);
+        for step in 0..steps {
+            let g = world.current_gravity().to_xyz();
+            let report = world.step().unwrap();
+            let dt = report.dt as f64;
+            if report.wall_contacts > 0 {
+                // The walls' backstop (crate::boundary::BoxWalls) reflected a particle, which
+                // no load accounts for: the check ends here.
+                assert!(step >= steps / 2, "{}D: a particle reached the backstop at step {step}", V::DIM);
+                println!("{}D: the backstop reflected a particle at step {step}", V::DIM);
+                return;
+            }
+            let after = momentum(&world);
+            let weight = world.fluid.total_mass();
+            let loads = world.loads().unwrap();
+            let scale: f64 = loads.iter().map(|l| l.force.iter().map(|f| f.abs()).sum::<f64>()).sum();
+            for k in 0..V::DIM {
+                let on_fluid = (after[k] - before[k]) / dt - weight * g[k] as f64;
+                let total: f64 = loads.iter().map(|l| l.force[k]).sum();
+                assert!(
+                    (total + on_fluid).abs() <= 1e-3 * scale,
+                    "{}D step {step}, axis {k}: loads {total}, on the fluid {on_fluid}",
+                    V::DIM
+                );
+            }
+            before = after;
+        }
+    }
+    check(Scene::<Vec2>::dam_break(2000), Shape::Sphere { center: Vec2::new(2.0, 0.3), radius: 0.3 }, 200);
+    check(Scene::<Vec3A>::dam_break(3000), Shape::Sphere { center: Vec3A::new(0.8, 0.2, 0.5), radius: 0.2 }, 60);
 }

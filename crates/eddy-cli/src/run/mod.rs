@@ -60,6 +60,10 @@ struct Book {
     /// DFSPH's solver reports, summed.
     #[serde(default)]
     pressure_solver: Option<PressureSolver>,
+    /// The rows of `bodies.csv` so far (it is written whole at each frame, and a resumed run
+    /// goes on from the checkpoint's rows).
+    #[serde(default)]
+    body_rows: String,
     /// Files written (relative to the output folder).
     outputs: BTreeSet<String>,
     /// The step the current session started from.
@@ -366,13 +370,15 @@ fn write_bodies<V: Vector>(
         let name = match format {
             Format::Vtk => format!("{stem}.vtu"),
             Format::Ply => format!("{stem}.ply"),
+            // The bodies' surfaces where they are, beside the fluid's.
+            Format::Mesh => format!("{stem}.obj"),
             _ => continue,
         };
         let path = out.join(&name);
-        let result = if *format == Format::Vtk {
-            write_atomic(&path, |w| frame.write_vtu_with_field("body", &body, w))
-        } else {
-            write_atomic(&path, |w| frame.write_ply_with_field("body", &body, w))
+        let result = match format {
+            Format::Vtk => write_atomic(&path, |w| frame.write_vtu_with_field("body", &body, w)),
+            Format::Ply => write_atomic(&path, |w| frame.write_ply_with_field("body", &body, w)),
+            _ => write_atomic(&path, |w| eddy::bodies::surface::write_obj(&world.body_surfaces(), w)),
         };
         result.with_context(|| format!("writing {}", path.display()))?;
         written.push(name);
@@ -420,15 +426,13 @@ fn drive_in_pool<V: Vector>(
     if !report.quiet && !report.json {
         announce(&world, &book, out, duration, threads);
     }
-    // The bodies' rows so far (bodies.csv is written whole at each frame: a run with bodies
-    // starts from its beginning, so it holds every frame's).
-    let mut bodies_csv = String::from(BODIES_HEADER);
-    let mut write = |world: &World<V>, book: &mut Book, output_time: &mut Duration| -> anyhow::Result<()> {
+    let write = |world: &World<V>, book: &mut Book, output_time: &mut Duration| -> anyhow::Result<()> {
         let t0 = Instant::now();
         if world.first_body_solid().is_some() {
-            bodies_csv.push_str(&body_rows(world));
+            book.body_rows.push_str(&body_rows(world));
             let path = out.join("bodies.csv");
-            write_atomic(&path, |w| w.write_all(bodies_csv.as_bytes()))
+            let rows = &book.body_rows;
+            write_atomic(&path, |w| w.write_all(BODIES_HEADER.as_bytes()).and_then(|()| w.write_all(rows.as_bytes())))
                 .with_context(|| format!("writing {}", path.display()))?;
             book.outputs.insert("bodies.csv".into());
         }

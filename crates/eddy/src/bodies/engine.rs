@@ -82,6 +82,13 @@ pub(crate) trait Engine: Send + Sync {
     fn step(&mut self, dt: f32, gravity: [f32; 3], loads: &[Load]);
     /// Every body's pose, into `out` (cleared first).
     fn poses(&self, out: &mut Vec<Pose>);
+    /// The engine's whole state (bodies, colliders, joints, contacts with their warm starts,
+    /// islands, broad phase), as rapier snapshots it, and the bodies' handles: what a
+    /// checkpoint keeps.
+    fn snapshot(&self) -> Vec<u8>;
+    /// Continues from a [`Engine::snapshot`] of an engine made from the same bodies; `Err`
+    /// with the reason otherwise (the engine is then unchanged).
+    fn restore(&mut self, bytes: &[u8]) -> Result<(), String>;
 }
 
 /// The engine of a `dim`-dimensional scene.
@@ -164,6 +171,25 @@ macro_rules! rapier_engine {
                     body.add_torque(angular(torque.map(|t| t as f32)), true);
                 }
                 self.world.step();
+            }
+
+            fn snapshot(&self) -> Vec<u8> {
+                postcard::to_allocvec(&(&self.world, &self.handles)).expect("rapier's world serialises")
+            }
+
+            fn restore(&mut self, bytes: &[u8]) -> Result<(), String> {
+                let (world, handles): (PhysicsWorld, Vec<RigidBodyHandle>) =
+                    postcard::from_bytes(bytes).map_err(|e| format!("the bodies' engine state cannot be read: {e}"))?;
+                if handles.len() != self.handles.len() || handles.iter().any(|&h| world.bodies.get(h).is_none()) {
+                    return Err(format!(
+                        "the checkpoint holds {} bodies, the scene has {}",
+                        handles.len(),
+                        self.handles.len()
+                    ));
+                }
+                self.world = world;
+                self.handles = handles;
+                Ok(())
             }
 
             fn poses(&self, out: &mut Vec<Pose>) {

@@ -29,6 +29,7 @@
 //! ```
 
 pub(crate) mod engine;
+pub mod surface;
 
 use rayon::prelude::*;
 
@@ -153,6 +154,26 @@ pub(crate) struct Coupling<V: Vector> {
     loads: Vec<Load>,
     /// The body particles' positions at the last build of the neighbour lists.
     pub reference: Vec<V>,
+    /// Each body's surface in its frame ([`surface::faces_of`]).
+    surfaces: Vec<Vec<glam::Vec3>>,
+    /// The surfaces' dimension.
+    dimension: usize,
+    /// Per boundary slot, the slot it held when the bodies were coupled: the boundary is
+    /// re-sorted along its grid at every list build, stably, so its order depends on the run's
+    /// history and a checkpoint keeps it.
+    order: Vec<u32>,
+}
+
+/// The bodies' part of a checkpoint ([`crate::WorldState::bodies`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodiesState<V: Vector> {
+    /// The rigid-body engine's state (rapier's snapshot, with the bodies' handles).
+    pub engine: Vec<u8>,
+    /// Per boundary particle in the current order, its index in the order the world was built
+    /// with.
+    pub boundary_order: Vec<u32>,
+    /// The body particles' positions at the last list build, per sample.
+    pub reference: Vec<V>,
 }
 
 impl<V: Vector> std::fmt::Debug for Coupling<V> {
@@ -202,6 +223,9 @@ impl<V: Vector> Coupling<V> {
             loads: vec![Load::default(); poses.len()],
             poses,
             reference: Vec::new(),
+            order: (0..boundary.len() as u32).collect(),
+            surfaces: bodies.iter().map(|b| surface::faces_of(&b.shape).into_iter().flatten().collect()).collect(),
+            dimension: V::DIM,
         };
         coupling.reference = coupling.rest.clone();
         coupling
@@ -249,6 +273,76 @@ impl<V: Vector> Coupling<V> {
             .map(|(x, &p)| if p == STATIC { 0.0 } else { (*x - reference[p as usize]).length_squared() })
             .reduce(|| 0.0, f32::max)
             .sqrt()
+    }
+
+    /// After the boundary was re-sorted by `order` (`order[k]` = the old slot of new slot k).
+    pub(crate) fn resorted(&mut self, order: &[u32]) {
+        self.order = order.iter().map(|&k| self.order[k as usize]).collect();
+    }
+
+    /// Each body's surface where its pose puts it.
+    pub(crate) fn surfaces(&self) -> Vec<crate::solid::SolidMesh> {
+        self.surfaces
+            .iter()
+            .zip(&self.poses)
+            .map(|(corners, pose)| {
+                let corners: Vec<glam::Vec3> =
+                    corners.iter().map(|c| glam::Vec3::from_array(pose.point(c.to_array()))).collect();
+                let lo = corners.iter().fold(glam::Vec3::splat(f32::INFINITY), |a, &b| a.min(b));
+                let hi = corners.iter().fold(glam::Vec3::splat(f32::NEG_INFINITY), |a, &b| a.max(b));
+                let faces = corners.chunks_exact(3).map(|f| [f[0], f[1], f[2]]).collect();
+                crate::solid::SolidMesh { dimension: self.dimension, faces, lo, hi }
+            })
+            .collect()
+    }
+
+    /// What a checkpoint keeps of the bodies.
+    pub(crate) fn state(&self) -> BodiesState<V> {
+        BodiesState {
+            engine: self.engine.snapshot(),
+            boundary_order: self.order.clone(),
+            reference: self.reference.clone(),
+        }
+    }
+
+    /// Continues from `state`: the engine's state, and the boundary reordered into the state's
+    /// order with the body particles at the state's reference (where the lists were built),
+    /// `Err` with the reason if the state is not of these bodies. [`Coupling::place`] then puts
+    /// them where the bodies are.
+    pub(crate) fn restore(&mut self, state: BodiesState<V>, boundary: &mut BoundaryParticles<V>) -> Result<(), String> {
+        let n = boundary.len();
+        let mut seen = vec![false; n];
+        let permutation = state.boundary_order.len() == n
+            && state
+                .boundary_order
+                .iter()
+                .all(|&k| (k as usize) < n && !std::mem::replace(&mut seen[k as usize], true));
+        if !permutation || state.reference.len() != self.reference.len() {
+            return Err(format!(
+                "the checkpoint's boundary ({} particles, {} of bodies) is not the scene's ({n}, {})",
+                state.boundary_order.len(),
+                state.reference.len(),
+                self.reference.len()
+            ));
+        }
+        self.engine.restore(&state.engine)?;
+        self.engine.poses(&mut self.poses);
+        self.loads.fill(Load::default());
+        // The slot now holding each built slot, then the current slot of each of the state's.
+        let mut now = vec![0u32; n];
+        for (k, &built) in self.order.iter().enumerate() {
+            now[built as usize] = k as u32;
+        }
+        let order: Vec<u32> = state.boundary_order.iter().map(|&built| now[built as usize]).collect();
+        boundary.reorder(&order);
+        self.order = state.boundary_order;
+        self.reference = state.reference;
+        for (x, &p) in boundary.position.iter_mut().zip(&boundary.point) {
+            if p != STATIC {
+                *x = self.reference[p as usize];
+            }
+        }
+        Ok(())
     }
 
     /// Keeps the body particles' positions of this list build.

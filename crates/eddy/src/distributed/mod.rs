@@ -447,6 +447,7 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
             reference: reference.map(|_| rows.iter().map(|r| vector(r, 3 + 2 * d)).collect()),
             solver_state: self.world.solver.state_of(rows.iter().map(|r| &r[3 + 3 * d..])),
             flow: None,
+            bodies: None,
         }))
     }
 

@@ -6,10 +6,14 @@
 //! u64 step, f64 time, u64 rebuilds, u8 has-reference, n·D f32 positions, n·D f32 velocities,
 //! n u32 ids, [n·D f32 reference positions], u64 solver-state length s, s f32 solver state,
 //! [version 4: u8 has-flow, then with it u32 next id, u64 created, u64 removed, u64 emitter
-//! count e, e f64 distances travelled], u64 extra length, extra bytes, u32 CRC-32 (version 3:
-//! the same layout without the flow). Versions 1 (no solver state), 2 (DFSPH's density warm
-//! start stored as π Δt_last², converted to π on reading) and 3 are still read.
+//! count e, e f64 distances travelled], [version 5: u8 has-bodies, then with them u64 engine
+//! length, the engine's bytes (rapier's snapshot), u64 boundary count b, b u32 boundary order,
+//! u64 body-sample count k, k·D f32 reference positions], u64 extra length, extra bytes, u32
+//! CRC-32 (version 3: the same layout without the flow; version 4 without the bodies).
+//! Versions 1 (no solver state), 2 (DFSPH's density warm start stored as π Δt_last², converted
+//! to π on reading), 3 and 4 are still read.
 
+use crate::bodies::BodiesState;
 use crate::emitters::Flow;
 use crate::vector::Vector;
 use crate::world::WorldState;
@@ -17,7 +21,7 @@ use crate::world::WorldState;
 const MAGIC: &[u8; 16] = b"EDDY-CHECKPOINT\0";
 
 /// The format version written and read.
-pub const VERSION: u32 = 4;
+pub const VERSION: u32 = 5;
 
 /// A checkpoint that cannot be read.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -84,6 +88,17 @@ pub fn encode<V: Vector>(state: &WorldState<V>, extra: &[u8]) -> Vec<u8> {
         for t in &flow.travelled {
             out.extend_from_slice(&t.to_le_bytes());
         }
+    }
+    out.push(u8::from(state.bodies.is_some()));
+    if let Some(bodies) = &state.bodies {
+        out.extend_from_slice(&(bodies.engine.len() as u64).to_le_bytes());
+        out.extend_from_slice(&bodies.engine);
+        out.extend_from_slice(&(bodies.boundary_order.len() as u64).to_le_bytes());
+        for k in &bodies.boundary_order {
+            out.extend_from_slice(&k.to_le_bytes());
+        }
+        out.extend_from_slice(&(bodies.reference.len() as u64).to_le_bytes());
+        vectors(&mut out, &bodies.reference);
     }
     out.extend_from_slice(&(extra.len() as u64).to_le_bytes());
     out.extend_from_slice(extra);
@@ -199,12 +214,31 @@ pub fn decode<V: Vector>(bytes: &[u8]) -> Result<(WorldState<V>, Vec<u8>), Check
         }
         flow = Some(Flow { next_id, created, removed, travelled });
     }
+    let mut bodies = None;
+    if version >= 5 && r.take(1)?[0] != 0 {
+        let engine = r.u64()? as usize;
+        let engine = r.take(engine)?.to_vec();
+        let b = r.u64()? as usize;
+        if b > body.len() {
+            return Err(CheckpointError::Damaged(format!("{b} boundary particles cannot fit in {} bytes", body.len())));
+        }
+        let mut boundary_order = Vec::with_capacity(b);
+        for _ in 0..b {
+            boundary_order.push(r.u32()?);
+        }
+        let k = r.u64()? as usize;
+        if k > body.len() {
+            return Err(CheckpointError::Damaged(format!("{k} body particles cannot fit in {} bytes", body.len())));
+        }
+        let reference = r.vectors(k)?;
+        bodies = Some(BodiesState { engine, boundary_order, reference });
+    }
     let extra_len = r.u64()? as usize;
     let extra = r.take(extra_len)?.to_vec();
     if r.at != body.len() {
         return Err(CheckpointError::Damaged(format!("{} bytes left over", body.len() - r.at)));
     }
-    Ok((WorldState { step, time, rebuilds, position, velocity, id, reference, solver_state, flow }, extra))
+    Ok((WorldState { step, time, rebuilds, position, velocity, id, reference, solver_state, flow, bodies }, extra))
 }
 
 #[cfg(test)]
@@ -223,15 +257,18 @@ mod tests {
             reference: Some(vec![Vec2::new(1.0, 2.5), Vec2::new(3.0, 4.5)]),
             solver_state: vec![0.01, 1.0, 2.0, -3.0, 4.0],
             flow: None,
+            bodies: None,
         }
     }
 
     /// `bytes` of the current version, whose extra is `extra` bytes long, rewritten as version
-    /// `version`: without the flow's byte (0), which sits before the extra's length.
+    /// `version` (3 or 4): without the flags of the later layouts (the flow's from version 4,
+    /// the bodies' from 5, both 0), which sit before the extra's length.
     fn as_version(bytes: &[u8], extra: usize, version: u32) -> Vec<u8> {
-        let flag = bytes.len() - 4 - extra - 8 - 1;
-        assert_eq!(bytes[flag], 0);
-        let mut old: Vec<u8> = [&bytes[..flag], &bytes[flag + 1..bytes.len() - 4]].concat();
+        let flags = (VERSION - version) as usize;
+        let end = bytes.len() - 4 - extra - 8;
+        assert!(bytes[end - flags..end].iter().all(|&b| b == 0));
+        let mut old: Vec<u8> = [&bytes[..end - flags], &bytes[end..bytes.len() - 4]].concat();
         old[16..20].copy_from_slice(&version.to_le_bytes());
         let crc = crc32fast::hash(&old);
         old.extend_from_slice(&crc.to_le_bytes());
@@ -239,15 +276,30 @@ mod tests {
     }
 
     #[test]
-    fn the_flow_round_trips_and_version_3_files_are_read() {
+    fn the_flow_round_trips_and_version_3_and_4_files_are_read() {
         let mut with_flow = state();
         with_flow.flow = Some(Flow { next_id: 9, created: 7, removed: 3, travelled: vec![0.25, f64::NAN] });
         let (back, extra) = decode::<Vec2>(&encode(&with_flow, b"x")).unwrap();
         let flow = back.flow.clone().unwrap();
         assert_eq!((flow.next_id, flow.created, flow.removed, flow.travelled[0]), (9, 7, 3, 0.25));
         assert!(flow.travelled[1].is_nan() && extra == b"x");
-        let v3 = as_version(&encode(&state(), b"extra"), 5, 3);
-        assert_eq!(decode::<Vec2>(&v3).unwrap(), (state(), b"extra".to_vec()));
+        for version in [3, 4] {
+            let old = as_version(&encode(&state(), b"extra"), 5, version);
+            assert_eq!(decode::<Vec2>(&old).unwrap(), (state(), b"extra".to_vec()), "version {version}");
+        }
+    }
+
+    #[test]
+    fn the_bodies_round_trip() {
+        let mut with_bodies = state();
+        with_bodies.bodies = Some(BodiesState {
+            engine: vec![1, 2, 3, 250],
+            boundary_order: vec![2, 0, 1],
+            reference: vec![Vec2::new(0.5, -0.25)],
+        });
+        let bytes = encode(&with_bodies, b"x");
+        assert_eq!(decode::<Vec2>(&bytes).unwrap(), (with_bodies, b"x".to_vec()));
+        assert!(matches!(decode::<Vec2>(&bytes[..bytes.len() - 12]), Err(CheckpointError::Damaged(_))));
     }
 
     #[test]

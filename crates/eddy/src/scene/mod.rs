@@ -263,8 +263,11 @@ impl<V: Vector> Scene<V> {
     }
 
     /// The fluid particles' positions: the lattice points inside the fluid regions and outside
-    /// the obstacles and the bodies. A lattice point on the common face of two touching regions belongs to the
-    /// first; one inside both (deeper than that) is an overlap.
+    /// the obstacles and the bodies, and at least half a spacing inside the container's walls
+    /// (a domain that is not a whole number of spacings long leaves a last lattice point closer
+    /// to the wall than its particles' spacing, jammed into the wall's particles). A lattice
+    /// point on the common face of two touching regions belongs to the first; one inside both
+    /// (deeper than that) is an overlap.
     fn sample_fluid(&self) -> Result<Vec<V>, SetupError> {
         let mut positions = Vec::new();
         self.visit_fluid(|p| positions.push(p))?;
@@ -291,8 +294,15 @@ impl<V: Vector> Scene<V> {
                     }
                     return;
                 }
+                // The lattice starts half a spacing inside the lower walls; none closer to an
+                // upper wall.
+                let jammed =
+                    (0..V::DIM).any(|a| !self.periodic[a] && self.domain_hi.get(a) - p.get(a) < 0.5 * dx - on_face);
                 // Obstacles and bodies displace the fluid: none is sampled inside them.
-                if self.obstacles.iter().all(|s| !s.contains(p)) && self.bodies.iter().all(|b| !b.shape.contains(p)) {
+                if !jammed
+                    && self.obstacles.iter().all(|s| !s.contains(p))
+                    && self.bodies.iter().all(|b| !b.shape.contains(p))
+                {
                     visit(p);
                     count += 1;
                 }
@@ -570,5 +580,26 @@ impl<V: Vector> Scene<V> {
         world.couple_bodies(&self.bodies, &self.fixed_colliders(), self.first_body_solid())?;
         world.open(&self.emitters, &self.sinks, (self.domain_lo, self.domain_hi));
         Ok(world)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec2;
+
+    /// A domain that is not a whole number of spacings long: the last lattice point before the
+    /// upper wall would sit closer to it than half a spacing, in the wall's particles; it is
+    /// not sampled. A domain that is a whole number keeps its last point, half a spacing in.
+    #[test]
+    fn no_fluid_is_sampled_within_half_a_spacing_of_a_wall() {
+        let dx = 0.1;
+        for (width, columns) in [(1.02f32, 10usize), (1.0, 10), (1.07, 10), (1.12, 11)] {
+            let scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(width, 1.0), dx, (Vec2::ZERO, Vec2::new(width, 0.5)));
+            let fluid = scene.sample_fluid().unwrap();
+            let right = fluid.iter().map(|p| p.x).fold(0.0f32, f32::max);
+            assert!(width - right >= 0.5 * dx - 1e-4, "width {width}: a particle at {right}");
+            assert_eq!(fluid.len(), columns * 5, "width {width}");
+        }
     }
 }

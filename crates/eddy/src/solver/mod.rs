@@ -128,7 +128,30 @@ impl<V: Vector> PressureSolver<V> {
     ) {
         match self {
             Self::Wcsph(wcsph) => wcsph.forces(ctx, fluid, forces, loads),
-            Self::Dfsph(dfsph) => dfsph.viscous_forces(ctx, fluid, &forces.viscous, &mut forces.xsph),
+            Self::Dfsph(dfsph) => {
+                // The loads are summed after the pressure solve ([`PressureSolver::loads`]).
+                if loads.is_some() {
+                    dfsph.keep_viscous_velocities(&fluid.velocity);
+                }
+                dfsph.viscous_forces(ctx, fluid, &forces.viscous, &mut forces.xsph)
+            }
+        }
+    }
+
+    /// After [`PressureSolver::correct`] and before the move: DFSPH's loads on the solids over
+    /// the step of `dt` (its pressure solves' and its walls' other terms) into `loads`, one per
+    /// solid, every owned particle's (`ghost` marks the others). The weakly compressible
+    /// solver's loads come with its forces.
+    pub(crate) fn loads(
+        &self,
+        ctx: &StepContext<'_, V>,
+        fluid: &Fluid<V>,
+        forces: &Forces<V>,
+        (ghost, loads): (&[bool], &mut Vec<Load>),
+        dt: f32,
+    ) {
+        if let Self::Dfsph(dfsph) = self {
+            *loads = dfsph.loads(ctx, fluid, &forces.viscous, ghost, loads.len(), dt);
         }
     }
 

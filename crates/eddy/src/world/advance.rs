@@ -149,9 +149,12 @@ impl<V: Vector> World<V> {
         let solve_start = Instant::now();
         let context = (self.params.time_step, self.step, self.time);
         let peers = &mut Peers { halo, ghost: &self.ghost };
-        let corrected = self.solver.correct(&mut self.fluid, &self.forces, dt, solver_report, context, peers);
+        let corrected = self.solver.correct(&mut self.fluid, &self.forces, dt, solver_report, context, peers)?;
         self.correction_time = solve_start.elapsed();
-        let moved = halo.moved(self.move_particles(dt, maxima.speed, corrected?))?;
+        if corrected && self.loads.is_some() {
+            self.solver_loads(dt);
+        }
+        let moved = halo.moved(self.move_particles(dt, maxima.speed, corrected))?;
         self.step += 1;
         self.time += dt as f64;
         let new_speed = self.check(&moved, dt)?;

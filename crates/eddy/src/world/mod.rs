@@ -427,6 +427,7 @@ impl<V: Vector> World<V> {
         if let Some(bodies) = &mut self.bodies {
             // The bodies' particles have moved: the boundary is sorted along its grid anew.
             sort_boundary(&mut self.boundary, &mut self.boundary_grid);
+            bodies.resorted(self.boundary_grid.order());
             self.boundary_grid.bind(&self.boundary.position);
             bodies.rebuilt(&self.boundary);
         }
@@ -487,6 +488,20 @@ impl<V: Vector> World<V> {
         self.loads = loads;
     }
 
+    /// The loads a solver sums after its pressure solve (DFSPH's), over the step of `dt` about
+    /// to be moved.
+    fn solver_loads(&mut self, dt: f32) {
+        let gravity = self.current_gravity();
+        let mut loads = self.loads.take();
+        let ghost = std::mem::take(&mut self.ghost);
+        let (ctx, fluid, solver, forces) = self.split(gravity);
+        if let Some(loads) = loads.as_mut() {
+            solver.loads(&ctx, fluid, forces, (ghost.as_slice(), loads), dt);
+        }
+        self.ghost = ghost;
+        self.loads = loads;
+    }
+
     /// Measures the fluid's loads on the solids at every step from now on (or stops): the
     /// container's walls, each obstacle and each body ([`World::loads`]).
     /// A world with rigid bodies always measures them (they move with them).
@@ -496,13 +511,6 @@ impl<V: Vector> World<V> {
                 self.loads = None;
             }
             return Ok(());
-        }
-        if matches!(self.solver, PressureSolver::Dfsph(_)) {
-            return Err(SetupError::InvalidParameter {
-                field: "loads",
-                value: 1.0,
-                allowed: "the weakly compressible solver (the loads of DFSPH's pressure solves are not summed yet)",
-            });
         }
         let solids = self.boundary.solid.iter().max().map_or(1, |&s| s as usize + 1);
         self.loads = Some(vec![Load::default(); solids]);
@@ -529,14 +537,6 @@ impl<V: Vector> World<V> {
         if bodies.is_empty() {
             return Ok(());
         }
-        if matches!(self.solver, PressureSolver::Dfsph(_)) {
-            return Err(SetupError::InvalidParameter {
-                field: "body",
-                value: bodies.len() as f32,
-                allowed:
-                    "rigid bodies with the weakly compressible solver (under DFSPH their loads are not summed yet)",
-            });
-        }
         self.measure_loads(true)?;
         self.bodies = Some(Coupling::new(bodies, fixed, first, &self.boundary));
         Ok(())
@@ -546,6 +546,12 @@ impl<V: Vector> World<V> {
     /// last load on it.
     pub fn bodies(&self) -> Vec<BodyState> {
         self.bodies.as_ref().map(|b| b.states()).unwrap_or_default()
+    }
+
+    /// Each rigid body's surface where it is now (its shape's faces moved by its pose:
+    /// [`crate::bodies::surface`]), for the `mesh` output; empty without bodies.
+    pub fn body_surfaces(&self) -> Vec<crate::solid::SolidMesh> {
+        self.bodies.as_ref().map(|b| b.surfaces()).unwrap_or_default()
     }
 
     /// The rigid bodies' particles as a frame ([`crate::io::particles`]), in the order they were
@@ -773,17 +779,7 @@ fn retain<T>(values: &mut Vec<T>, remove: &[bool]) {
 /// Sorts the boundary along `grid` and reorders its arrays.
 fn sort_boundary<V: Vector>(boundary: &mut BoundaryParticles<V>, grid: &mut Grid<V>) {
     grid.sort(&boundary.position);
-    let order = grid.order().to_vec();
-    let mut scratch = Vec::new();
-    reorder(&mut boundary.position, &mut scratch, &order);
-    let mut psi_scratch = Vec::new();
-    reorder(&mut boundary.psi, &mut psi_scratch, &order);
-    reorder(&mut boundary.depth, &mut psi_scratch, &order);
-    reorder(&mut boundary.normal, &mut scratch, &order);
-    reorder(&mut boundary.velocity, &mut scratch, &order);
-    let mut index_scratch = Vec::new();
-    reorder(&mut boundary.solid, &mut index_scratch, &order);
-    reorder(&mut boundary.point, &mut index_scratch, &order);
+    boundary.reorder(grid.order());
 }
 
 #[cfg(test)]

@@ -1,6 +1,7 @@
 //! What a checkpoint holds, and how a world continues from it bit for bit.
 
 use super::World;
+use crate::bodies::BodiesState;
 use crate::density::{self, DensityPass};
 use crate::emitters::Flow;
 use crate::error::SetupError;
@@ -30,6 +31,9 @@ pub struct WorldState<V: Vector> {
     pub solver_state: Vec<f32>,
     /// The emitters' and sinks' counts and progress (`None` when the scene has neither).
     pub flow: Option<Flow>,
+    /// The rigid bodies' engine state and the boundary's order (`None` when the scene has no
+    /// bodies).
+    pub bodies: Option<BodiesState<V>>,
 }
 
 impl<V: Vector> World<V> {
@@ -45,6 +49,7 @@ impl<V: Vector> World<V> {
             reference: self.reference.clone(),
             solver_state: self.solver.state(),
             flow: self.flow(),
+            bodies: self.bodies.as_ref().map(|b| b.state()),
         }
     }
 
@@ -54,13 +59,22 @@ impl<V: Vector> World<V> {
     /// emitters or sinks the state may hold another number of particles than the scene's start;
     /// their ids must be distinct and below the state's next id.
     pub fn restore(&mut self, state: WorldState<V>) -> Result<(), SetupError> {
-        if self.bodies.is_some() && state.step > 0 {
-            return Err(SetupError::InvalidState {
-                quantity: "checkpoint",
-                message: "a checkpoint does not hold the rigid bodies' poses and motion yet: \
-                          a scene with [[body]] runs from its start"
-                    .into(),
-            });
+        match (&self.bodies, &state.bodies) {
+            (Some(_), None) if state.step > 0 => {
+                return Err(SetupError::InvalidState {
+                    quantity: "checkpoint",
+                    message: "the scene has rigid bodies and the checkpoint holds none (it was written by \
+                              an eddy older than the bodies' checkpoints, or for another scene)"
+                        .into(),
+                })
+            }
+            (None, Some(_)) => {
+                return Err(SetupError::InvalidState {
+                    quantity: "checkpoint",
+                    message: "the checkpoint holds rigid bodies and the scene has none".into(),
+                })
+            }
+            _ => {}
         }
         let open = self.openings.is_some();
         let n = if open { state.position.len() } else { self.fluid.len() };
@@ -106,8 +120,26 @@ impl<V: Vector> World<V> {
         self.fluid.id = state.id;
         self.reference = None;
         self.fluid.position = state.position;
+        if let (Some(bodies), Some(saved)) = (&mut self.bodies, state.bodies) {
+            // The boundary in the state's order with the bodies where the lists were built, so
+            // that sorting it finds the same order and the lists below are the run's.
+            bodies
+                .restore(saved, &mut self.boundary)
+                .map_err(|message| SetupError::InvalidState { quantity: "checkpoint", message })?;
+            self.boundary_grid.sort(&self.boundary.position);
+            if self.boundary_grid.order().iter().enumerate().any(|(k, &o)| o as usize != k) {
+                return Err(SetupError::InvalidState {
+                    quantity: "checkpoint",
+                    message: "the checkpoint's boundary is not in its grid's order: it is not of this scene".into(),
+                });
+            }
+            self.boundary_grid.bind(&self.boundary.position);
+        }
         if let Some(reference) = state.reference {
             self.rebuild_lists_at(reference);
+        }
+        if let Some(bodies) = &self.bodies {
+            bodies.place(&mut self.boundary);
         }
         Ok(())
     }

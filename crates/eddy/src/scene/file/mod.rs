@@ -40,7 +40,8 @@ impl SceneFile {
         let files = scene.fluid.iter_mut().chain(scene.obstacles.iter_mut()).chain(scene.bodies.iter_mut());
         for path in files.map(|r| &mut r.file).chain(scene.sinks.iter_mut().map(|s| &mut s.file)) {
             if let Some(path) = path.as_mut() {
-                if std::path::Path::new(path.as_str()).is_relative() {
+                let shipped = path.starts_with(crate::scene::presets::SHIPPED);
+                if !shipped && std::path::Path::new(path.as_str()).is_relative() {
                     let joined = folder.join(path.as_str());
                     let absolute =
                         std::fs::canonicalize(&joined).or_else(|_| std::path::absolute(&joined)).unwrap_or(joined);

@@ -332,7 +332,8 @@ pub struct Region {
     /// Corners of a polygon (m), in order round it; the last joins the first.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub points: Option<Vec<Vec<f32>>>,
-    /// A mesh's OBJ file; a relative path is relative to the scene file's folder (made absolute
+    /// A mesh's OBJ file (or `eddy:NAME`, a mesh shipped with eddy:
+    /// [`crate::scene::presets::MESHES`]); a relative path is relative to the scene file's folder (made absolute
     /// when the scene is read, so the run's saved `scene.toml` finds it too).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub file: Option<String>,
@@ -404,7 +405,10 @@ impl Region {
     /// The OBJ file's mesh, scaled and moved.
     pub(super) fn mesh(&self) -> Result<crate::solid::SolidMesh, String> {
         let path = self.file.as_deref().ok_or("a mesh needs `file` (a Wavefront OBJ file)")?;
-        let text = std::fs::read_to_string(path).map_err(|e| format!("reading the mesh file {path}: {e}"))?;
+        let text = match crate::scene::presets::shipped_mesh(path) {
+            Some(shipped) => shipped?.to_string(),
+            None => std::fs::read_to_string(path).map_err(|e| format!("reading the mesh file {path}: {e}"))?,
+        };
         let surface = crate::solid::SolidMesh::from_obj(path, &text).map_err(|e| e.to_string())?;
         let offset = self.offset.as_deref().unwrap_or(&[]);
         let offset = glam::Vec3::from_array(std::array::from_fn(|a| coordinate(offset, a)));

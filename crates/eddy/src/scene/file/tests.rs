@@ -181,19 +181,13 @@ fn dfsph_is_selected_and_its_options_checked() {
 }
 
 #[test]
-fn every_preset_runs_with_dfsph_or_says_why_not() {
+fn every_preset_runs_with_dfsph() {
     for preset in crate::scene::presets::PRESETS {
         let file = SceneFile::parse(preset.name, preset.text, &["solver.method=dfsph".into()])
             .unwrap_or_else(|e| panic!("{e}"));
         fn steps<V: crate::Vector>(file: &SceneFile, name: &str, coarser: f32) {
             let mut scene = file.scene::<V>().unwrap();
             scene.spacing *= coarser;
-            if !scene.bodies.is_empty() {
-                // Rigid bodies are WCSPH's only, and DFSPH says so.
-                let e = scene.build().map(|_| ()).unwrap_err().to_string();
-                assert!(e.contains("weakly compressible"), "{name}: {e}");
-                return;
-            }
             let mut world = scene.build().unwrap();
             for _ in 0..3 {
                 let report = world.step().unwrap_or_else(|e| panic!("{name}: {e}"));

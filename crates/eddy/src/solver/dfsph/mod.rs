@@ -69,6 +69,7 @@
 //! Sums over particles are taken in fixed chunks, so the iteration counts and the results do
 //! not depend on the number of threads.
 
+mod loads;
 mod pairs;
 mod prepare;
 mod viscous;
@@ -185,6 +186,9 @@ pub struct Dfsph<V: Vector> {
     /// The largest step the iteration counts allow now (s), for adaptive steps
     /// ([`Dfsph::steer`]).
     step_cap: f32,
+    /// The velocities the non-pressure pass read, for the loads' no-slip term (empty unless
+    /// the loads are measured).
+    viscous_velocity: Vec<V>,
     /// The continuity densities (empty unless [`DfsphOptions::continuity_density`]).
     continuity: Vec<f32>,
     /// The other buffer of `continuity` when the fluid is re-sorted.
@@ -235,6 +239,7 @@ impl<V: Vector> Dfsph<V> {
             impulse: Vec::new(),
             last_dt: 0.0,
             step_cap: DFSPH_MAX_STEP,
+            viscous_velocity: Vec::new(),
             continuity: Vec::new(),
             continuity_scratch: Vec::new(),
         }

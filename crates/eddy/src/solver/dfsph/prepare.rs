@@ -14,7 +14,7 @@ use crate::vector::Vector;
 
 /// ∇W(d) for the separation d = x_i − x_j (zero at d = 0).
 #[inline(always)]
-fn gradient<V: Vector, K: KernelPair>(kernel: &K, d: V, tiny: f32) -> V {
+pub(super) fn gradient<V: Vector, K: KernelPair>(kernel: &K, d: V, tiny: f32) -> V {
     let r = d.length();
     d * kernel.gradient_factor(r, 1.0 / r.max(tiny))
 }
