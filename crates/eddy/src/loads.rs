@@ -8,10 +8,12 @@
 //! Summed in f64, over the fluid in fixed chunks whose partial sums are added in chunk order,
 //! so a load does not depend on the thread count.
 
+use rayon::prelude::*;
+
 use crate::vector::Vector;
 
 /// Fluid particles per chunk of the loads' sums.
-pub(crate) const LOAD_CHUNK: usize = 1024;
+const LOAD_CHUNK: usize = 1024;
 
 /// The fluid's force and torque on one solid at a step.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -56,8 +58,28 @@ impl Load {
     }
 }
 
-/// Adds per-chunk loads (each `solids` long) in chunk order.
-pub(crate) fn sum_chunks(chunks: Vec<Vec<Load>>, solids: usize) -> Vec<Load> {
+/// The loads on each of `solids` solids from the `n` fluid particles but those `ghost` marks
+/// (empty: none): `particle(i, sums)` adds particle i's forces on the solids to `sums`, one
+/// per solid. Summed over fixed chunks of [`LOAD_CHUNK`] particles whose partial sums are added
+/// in chunk order, so the loads do not depend on the thread count.
+pub(crate) fn sum_over_fluid(
+    n: usize,
+    ghost: &[bool],
+    solids: usize,
+    particle: impl Fn(usize, &mut [Load]) + Sync,
+) -> Vec<Load> {
+    let chunks: Vec<Vec<Load>> = (0..n.div_ceil(LOAD_CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let mut sums = vec![Load::default(); solids];
+            for i in c * LOAD_CHUNK..((c + 1) * LOAD_CHUNK).min(n) {
+                if ghost.is_empty() || !ghost[i] {
+                    particle(i, &mut sums);
+                }
+            }
+            sums
+        })
+        .collect();
     chunks
         .iter()
         .fold(vec![Load::default(); solids], |total, chunk| total.iter().zip(chunk).map(|(a, b)| a.plus(b)).collect())

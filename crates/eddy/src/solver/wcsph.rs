@@ -36,7 +36,7 @@ use crate::fluid::Fluid;
 use crate::forces::viscosity::{ViscousTerms, WallPoint};
 use crate::forces::Forces;
 use crate::kernel::{with_kernel_pair, KernelPair};
-use crate::loads::{sum_chunks, Load, LOAD_CHUNK};
+use crate::loads::{sum_over_fluid, Load};
 use crate::neighbors::Neighborhoods;
 use crate::params::Parameters;
 use crate::vector::Vector;
@@ -322,27 +322,15 @@ impl<V: Vector> Pass<'_, '_, V> {
     ) -> Vec<Load> {
         let (lists, boundary) = (self.ctx.lists, self.ctx.boundary);
         let (x, v, m) = (&fluid.position, &fluid.velocity, fluid.mass);
-        let n = fluid.len();
-        let chunks = (0..n.div_ceil(LOAD_CHUNK))
-            .into_par_iter()
-            .map(|c| {
-                let mut sums = vec![Load::default(); solids];
-                for i in c * LOAD_CHUNK..((c + 1) * LOAD_CHUNK).min(n) {
-                    if !ghost.is_empty() && ghost[i] {
-                        continue;
-                    }
-                    let [_, _, own, _] = self.factors[i];
-                    let inv_rho = 1.0 / self.factors[i][0];
-                    for &b in lists.boundary.of(i) {
-                        let b = b as usize;
-                        let (pressure, friction) =
-                            self.wall_term::<K, SYMMETRIC, PERIODIC, MORRIS>(kernel, b, x[i], v[i], inv_rho, own);
-                        sums[boundary.solid[b] as usize].add(boundary.position[b], (pressure + friction) * -m);
-                    }
-                }
-                sums
-            })
-            .collect();
-        sum_chunks(chunks, solids)
+        sum_over_fluid(fluid.len(), ghost, solids, |i, sums| {
+            let [_, _, own, _] = self.factors[i];
+            let inv_rho = 1.0 / self.factors[i][0];
+            for &b in lists.boundary.of(i) {
+                let b = b as usize;
+                let (pressure, friction) =
+                    self.wall_term::<K, SYMMETRIC, PERIODIC, MORRIS>(kernel, b, x[i], v[i], inv_rho, own);
+                sums[boundary.solid[b] as usize].add(boundary.position[b], (pressure + friction) * -m);
+            }
+        })
     }
 }

@@ -14,15 +14,13 @@
 //! (Akinci et al. 2012, §4). Summed in f64 over fixed chunks of the fluid, like the weakly
 //! compressible solver's loads.
 
-use rayon::prelude::*;
-
 use super::prepare::gradient;
 use super::{Dfsph, WALL};
 use crate::context::StepContext;
 use crate::fluid::Fluid;
 use crate::forces::viscosity::{ViscousTerms, WallPoint};
 use crate::kernel::{with_kernel_pair, KernelPair};
-use crate::loads::{sum_chunks, Load, LOAD_CHUNK};
+use crate::loads::{sum_over_fluid, Load};
 use crate::neighbors::difference;
 use crate::vector::Vector;
 
@@ -76,34 +74,23 @@ impl<V: Vector> Dfsph<V> {
         let push = if self.options.wall_hydrostatic { 1.0 / self.rest_density } else { 0.0 };
         let (pi, impulse, sparse, volumes) = (&self.pi, &self.impulse, &self.sparse, &self.volumes);
         let velocity = &self.viscous_velocity;
-        let chunks = (0..n.div_ceil(LOAD_CHUNK))
-            .into_par_iter()
-            .map(|c| {
-                let mut sums = vec![Load::default(); solids];
-                for i in c * LOAD_CHUNK..((c + 1) * LOAD_CHUNK).min(n) {
-                    if !ghost.is_empty() && ghost[i] {
-                        continue;
-                    }
-                    let pressure = WALL * (pi[i] + impulse.get(i).copied().unwrap_or(0.0) / dt);
-                    let push = if sparse[i] { 0.0 } else { push };
-                    let inv_rho = 1.0 / volumes[i][0];
-                    for &b in lists.boundary.of(i) {
-                        let b = b as usize;
-                        let d = difference::<V, PERIODIC>(images, x[i], boundary.position[b]);
-                        let g = gradient(kernel, d, tiny) * boundary.psi[b];
-                        let mut on_solid = g * (pressure - push * gravity.dot(d));
-                        if MORRIS {
-                            let r2 = d.length_squared();
-                            let r = r2.sqrt();
-                            let factor = kernel.gradient_factor(r, 1.0 / r.max(tiny));
-                            on_solid -= viscous.wall(d, r2, factor, WallPoint::of(boundary, b), velocity[i], inv_rho);
-                        }
-                        sums[boundary.solid[b] as usize].add(boundary.position[b], on_solid * m);
-                    }
+        sum_over_fluid(n, ghost, solids, |i, sums| {
+            let pressure = WALL * (pi[i] + impulse.get(i).copied().unwrap_or(0.0) / dt);
+            let push = if sparse[i] { 0.0 } else { push };
+            let inv_rho = 1.0 / volumes[i][0];
+            for &b in lists.boundary.of(i) {
+                let b = b as usize;
+                let d = difference::<V, PERIODIC>(images, x[i], boundary.position[b]);
+                let g = gradient(kernel, d, tiny) * boundary.psi[b];
+                let mut on_solid = g * (pressure - push * gravity.dot(d));
+                if MORRIS {
+                    let r2 = d.length_squared();
+                    let r = r2.sqrt();
+                    let factor = kernel.gradient_factor(r, 1.0 / r.max(tiny));
+                    on_solid -= viscous.wall(d, r2, factor, WallPoint::of(boundary, b), velocity[i], inv_rho);
                 }
-                sums
-            })
-            .collect();
-        sum_chunks(chunks, solids)
+                sums[boundary.solid[b] as usize].add(boundary.position[b], on_solid * m);
+            }
+        })
     }
 }
