@@ -157,6 +157,11 @@ pub struct BoundaryParticles<V: Vector> {
     /// For a rigid body's particle, its index among the bodies' samples (where its position
     /// in the body's frame is kept); [`STATIC`] for the others.
     pub point: Vec<u32>,
+    /// In a periodic domain, per particle, where its rigid body puts it minus where it is kept
+    /// (wrapped into the period along the periodic axes): a whole number of periods per axis,
+    /// zero for the others. The arm of its load about the body's centre is taken from
+    /// [`BoundaryParticles::lever`]. Empty when no body particle is wrapped.
+    pub shift: Vec<V>,
     /// Whether any particle has a velocity (moving walls, bodies): the wall terms then take the
     /// fluid's velocity relative to the wall's.
     pub moving: bool,
@@ -179,6 +184,17 @@ impl<V: Vector> BoundaryParticles<V> {
         self.position.is_empty()
     }
 
+    /// Where particle `b` stands for its solid's load (the torque's arm): its position, or
+    /// for a body particle wrapped into a periodic domain, where its body puts it.
+    #[inline(always)]
+    pub fn lever(&self, b: usize) -> V {
+        if self.shift.is_empty() {
+            self.position[b]
+        } else {
+            self.position[b] + self.shift[b]
+        }
+    }
+
     /// Puts every array in the order `order` (`order[k]` = the old index of new slot k).
     pub(crate) fn reorder(&mut self, order: &[u32]) {
         use crate::neighbors::reorder;
@@ -186,6 +202,9 @@ impl<V: Vector> BoundaryParticles<V> {
         reorder(&mut self.position, &mut scratch, order);
         reorder(&mut self.normal, &mut scratch, order);
         reorder(&mut self.velocity, &mut scratch, order);
+        if !self.shift.is_empty() {
+            reorder(&mut self.shift, &mut scratch, order);
+        }
         let mut scalars = Vec::new();
         reorder(&mut self.psi, &mut scalars, order);
         reorder(&mut self.depth, &mut scalars, order);
@@ -204,6 +223,7 @@ impl<V: Vector> BoundaryParticles<V> {
             velocity: keep.iter().map(|&b| self.velocity[b]).collect(),
             solid: keep.iter().map(|&b| self.solid[b]).collect(),
             point: keep.iter().map(|&b| self.point[b]).collect(),
+            shift: if self.shift.is_empty() { Vec::new() } else { keep.iter().map(|&b| self.shift[b]).collect() },
             moving: self.moving,
         }
     }
@@ -229,6 +249,9 @@ impl<V: Vector> BoundaryParticles<V> {
             self.velocity.push(V::ZERO);
             self.solid.push(index);
             self.point.push(STATIC);
+            if !self.shift.is_empty() {
+                self.shift.push(V::ZERO);
+            }
         }
     }
 }

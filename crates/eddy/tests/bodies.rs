@@ -144,8 +144,8 @@ fn dropped_boxes_stack_on_the_floor_without_sinking_or_jitter() {
     }
 }
 
-/// Bad bodies are refused with the reason: no mass, overlapping each other or the walls, in a
-/// periodic domain; a body in the fluid displaces it.
+/// Bad bodies are refused with the reason: no mass, overlapping each other or the walls; a
+/// body in the fluid displaces it.
 #[test]
 fn bad_bodies_are_refused() {
     let scene = || Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.0), 0.05, (Vec2::ZERO, Vec2::new(1.0, 0.3)));
@@ -167,10 +167,122 @@ fn bad_bodies_are_refused() {
     let mut s = scene();
     s.bodies.push(Body::new(square(0.9, 0.5), 500.0));
     assert!(s.build().unwrap_err().to_string().contains("the domain's walls"));
-    let mut s = scene();
-    s.periodic[0] = true;
-    s.bodies.push(Body::new(square(0.1, 0.5), 500.0));
-    assert!(s.build().unwrap_err().to_string().contains("periodic"));
+}
+
+/// A body in a periodic domain (all axes periodic, no walls, no gravity): a disc shot spinning
+/// through the fluid crosses the periodic faces — its particles wrapped into the period, the
+/// engine moving it back by a period — and the system's momentum stays what it was; its
+/// spin is the fluid's doing only (a particle's lever arm taken where its body puts it, not
+/// where it is wrapped to: a period's error in the arm would spin it up).
+#[test]
+fn a_body_crosses_the_periodic_faces() {
+    for solver in [eddy::Solver::Wcsph(Default::default()), eddy::Solver::Dfsph(Default::default())] {
+        let dx = 1.0 / 40.0;
+        let (lo, hi) = (Vec2::ZERO, Vec2::new(1.2, 0.8));
+        let mut scene = Scene::<Vec2>::new(lo, hi, dx, (lo, hi));
+        scene.periodic = [true, true, false];
+        scene.gravity = Vec2::ZERO;
+        scene.sound_speed = eddy::params::SoundSpeed::Speed(20.0);
+        let dfsph = matches!(solver, eddy::Solver::Dfsph(_));
+        if dfsph {
+            scene.forces.xsph = 0.0;
+            scene.time_step = Some(eddy::params::TimeStep::Fixed(4.5e-4));
+        }
+        scene.solver = solver;
+        let radius = 0.15;
+        let mut disc = Body::new(Shape::Sphere { center: Vec2::new(1.045, 0.645), radius }, 3000.0);
+        disc.velocity = Vec2::new(1.5, 1.5);
+        disc.angular_velocity = [0.0, 0.0, 1.0];
+        scene.bodies.push(disc);
+        let mut world = scene.build().unwrap();
+        let momentum = |world: &World<Vec2>| {
+            let m = world.fluid.mass as f64;
+            let mut p = [0.0f64; 2];
+            for v in &world.fluid.velocity {
+                p[0] += m * v.x as f64;
+                p[1] += m * v.y as f64;
+            }
+            let b = world.bodies()[0];
+            [p[0] + b.mass as f64 * b.velocity[0] as f64, p[1] + b.mass as f64 * b.velocity[1] as f64]
+        };
+        let p0 = momentum(&world);
+        let scale = world.bodies()[0].mass as f64 * 1.5;
+        let mut wrapped = [false; 2];
+        let mut last = world.bodies()[0].center;
+        for step in 0..1000 {
+            world.step().unwrap();
+            let b = world.bodies()[0];
+            for (a, w) in wrapped.iter_mut().enumerate() {
+                // Moved back by a period when its centre left the box.
+                *w |= (b.center[a] - last[a]).abs() > 0.5 * hi[a];
+                assert!(b.center[a] >= 0.0 && b.center[a] < hi[a], "step {step}: the disc's centre at {:?}", b.center);
+            }
+            last = b.center;
+            let p = momentum(&world);
+            assert!(
+                (p[0] - p0[0]).abs() < 1e-4 * scale && (p[1] - p0[1]).abs() < 1e-4 * scale,
+                "step {step}: momentum {p:?}, at the start {p0:?}"
+            );
+            let inside = world.boundary.position.iter().all(|x| x.x >= 0.0 && x.x < hi.x && x.y >= 0.0 && x.y < hi.y);
+            assert!(inside, "step {step}: a body particle outside the period");
+            // The fluid's drag slows the spin; a lever arm a period off would give its particles
+            // across a face a torque of a period times their share of the drag.
+            assert!(b.angular_velocity[2].abs() < 1.5, "step {step}: the disc spins at {:?}", b.angular_velocity);
+        }
+        let b = world.bodies()[0];
+        assert!(wrapped[0] && wrapped[1], "the disc did not cross both periodic faces: {wrapped:?}, at {:?}", b.center);
+        assert!(b.velocity[0] < 1.4, "the disc was not slowed by the fluid: {:?}", b.velocity);
+        println!(
+            "{}: at {} s the disc is at {:?} moving at {:?}, spinning at {}",
+            solver_name(&world),
+            world.time,
+            b.center,
+            b.velocity,
+            b.angular_velocity[2]
+        );
+    }
+}
+
+/// A box floating in a channel periodic along x, carried across the periodic face by its
+/// initial velocity, stays upright at its draft: it pitches as the same box pushed through a
+/// tank twice as long without periodic faces does (0.06 rad), where a lever arm a period off
+/// for its particles across the face would turn it over.
+#[test]
+fn a_floating_box_crosses_a_periodic_face_upright() {
+    let dx = 1.0 / 40.0;
+    let (tank, surface, ratio, width, height) = (1.2f32, 0.5f32, 0.5f32, 0.4f32, 0.2f32);
+    let bottom = surface - ratio * height;
+    let (left, right) = (0.7, 0.7 + width);
+    let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(tank, 1.0), dx, (Vec2::ZERO, Vec2::new(tank, bottom)));
+    scene.periodic = [true, false, false];
+    scene.fluid.push(Shape::Box { lo: Vec2::new(0.0, bottom), hi: Vec2::new(left, surface) });
+    scene.fluid.push(Shape::Box { lo: Vec2::new(right, bottom), hi: Vec2::new(tank, surface) });
+    let lo = Vec2::new(left, bottom);
+    let mut body = Body::new(Shape::Box { lo, hi: lo + Vec2::new(width, height) }, ratio * 1000.0);
+    body.velocity = Vec2::new(0.5, 0.0);
+    scene.bodies.push(body);
+    scene.gravity_ramp = 0.3;
+    let mut world = scene.build().unwrap();
+    let (mut turn, mut travel) = (0.0f32, 0.0f64);
+    let (mut depth, mut duration) = (0.0f64, 0.0f64);
+    while world.time < 2.0 {
+        let dt = world.step().unwrap().dt as f64;
+        let b = world.bodies()[0];
+        travel += dt * b.velocity[0] as f64;
+        turn = turn.max(2.0 * b.orientation[2].abs().asin());
+        if world.time > 1.0 {
+            depth += dt * (surface - (b.center[1] - 0.5 * height)) as f64;
+            duration += dt;
+        }
+    }
+    let b = world.bodies()[0];
+    let draft = (depth / duration) as f32;
+    println!("periodic: travelled {travel:.3} m, draft {draft:.4} (expected {}), turn {turn:.4}", ratio * height);
+    // Its front across the face by four spacings at least, its particles there wrapped.
+    assert!(right as f64 + travel > (tank + 4.0 * dx) as f64, "the box travelled {travel} m, to {:?}", b.center);
+    assert!(world.boundary.position.iter().all(|x| x.x >= 0.0 && x.x < tank), "a body particle outside the period");
+    assert!(turn < 0.1, "turned {turn} rad");
+    assert!((draft - ratio * height).abs() < 0.5 * dx, "draft {draft}");
 }
 
 /// Newton's third law through the coupling: a disc shot into a block of fluid without gravity

@@ -91,13 +91,42 @@ pub(crate) trait Engine: Send + Sync {
     fn restore(&mut self, bytes: &[u8]) -> Result<(), String>;
 }
 
-/// The engine of a `dim`-dimensional scene.
-pub(crate) fn engine(dim: usize, bodies: &[EngineBody], fixed: &[ColliderShape]) -> Box<dyn Engine> {
+/// Per axis, for a periodic one, the start of its period and the period's length.
+pub(crate) type Period = [Option<(f32, f32)>; 3];
+
+/// The engine of a `dim`-dimensional scene whose periodic axes are `period`: a body without
+/// a hinge whose centre of mass leaves the period is moved back by a period after its step.
+/// The fixed colliders are the engine's as given; a periodic scene's gives their images too.
+pub(crate) fn engine(dim: usize, bodies: &[EngineBody], fixed: &[ColliderShape], period: Period) -> Box<dyn Engine> {
     if dim == 2 {
-        Box::new(two::Rapier::new(bodies, fixed))
+        Box::new(two::Rapier::new(bodies, fixed, period))
     } else {
-        Box::new(three::Rapier::new(bodies, fixed))
+        Box::new(three::Rapier::new(bodies, fixed, period))
     }
+}
+
+impl ColliderShape {
+    /// The shape moved by `offset`.
+    pub(crate) fn shifted(&self, offset: [f32; 3]) -> Self {
+        let add = |p: [f32; 3]| [p[0] + offset[0], p[1] + offset[1], p[2] + offset[2]];
+        match self {
+            Self::Cuboid { center, half } => Self::Cuboid { center: add(*center), half: *half },
+            Self::Ball { center, radius } => Self::Ball { center: add(*center), radius: *radius },
+            Self::Mesh { vertices, indices } => {
+                Self::Mesh { vertices: vertices.iter().map(|&v| add(v)).collect(), indices: indices.clone() }
+            }
+        }
+    }
+}
+
+/// How far a centre of mass at `c` is moved to come back into the period: a period along
+/// each periodic axis it has left, zero along the others.
+fn wrap_offset(c: [f32; 3], period: &Period) -> [f32; 3] {
+    std::array::from_fn(|a| match period[a] {
+        Some((lo, l)) if c[a] < lo => l,
+        Some((lo, l)) if c[a] >= lo + l => -l,
+        _ => 0.0,
+    })
 }
 
 /// The engine's body and step, the same code in both dimensions over the dimension's helpers.
@@ -106,6 +135,9 @@ macro_rules! rapier_engine {
         pub(crate) struct Rapier {
             world: PhysicsWorld,
             handles: Vec<RigidBodyHandle>,
+            /// The periodic axes, and per body whether it may be moved by a period (not hinged).
+            period: super::Period,
+            wraps: Vec<bool>,
         }
 
         fn collider(shape: &ColliderShape) -> ColliderBuilder {
@@ -117,7 +149,7 @@ macro_rules! rapier_engine {
         }
 
         impl Rapier {
-            pub(crate) fn new(bodies: &[EngineBody], fixed: &[ColliderShape]) -> Self {
+            pub(crate) fn new(bodies: &[EngineBody], fixed: &[ColliderShape], period: super::Period) -> Self {
                 let mut world = PhysicsWorld::new();
                 for shape in fixed {
                     world.insert_collider(collider(shape), None);
@@ -152,7 +184,8 @@ macro_rules! rapier_engine {
                         world.insert_impulse_joint(anchor, handle, joint);
                     }
                 }
-                Self { world, handles }
+                let wraps = bodies.iter().map(|b| b.hinge.is_none()).collect();
+                Self { world, handles, period, wraps }
             }
         }
 
@@ -171,6 +204,16 @@ macro_rules! rapier_engine {
                     body.add_torque(angular(torque.map(|t| t as f32)), true);
                 }
                 self.world.step();
+                if self.period.iter().any(Option::is_some) {
+                    for (&handle, _) in self.handles.iter().zip(&self.wraps).filter(|(_, &w)| w) {
+                        let body = &mut self.world.bodies[handle];
+                        let offset = super::wrap_offset(xyz(body.center_of_mass()), &self.period);
+                        if offset != [0.0; 3] {
+                            let t = xyz(body.translation());
+                            body.set_translation(vector([t[0] + offset[0], t[1] + offset[1], t[2] + offset[2]]), true);
+                        }
+                    }
+                }
             }
 
             fn snapshot(&self) -> Vec<u8> {

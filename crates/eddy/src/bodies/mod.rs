@@ -35,6 +35,7 @@ use rayon::prelude::*;
 
 use crate::boundary::{BoundaryParticles, Shape, STATIC};
 use crate::loads::Load;
+use crate::neighbors::Periodicity;
 use crate::vector::Vector;
 
 use engine::{ColliderShape, Engine, EngineBody, Pose};
@@ -162,6 +163,9 @@ pub(crate) struct Coupling<V: Vector> {
     /// re-sorted along its grid at every list build, stably, so its order depends on the run's
     /// history and a checkpoint keeps it.
     order: Vec<u32>,
+    /// The domain's periodic axes: a body particle is kept wrapped into the period, and the
+    /// engine moves a body that crosses a periodic face by a period.
+    images: Periodicity<V>,
 }
 
 /// The bodies' part of a checkpoint ([`crate::WorldState::bodies`]).
@@ -184,12 +188,14 @@ impl<V: Vector> std::fmt::Debug for Coupling<V> {
 
 impl<V: Vector> Coupling<V> {
     /// The coupling of `bodies`, whose samples are the boundary particles of solids
-    /// `first`, `first + 1`, …; `fixed` are the colliders of the container and obstacles.
+    /// `first`, `first + 1`, …; `fixed` are the colliders of the container and obstacles;
+    /// `images` the domain's periodic axes.
     pub(crate) fn new(
         bodies: &[Body<V>],
         fixed: &[ColliderShape],
         first: u32,
         boundary: &BoundaryParticles<V>,
+        images: Periodicity<V>,
     ) -> Self {
         let engine_bodies: Vec<EngineBody> = bodies
             .iter()
@@ -203,7 +209,10 @@ impl<V: Vector> Coupling<V> {
                 hinge: b.hinge.map(|h| (h.point.to_xyz(), h.axis)),
             })
             .collect();
-        let engine = engine::engine(V::DIM, &engine_bodies, fixed);
+        let period = std::array::from_fn(|a| {
+            (a < V::DIM && images.is_periodic(a)).then(|| (images.lo().get(a), images.period.get(a)))
+        });
+        let engine = engine::engine(V::DIM, &engine_bodies, fixed, period);
         let samples = boundary.point.iter().filter(|&&p| p != STATIC).count();
         let (mut rest, mut rest_normal) = (vec![V::ZERO; samples], vec![V::ZERO; samples]);
         for b in 0..boundary.len() {
@@ -226,6 +235,7 @@ impl<V: Vector> Coupling<V> {
             order: (0..boundary.len() as u32).collect(),
             surfaces: bodies.iter().map(|b| surface::faces_of(&b.shape).into_iter().flatten().collect()).collect(),
             dimension: V::DIM,
+            images,
         };
         coupling.reference = coupling.rest.clone();
         coupling
@@ -244,33 +254,55 @@ impl<V: Vector> Coupling<V> {
     }
 
     /// Puts every body particle where its body's pose takes it, with the body's velocity there
-    /// and its normal turned with it.
+    /// and its normal turned with it; in a periodic domain wrapped into the period, with the
+    /// periods it was moved by in [`BoundaryParticles::shift`].
     pub(crate) fn place(&self, boundary: &mut BoundaryParticles<V>) {
-        let BoundaryParticles { position, normal, velocity, solid, point, .. } = boundary;
+        let images = self.images;
+        let periodic = images.any();
+        if periodic && boundary.shift.len() != boundary.len() {
+            boundary.shift = vec![V::ZERO; boundary.len()];
+        }
+        let BoundaryParticles { position, normal, velocity, solid, point, shift, .. } = boundary;
         let (poses, first, rest, rest_normal) = (&self.poses, self.first, &self.rest, &self.rest_normal);
-        (position, normal, velocity, (solid, point)).into_par_iter().with_min_len(1024).for_each(
-            |(x, n, v, (s, p))| {
-                if *p == STATIC {
-                    return;
-                }
-                let pose = &poses[(*s - first) as usize];
-                let at = pose.point(rest[*p as usize].to_xyz());
-                *x = V::from_fn(|a| at[a]);
-                let turned = pose.vector(rest_normal[*p as usize].to_xyz());
-                *n = V::from_fn(|a| turned[a]);
-                let u = pose.velocity_at(at);
-                *v = V::from_fn(|a| u[a]);
-            },
-        );
+        let place = |x: &mut V, n: &mut V, v: &mut V, s: u32, p: u32| -> V {
+            let pose = &poses[(s - first) as usize];
+            let at = pose.point(rest[p as usize].to_xyz());
+            let turned = pose.vector(rest_normal[p as usize].to_xyz());
+            *n = V::from_fn(|a| turned[a]);
+            let u = pose.velocity_at(at);
+            *v = V::from_fn(|a| u[a]);
+            let at = V::from_fn(|a| at[a]);
+            *x = if periodic { images.wrap(at) } else { at };
+            at - *x
+        };
+        if periodic {
+            (position, normal, velocity, (solid, point, shift)).into_par_iter().with_min_len(1024).for_each(
+                |(x, n, v, (s, p, shift))| {
+                    if *p != STATIC {
+                        *shift = place(x, n, v, *s, *p);
+                    }
+                },
+            );
+        } else {
+            (position, normal, velocity, (solid, point)).into_par_iter().with_min_len(1024).for_each(
+                |(x, n, v, (s, p))| {
+                    if *p != STATIC {
+                        place(x, n, v, *s, *p);
+                    }
+                },
+            );
+        }
     }
 
     /// The largest distance a body particle has moved since the last list build.
     pub(crate) fn drift(&self, boundary: &BoundaryParticles<V>) -> f32 {
-        let reference = &self.reference;
+        let (reference, images) = (&self.reference, &self.images);
         (boundary.position.par_iter(), boundary.point.par_iter())
             .into_par_iter()
             .with_min_len(4096)
-            .map(|(x, &p)| if p == STATIC { 0.0 } else { (*x - reference[p as usize]).length_squared() })
+            .map(
+                |(x, &p)| if p == STATIC { 0.0 } else { images.min_image(*x - reference[p as usize]).length_squared() },
+            )
             .reduce(|| 0.0, f32::max)
             .sqrt()
     }

@@ -828,6 +828,7 @@ impl<C: Communicator> Exchange<C> {
             depth: records.iter().map(|r| f32::from_bits(r[2 + 3 * d])).collect(),
             solid: records.iter().map(|r| r[3 + 3 * d]).collect(),
             point: vec![crate::boundary::STATIC; records.len()],
+            shift: Vec::new(),
             moving: world.boundary.moving,
         };
         self.boundary_key = records.iter().map(|r| r[0]).collect();

@@ -23,6 +23,11 @@ impl<V: Vector> Periodicity<V> {
         Self { period, half: period * 0.5, lo }
     }
 
+    /// The box's lower corner: along a periodic axis its period is `lo..lo + period`.
+    pub fn lo(&self) -> V {
+        self.lo
+    }
+
     /// Whether any axis is periodic.
     pub fn any(&self) -> bool {
         (0..V::DIM).any(|a| self.period.get(a) > 0.0)

@@ -405,13 +405,6 @@ impl<V: Vector> Scene<V> {
                     });
                 }
             }
-            if self.periodic.iter().any(|&p| p) {
-                return Err(SetupError::InvalidParameter {
-                    field: "body",
-                    value: 1.0,
-                    allowed: "a domain without periodic axes (a body does not cross a periodic face yet)",
-                });
-            }
             let (lo, hi) = body.shape.bounds();
             let inside = (0..V::DIM).all(|a| lo.get(a) >= self.domain_lo.get(a) && hi.get(a) <= self.domain_hi.get(a));
             if !inside {
@@ -505,7 +498,8 @@ impl<V: Vector> Scene<V> {
     }
 
     /// The colliders the bodies meet that do not move: the container's walls (none on periodic
-    /// faces), slabs as thick as the domain is wide outside each face, and the obstacles.
+    /// faces), slabs as thick as the domain is wide outside each face, and the obstacles (with
+    /// their images a period away in a periodic domain).
     fn fixed_colliders(&self) -> Vec<ColliderShape> {
         let (lo, hi) = (self.domain_lo.to_xyz(), self.domain_hi.to_xyz());
         let thickness = (0..V::DIM).map(|a| hi[a] - lo[a]).fold(0.0, f32::max);
@@ -526,7 +520,25 @@ impl<V: Vector> Scene<V> {
                 colliders.push(ColliderShape::Cuboid { center, half });
             }
         }
-        colliders.extend(self.obstacles.iter().map(collider_of));
+        // The obstacles, and in a periodic domain their images a period away along each
+        // periodic axis (and both), which a body across the face meets.
+        let mut offsets = vec![[0.0f32; 3]];
+        for a in (0..V::DIM).filter(|&a| self.periodic[a]) {
+            let period = hi[a] - lo[a];
+            offsets = offsets
+                .into_iter()
+                .flat_map(|o| {
+                    [-period, 0.0, period].map(|d| {
+                        let mut o = o;
+                        o[a] += d;
+                        o
+                    })
+                })
+                .collect();
+        }
+        for shape in self.obstacles.iter().map(collider_of) {
+            colliders.extend(offsets.iter().map(|&o| shape.shifted(o)));
+        }
         colliders
     }
 

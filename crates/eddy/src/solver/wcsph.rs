@@ -329,7 +329,7 @@ impl<V: Vector> Pass<'_, '_, V> {
                 let b = b as usize;
                 let (pressure, friction) =
                     self.wall_term::<K, SYMMETRIC, PERIODIC, MORRIS>(kernel, b, x[i], v[i], inv_rho, own);
-                sums[boundary.solid[b] as usize].add(boundary.position[b], (pressure + friction) * -m);
+                sums[boundary.solid[b] as usize].add(boundary.lever(b), (pressure + friction) * -m);
             }
         })
     }

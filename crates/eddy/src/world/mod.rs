@@ -538,7 +538,7 @@ impl<V: Vector> World<V> {
             return Ok(());
         }
         self.measure_loads(true)?;
-        self.bodies = Some(Coupling::new(bodies, fixed, first, &self.boundary));
+        self.bodies = Some(Coupling::new(bodies, fixed, first, &self.boundary, self.images));
         Ok(())
     }
 

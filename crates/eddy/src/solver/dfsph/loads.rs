@@ -89,7 +89,7 @@ impl<V: Vector> Dfsph<V> {
                     let factor = kernel.gradient_factor(r, 1.0 / r.max(tiny));
                     on_solid -= viscous.wall(d, r2, factor, WallPoint::of(boundary, b), velocity[i], inv_rho);
                 }
-                sums[boundary.solid[b] as usize].add(boundary.position[b], on_solid * m);
+                sums[boundary.solid[b] as usize].add(boundary.lever(b), on_solid * m);
             }
         })
     }
