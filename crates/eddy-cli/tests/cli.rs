@@ -944,3 +944,35 @@ fn a_run_with_bodies_resumes_bit_identically_with_its_bodies_csv() {
     let csv = std::fs::read_to_string(stopped.join("bodies.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 3 * 7, "three bodies at seven frames:\n{csv}");
 }
+
+/// A run with rigid bodies split between ranks writes what one process writes, bit for bit:
+/// the bodies' motion and loads (the whole run's, summed exactly over the ranks), their
+/// particles' frames, the fluid, and a checkpoint that resumes in one process.
+#[test]
+fn a_run_with_bodies_split_between_ranks_writes_what_one_process_writes() {
+    let root = tempfile::tempdir().unwrap();
+    let run = |out: &Path, extra: &[&str]| {
+        let output = eddy()
+            .args(["run", "--preset", "floating-boxes-2d", "--quiet", "--set", "particles.spacing=0.04"])
+            .args(["--set", "duration=0.3", "--set", "output.every=0.1"])
+            .args(["--set", "output.formats=['vtk','png']", "--set", "output.video=false"])
+            .args(["--out", out.to_str().unwrap()])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(output.status.success(), "{}", text(&output.stderr));
+    };
+    let (one, split) = (root.path().join("one"), root.path().join("split"));
+    run(&one, &[]);
+    run(&split, &["--ranks", "3"]);
+    for file in ["final.vtu", "final_bodies.vtu", "bodies.csv", "bodies.pvd", "frames/bodies_00003.vtu"] {
+        assert_eq!(std::fs::read(one.join(file)).unwrap(), std::fs::read(split.join(file)).unwrap(), "{file}");
+    }
+    // The frames draw the bodies where they are.
+    assert_eq!(
+        std::fs::read(one.join("frames/frame_00003.png")).unwrap(),
+        std::fs::read(split.join("frames/frame_00003.png")).unwrap()
+    );
+    let csv = std::fs::read_to_string(split.join("bodies.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 3 * 4, "three bodies at four frames:\n{csv}");
+}

@@ -213,6 +213,26 @@ impl<V: Vector> BoundaryParticles<V> {
         reorder(&mut self.point, &mut indices, order);
     }
 
+    /// Appends `other`'s particles.
+    pub(crate) fn append(&mut self, other: &Self) {
+        if !self.shift.is_empty() || !other.shift.is_empty() {
+            self.shift.resize(self.len(), V::ZERO);
+            if other.shift.is_empty() {
+                self.shift.resize(self.len() + other.len(), V::ZERO);
+            } else {
+                self.shift.extend_from_slice(&other.shift);
+            }
+        }
+        self.position.extend_from_slice(&other.position);
+        self.psi.extend_from_slice(&other.psi);
+        self.normal.extend_from_slice(&other.normal);
+        self.depth.extend_from_slice(&other.depth);
+        self.velocity.extend_from_slice(&other.velocity);
+        self.solid.extend_from_slice(&other.solid);
+        self.point.extend_from_slice(&other.point);
+        self.moving |= other.moving;
+    }
+
     /// The particles `keep` (indices, in the order given).
     pub fn select(&self, keep: &[usize]) -> Self {
         Self {

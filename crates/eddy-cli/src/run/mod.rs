@@ -355,7 +355,7 @@ fn drive<V: Vector>(
 /// The rigid bodies' particles of one frame, with their `body` field, as `{stem}.vtu` and
 /// `{stem}.ply` (for the VTK and PLY formats among `formats`); the paths written (none without
 /// bodies).
-fn write_bodies<V: Vector>(
+pub(super) fn write_bodies<V: Vector>(
     world: &World<V>,
     formats: &[Format],
     out: &Path,
@@ -384,6 +384,41 @@ fn write_bodies<V: Vector>(
         written.push(name);
     }
     Ok(written)
+}
+
+/// The bodies' rows of this frame added to `bodies.csv` (written whole: the rows travel in the
+/// book, across a resume); nothing without bodies.
+fn write_body_rows<V: Vector>(world: &World<V>, book: &mut Book, out: &Path) -> anyhow::Result<()> {
+    if world.first_body_solid().is_none() {
+        return Ok(());
+    }
+    book.body_rows.push_str(&body_rows(world));
+    let path = out.join("bodies.csv");
+    let rows = &book.body_rows;
+    write_atomic(&path, |w| w.write_all(BODIES_HEADER.as_bytes()).and_then(|()| w.write_all(rows.as_bytes())))
+        .with_context(|| format!("writing {}", path.display()))?;
+    book.outputs.insert("bodies.csv".into());
+    Ok(())
+}
+
+/// `bodies.pvd`: the bodies' VTK frames (`frames/bodies_NNNNN.vtu`) beside the fluid's in
+/// the book, frame for frame; nothing without bodies or VTK frames.
+fn write_bodies_series<V: Vector>(world: &World<V>, book: &mut Book, out: &Path) -> anyhow::Result<()> {
+    if world.first_body_solid().is_none() || book.vtk_frames.is_empty() {
+        return Ok(());
+    }
+    let bodies: Vec<(f64, String)> = book
+        .vtk_frames
+        .iter()
+        .map(|(t, name)| {
+            let stem = name.trim_end_matches(".pvtu").trim_end_matches(".vtu");
+            (*t, format!("{}.vtu", stem.replace("frames/frame_", "frames/bodies_")))
+        })
+        .collect();
+    write_atomic(&out.join("bodies.pvd"), |w| write_pvd(w, &bodies))
+        .with_context(|| format!("writing {}", out.join("bodies.pvd").display()))?;
+    book.outputs.insert("bodies.pvd".into());
+    Ok(())
 }
 
 /// The columns of `bodies.csv`: one row per body and frame; 2D rows have z = 0 and the
@@ -428,14 +463,7 @@ fn drive_in_pool<V: Vector>(
     }
     let write = |world: &World<V>, book: &mut Book, output_time: &mut Duration| -> anyhow::Result<()> {
         let t0 = Instant::now();
-        if world.first_body_solid().is_some() {
-            book.body_rows.push_str(&body_rows(world));
-            let path = out.join("bodies.csv");
-            let rows = &book.body_rows;
-            write_atomic(&path, |w| w.write_all(BODIES_HEADER.as_bytes()).and_then(|()| w.write_all(rows.as_bytes())))
-                .with_context(|| format!("writing {}", path.display()))?;
-            book.outputs.insert("bodies.csv".into());
-        }
+        write_body_rows(world, book, out)?;
         let stem = format!("frames/frame_{:05}", book.frame_index);
         let frame = ParticleFrame::from_fluid(&world.fluid, world.time);
         // The bodies' particles move: their frames draw them where they are.
@@ -450,15 +478,8 @@ fn drive_in_pool<V: Vector>(
             write_atomic(&out.join("particles.pvd"), |w| write_pvd(w, frames))
                 .with_context(|| format!("writing {}", out.join("particles.pvd").display()))?;
             book.outputs.insert("particles.pvd".into());
-            if world.first_body_solid().is_some() {
-                // The bodies' series beside the fluid's, frame for frame.
-                let bodies: Vec<(f64, String)> =
-                    frames.iter().map(|(t, name)| (*t, name.replace("frames/frame_", "frames/bodies_"))).collect();
-                write_atomic(&out.join("bodies.pvd"), |w| write_pvd(w, &bodies))
-                    .with_context(|| format!("writing {}", out.join("bodies.pvd").display()))?;
-                book.outputs.insert("bodies.pvd".into());
-            }
         }
+        write_bodies_series(world, book, out)?;
         book.outputs.extend(written);
         book.frame_index += 1;
         *output_time += t0.elapsed();

@@ -19,7 +19,7 @@ use eddy::scene::file::{Format, SceneFile};
 use eddy::scene::Scene;
 use eddy::{Vector, World};
 
-use super::{phases_of, summary_of, Book, Progress};
+use super::{phases_of, summary_of, write_bodies, write_bodies_series, write_body_rows, Book, Progress};
 use crate::frames::{geometry_of, make_video, style_for, write_frame};
 use crate::summary::RankSummary;
 use crate::ReportArgs;
@@ -186,10 +186,25 @@ fn rank_loop<V: Vector, C: Communicator>(
             let gathered = if rest.is_empty() { None } else { run.gather(0)? };
             let written = root.then(|| -> anyhow::Result<Vec<String>> {
                 let mut written = Vec::new();
+                let world = &run.world;
+                let bodies = world.first_body_solid().is_some();
                 if let Some(fluid) = gathered {
-                    let frame = ParticleFrame::from_fluid(&fluid, run.world.time);
-                    let geometry = geometry.as_ref().expect("rank 0 draws");
-                    written = write_frame(&frame, &rest, out, stem, geometry, &style)?;
+                    let frame = ParticleFrame::from_fluid(&fluid, world.time);
+                    let mut geometry = geometry.clone().expect("rank 0 draws");
+                    if bodies {
+                        // Every rank holds every body particle: drawn where they are now.
+                        geometry.bodies = geometry_of(world, file).bodies;
+                    }
+                    written = write_frame(&frame, &rest, out, stem, &geometry, &style)?;
+                }
+                if bodies {
+                    let body_stem = if stem == "final" {
+                        "final_bodies".to_string()
+                    } else {
+                        write_body_rows(world, book, out)?;
+                        stem.replace("frames/frame_", "frames/bodies_")
+                    };
+                    written.extend(write_bodies(world, &file.output.formats, out, &body_stem)?);
                 }
                 if parallel {
                     let pvtu = format!("{stem}.pvtu");
@@ -207,6 +222,7 @@ fn rank_loop<V: Vector, C: Communicator>(
                     write_atomic(&out.join("particles.pvd"), |w| write_pvd(w, frames))
                         .with_context(|| format!("writing {}", out.join("particles.pvd").display()))?;
                     written.push("particles.pvd".into());
+                    write_bodies_series(&run.world, book, out)?;
                 }
                 Ok(written)
             });

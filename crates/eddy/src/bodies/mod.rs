@@ -312,6 +312,43 @@ impl<V: Vector> Coupling<V> {
         self.order = order.iter().map(|&k| self.order[k as usize]).collect();
     }
 
+    /// Puts `boundary` in the order it was built in (its particles by the slot each held when
+    /// the bodies were coupled; a rank's part of the boundary, by those of its particles), so
+    /// that the sort along the grid that follows orders it by (cell, built slot): an order
+    /// that depends on the positions alone, not on the run's history, which every rank of a
+    /// split run can find for its part of the boundary.
+    pub(crate) fn sort_to_built(&mut self, boundary: &mut BoundaryParticles<V>) {
+        let end = self.order.iter().max().map_or(0, |&k| k as usize + 1);
+        let mut slot_of = vec![u32::MAX; end];
+        for (k, &built) in self.order.iter().enumerate() {
+            slot_of[built as usize] = k as u32;
+        }
+        let order: Vec<u32> = slot_of.into_iter().filter(|&k| k != u32::MAX).collect();
+        if order.iter().enumerate().any(|(k, &o)| o as usize != k) {
+            boundary.reorder(&order);
+            self.resorted(&order);
+        }
+    }
+
+    /// Per boundary slot, the slot it held when the bodies were coupled.
+    pub(crate) fn built_slots(&self) -> &[u32] {
+        &self.order
+    }
+
+    /// Takes `keys` as the built slots of the boundary's particles (a rank's part of it).
+    pub(crate) fn set_built_slots(&mut self, keys: Vec<u32>) {
+        self.order = keys;
+    }
+
+    /// Puts the body particles where the lists were last built (a checkpoint's reference).
+    pub(crate) fn at_reference(&self, boundary: &mut BoundaryParticles<V>) {
+        for (x, &p) in boundary.position.iter_mut().zip(&boundary.point) {
+            if p != STATIC {
+                *x = self.reference[p as usize];
+            }
+        }
+    }
+
     /// Each body's surface where its pose puts it.
     pub(crate) fn surfaces(&self) -> Vec<crate::solid::SolidMesh> {
         self.surfaces
@@ -338,17 +375,19 @@ impl<V: Vector> Coupling<V> {
     }
 
     /// Continues from `state`: the engine's state, and the boundary reordered into the state's
-    /// order with the body particles at the state's reference (where the lists were built),
-    /// `Err` with the reason if the state is not of these bodies. [`Coupling::place`] then puts
-    /// them where the bodies are.
+    /// order (an empty order: the order it was built in, for the caller to sort along the
+    /// grid, as a split run's checkpoint leaves it) with the body particles at the state's
+    /// reference (where the lists were built), `Err` with the reason if the state is not of
+    /// these bodies. [`Coupling::place`] then puts them where the bodies are.
     pub(crate) fn restore(&mut self, state: BodiesState<V>, boundary: &mut BoundaryParticles<V>) -> Result<(), String> {
         let n = boundary.len();
         let mut seen = vec![false; n];
-        let permutation = state.boundary_order.len() == n
-            && state
-                .boundary_order
-                .iter()
-                .all(|&k| (k as usize) < n && !std::mem::replace(&mut seen[k as usize], true));
+        let permutation = state.boundary_order.is_empty()
+            || state.boundary_order.len() == n
+                && state
+                    .boundary_order
+                    .iter()
+                    .all(|&k| (k as usize) < n && !std::mem::replace(&mut seen[k as usize], true));
         if !permutation || state.reference.len() != self.reference.len() {
             return Err(format!(
                 "the checkpoint's boundary ({} particles, {} of bodies) is not the scene's ({n}, {})",
@@ -365,15 +404,15 @@ impl<V: Vector> Coupling<V> {
         for (k, &built) in self.order.iter().enumerate() {
             now[built as usize] = k as u32;
         }
-        let order: Vec<u32> = state.boundary_order.iter().map(|&built| now[built as usize]).collect();
-        boundary.reorder(&order);
-        self.order = state.boundary_order;
-        self.reference = state.reference;
-        for (x, &p) in boundary.position.iter_mut().zip(&boundary.point) {
-            if p != STATIC {
-                *x = self.reference[p as usize];
-            }
+        if state.boundary_order.is_empty() {
+            self.sort_to_built(boundary);
+        } else {
+            let order: Vec<u32> = state.boundary_order.iter().map(|&built| now[built as usize]).collect();
+            boundary.reorder(&order);
+            self.order = state.boundary_order;
         }
+        self.reference = state.reference;
+        self.at_reference(boundary);
         Ok(())
     }
 

@@ -76,6 +76,7 @@ use rayon::prelude::*;
 use crate::error::{SetupError, SimError};
 use crate::fluid::Fluid;
 use crate::io::particles::ParticleFrame;
+use crate::loads::LoadSum;
 use crate::neighbors::X_SPLIT;
 use crate::scene::Scene;
 use crate::vector::Vector;
@@ -138,14 +139,9 @@ struct Exchange<C: Communicator> {
     stats: ExchangeStats,
 }
 
-/// A split run of a world with rigid bodies is refused: their loads would be a global sum and
-/// their engine one per run.
+/// A split run of a world with emitters or sinks is refused: a rank would create the layers
+/// of the emitters in its cells.
 fn splittable<V: Vector>(world: &World<V>) -> Result<(), SetupError> {
-    if world.first_body_solid().is_some() {
-        return Err(SetupError::Distribution {
-            message: "rigid bodies ([[body]]) are not split between ranks yet: run the scene in one process".into(),
-        });
-    }
     if world.flow().is_some() {
         return Err(SetupError::Distribution {
             message: "emitters and sinks ([[emitter]], [[sink]]) are not split between ranks yet: run the scene in \
@@ -309,18 +305,33 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
         let mut targets = vec![false; comm.size()];
         let mut boundary_key = Vec::new();
         let mut holders_of = usize::MAX;
+        // Every rank holds every body particle (a body's load is summed over the ranks, and
+        // every rank moves every body the same way).
+        let point = &world.boundary.point;
         for (b, &(cell, _)) in boundary_cells.iter().enumerate() {
             if cell != holders_of {
                 boundary_holders(&partition, periodic, layers, cell, &mut targets);
                 holders_of = cell;
             }
-            if targets[me] {
+            if targets[me] || point[b] != crate::boundary::STATIC {
                 boundary_key.push(b as u32);
             }
         }
         let keep: Vec<usize> = boundary_key.iter().map(|&b| b as usize).collect();
         let part = world.boundary.select(&keep);
-        if !world.set_boundary(part) {
+        let restored_bodies = reference.is_some() && world.first_body_solid().is_some();
+        if let Some(bodies) = world.coupling_mut() {
+            // The keys are the slots the particles were built in, which every list build sorts by.
+            let built = bodies.built_slots();
+            boundary_key = keep.iter().map(|&b| built[b]).collect();
+            let mut part = part;
+            if restored_bodies {
+                // The lists below are rebuilt where the checkpoint's were, the bodies' particles
+                // with them.
+                bodies.at_reference(&mut part);
+            }
+            world.set_boundary_with_bodies(part, boundary_key.clone());
+        } else if !world.set_boundary(part) {
             return Err(SetupError::Distribution { message: "the boundary was not in its grid's order".into() });
         }
         if let Some(reference) = reference {
@@ -329,6 +340,9 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
                     message: "the checkpoint's particles are not in the order of its last list build".into(),
                 });
             }
+        }
+        if restored_bodies {
+            world.place_bodies();
         }
         Ok(Self {
             world,
@@ -447,7 +461,7 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
             reference: reference.map(|_| rows.iter().map(|r| vector(r, 3 + 2 * d)).collect()),
             solver_state: self.world.solver.state_of(rows.iter().map(|r| &r[3 + 3 * d..])),
             flow: None,
-            bodies: None,
+            bodies: self.world.split_bodies_state(),
         }))
     }
 
@@ -796,8 +810,10 @@ impl<C: Communicator> Exchange<C> {
         let mut outgoing = vec![Vec::new(); size];
         let mut targets = vec![false; size];
         let mut holders_of = usize::MAX;
+        let keys = world.bodies_built_slots().unwrap_or(&self.boundary_key);
         for (b, &(cell, _)) in cells.iter().enumerate() {
-            if old.owner(cell) != me {
+            // A body's particles stay where they are: every rank holds them.
+            if old.owner(cell) != me || boundary.point[b] != crate::boundary::STATIC {
                 continue;
             }
             if cell != holders_of {
@@ -806,7 +822,7 @@ impl<C: Communicator> Exchange<C> {
             }
             for (r, _) in targets.iter().enumerate().filter(|&(_, &t)| t) {
                 let out = &mut outgoing[r];
-                out.push(self.boundary_key[b]);
+                out.push(keys[b]);
                 for v in [boundary.position[b], boundary.normal[b], boundary.velocity[b]] {
                     out.extend((0..d).map(|a| v.get(a).to_bits()));
                 }
@@ -832,6 +848,18 @@ impl<C: Communicator> Exchange<C> {
             moving: world.boundary.moving,
         };
         self.boundary_key = records.iter().map(|r| r[0]).collect();
+        if world.first_body_solid().is_some() {
+            // With this rank's body particles, all sorted by (cell, built slot).
+            let keys = world.bodies_built_slots().expect("bodies");
+            let bodies: Vec<usize> =
+                (0..world.boundary.len()).filter(|&b| world.boundary.point[b] != crate::boundary::STATIC).collect();
+            self.boundary_key.extend(bodies.iter().map(|&b| keys[b]));
+            let mut part = part;
+            part.append(&world.boundary.select(&bodies));
+            world.set_boundary_with_bodies(part, self.boundary_key.clone());
+            self.stats.boundary = self.boundary_key.len();
+            return Ok(());
+        }
         self.stats.boundary = self.boundary_key.len();
         if !world.set_boundary(part) {
             return Err(
@@ -1084,6 +1112,22 @@ impl<V: Vector, C: Communicator> Halo<V> for Exchange<C> {
         let received = self.send_to_ghosts(1, |k, words| words.push(next[k].to_bits()))?;
         self.write_ghosts(&received, 1, |k, w| next[k] = f32::from_bits(w[0]));
         <Self as Halo<V>>::totals(self, local)
+    }
+
+    fn loads(&mut self, local: &mut [LoadSum]) -> Result<(), SimError> {
+        let mut words = Vec::with_capacity(local.len() * LoadSum::WORDS);
+        for sum in local.iter() {
+            sum.push_words(&mut words);
+        }
+        let all = self.gather(&words)?;
+        for (k, sum) in local.iter_mut().enumerate() {
+            // A rank that holds none of a solid's particles (and counts fewer solids) adds nothing.
+            let share = |w: &Vec<u32>| {
+                w.get(k * LoadSum::WORDS..(k + 1) * LoadSum::WORDS).map_or_else(LoadSum::default, LoadSum::from_words)
+            };
+            *sum = all.iter().fold(LoadSum::default(), |total, w| total.plus(&share(w)));
+        }
+        Ok(())
     }
 }
 

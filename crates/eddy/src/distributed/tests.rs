@@ -74,10 +74,14 @@ fn same_along<V: Vector>(scene: &Scene<V>, steps: usize, ranks: usize, curve: Op
             last = Some(run.step().unwrap());
         }
         let gathered = run.gather(0).unwrap();
-        (gathered, run.stats(), last.unwrap(), run.world.time)
+        (gathered, run.stats(), last.unwrap(), run.world.time, run.world.bodies())
     });
-    let (gathered, _, report, time) = &results[0];
+    let (gathered, _, report, time, _) = &results[0];
     let fluid = gathered.as_ref().expect("rank 0 gathers");
+    // Every rank moves every body as one process does, with the whole run's loads.
+    for (rank, r) in results.iter().enumerate() {
+        assert!(r.4 == alone.bodies(), "{ranks} ranks: rank {rank}'s bodies {:?} against {:?}", r.4, alone.bodies());
+    }
     assert_eq!(*time, alone.time, "{ranks} ranks: time");
     assert_eq!(report.step, alone.step);
     assert_eq!(fluid.id, alone.fluid.id, "{ranks} ranks: the order of the particles");
@@ -526,4 +530,100 @@ fn obstacles_and_moving_walls_are_bit_identical() {
     let mut scene = Scene::<Vec3A>::dam_break(3000);
     scene.obstacles.push(crate::boundary::Shape::Sphere { center: Vec3A::new(0.62, 0.0, 0.5), radius: 0.1 });
     same_as_one_process(&scene, 100, 3);
+}
+
+/// A dam break's surge onto rigid bodies (a heavy box on the floor, a light one dropped on
+/// the column, a disc falling ahead of it),
+/// under WCSPH: every rank holds every body particle, the loads are the whole run's (exact
+/// sums of the ranks' shares), and the run is bit-identical to one process, bodies included.
+fn bodies_scene<V: Vector>(particles: usize) -> Scene<V> {
+    use crate::bodies::Body;
+    use crate::boundary::Shape;
+    let mut scene = Scene::<V>::dam_break(particles);
+    let hi = scene.domain_hi;
+    let at = |x: f32, y: f32| {
+        V::from_fn(|a| match a {
+            0 => x * hi.get(0),
+            1 => y * hi.get(1),
+            _ => 0.3 * hi.get(a),
+        })
+    };
+    let size = |x: f32, y: f32| {
+        V::from_fn(|a| match a {
+            0 => x * hi.get(0),
+            1 => y * hi.get(1),
+            _ => 0.3 * hi.get(a),
+        })
+    };
+    scene.bodies.push(Body::new(Shape::Box { lo: at(0.27, 0.0), hi: at(0.27, 0.0) + size(0.08, 0.08) }, 1500.0));
+    scene.bodies.push(Body::new(Shape::Box { lo: at(0.1, 0.67), hi: at(0.1, 0.67) + size(0.1, 0.05) }, 500.0));
+    scene.bodies.push(Body::new(Shape::Sphere { center: at(0.5, 0.3), radius: 0.05 * hi.get(1) }, 800.0));
+    scene
+}
+
+#[test]
+fn rigid_bodies_are_bit_identical_on_two_and_three_ranks() {
+    let scene = bodies_scene::<Vec2>(1500);
+    // The surge moves them all, and loads every body.
+    let mut world = scene.build().unwrap();
+    let start = world.bodies();
+    for _ in 0..800 {
+        world.step().unwrap();
+    }
+    for (k, (a, b)) in start.iter().zip(world.bodies()).enumerate() {
+        let moved = (0..2).map(|i| (a.center[i] - b.center[i]).powi(2)).sum::<f32>().sqrt();
+        assert!(moved > 1e-4, "body {k} moved {moved} m: {b:?}");
+    }
+    assert!(world.bodies()[..2].iter().all(|b| b.load.force[0] != 0.0), "{:?}", world.bodies());
+    for ranks in [2, 3] {
+        let stats = same_as_one_process(&scene, 800, ranks);
+        assert!(stats.iter().map(|s| s.migrated).sum::<u64>() > 0);
+        assert!(stats.iter().all(|s| s.rebalances > 0), "the boundary moved between the ranks: {stats:?}");
+    }
+    let scene = bodies_scene::<Vec3A>(3000);
+    same_as_one_process(&scene, 100, 3);
+    // Across periodic faces too.
+    let mut scene = bodies_scene::<Vec2>(1500);
+    scene.periodic = [true, false, false];
+    same_as_one_process(&scene, 300, 3);
+}
+
+#[test]
+fn a_checkpoint_of_two_ranks_with_bodies_resumes_on_three_and_in_one_process_bit_identically() {
+    let scene = bodies_scene::<Vec2>(1500);
+    let mut alone = scene.build().unwrap();
+    for _ in 0..300 {
+        alone.step().unwrap();
+    }
+    let (state, _) = split_run(&|| scene.build().unwrap(), 2, 150);
+    assert!(state.bodies.as_ref().is_some_and(|b| b.boundary_order.is_empty()));
+    let bytes = crate::io::checkpoint::encode(&state, b"{}");
+    let restore = || {
+        let (decoded, _) = crate::io::checkpoint::decode::<Vec2>(&bytes).unwrap();
+        let mut world = scene.build().unwrap();
+        world.restore(decoded).unwrap();
+        world
+    };
+    let (_, three) = split_run(&restore, 3, 300);
+    let mut one = restore();
+    while one.step < 300 {
+        one.step().unwrap();
+    }
+    let bits = |v: &[Vec2]| v.iter().flat_map(|x| [x.x.to_bits(), x.y.to_bits()]).collect::<Vec<_>>();
+    assert_eq!(three.id, alone.fluid.id);
+    assert!(bits(&three.position) == bits(&alone.fluid.position), "2 → 3 ranks: positions differ");
+    assert!(bits(&one.fluid.position) == bits(&alone.fluid.position), "2 ranks → 1 process: positions differ");
+    assert!(
+        one.bodies() == alone.bodies(),
+        "2 ranks → 1 process: bodies {:?} against {:?}",
+        one.bodies(),
+        alone.bodies()
+    );
+}
+
+#[test]
+fn dfsph_with_rigid_bodies_agrees_with_one_process() {
+    let mut scene = bodies_scene::<Vec2>(3000);
+    scene.solver = crate::Solver::Dfsph(Default::default());
+    dfsph_agrees(&|| scene.build().unwrap(), 120, 30, 3);
 }

@@ -28,7 +28,7 @@ use crate::context::StepContext;
 use crate::error::SimError;
 use crate::fluid::Fluid;
 use crate::forces::Forces;
-use crate::loads::Load;
+use crate::loads::LoadSum;
 use crate::neighbors::Neighborhoods;
 use crate::params::{Parameters, Solver, TimeStep};
 use crate::vector::Vector;
@@ -124,7 +124,7 @@ impl<V: Vector> PressureSolver<V> {
         ctx: &StepContext<'_, V>,
         fluid: &mut Fluid<V>,
         forces: &mut Forces<V>,
-        loads: Option<(&[bool], &mut Vec<Load>)>,
+        loads: Option<(&[bool], &mut Vec<LoadSum>)>,
     ) {
         match self {
             Self::Wcsph(wcsph) => wcsph.forces(ctx, fluid, forces, loads),
@@ -147,7 +147,7 @@ impl<V: Vector> PressureSolver<V> {
         ctx: &StepContext<'_, V>,
         fluid: &Fluid<V>,
         forces: &Forces<V>,
-        (ghost, loads): (&[bool], &mut Vec<Load>),
+        (ghost, loads): (&[bool], &mut Vec<LoadSum>),
         dt: f32,
     ) {
         if let Self::Dfsph(dfsph) = self {

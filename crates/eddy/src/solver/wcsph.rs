@@ -36,7 +36,7 @@ use crate::fluid::Fluid;
 use crate::forces::viscosity::{ViscousTerms, WallPoint};
 use crate::forces::Forces;
 use crate::kernel::{with_kernel_pair, KernelPair};
-use crate::loads::{sum_over_fluid, Load};
+use crate::loads::{sum_over_fluid, LoadSum};
 use crate::neighbors::Neighborhoods;
 use crate::params::Parameters;
 use crate::vector::Vector;
@@ -103,7 +103,7 @@ impl Wcsph {
         ctx: &StepContext<'_, V>,
         fluid: &mut Fluid<V>,
         forces: &mut Forces<V>,
-        loads: Option<(&[bool], &mut Vec<Load>)>,
+        loads: Option<(&[bool], &mut Vec<LoadSum>)>,
     ) {
         // Monomorphic in the kernels, the pressure form, periodicity, the viscosity model and
         // the lane count (2D particles have ~10 neighbours, 3D ~30).
@@ -319,7 +319,7 @@ impl<V: Vector> Pass<'_, '_, V> {
         fluid: &Fluid<V>,
         ghost: &[bool],
         solids: usize,
-    ) -> Vec<Load> {
+    ) -> Vec<LoadSum> {
         let (lists, boundary) = (self.ctx.lists, self.ctx.boundary);
         let (x, v, m) = (&fluid.position, &fluid.velocity, fluid.mass);
         sum_over_fluid(fluid.len(), ghost, solids, |i, sums| {

@@ -26,7 +26,7 @@ use crate::emitters::{Emitter, Exchange, Flow, Openings, Sink, Zone};
 use crate::error::{SetupError, SimError};
 use crate::fluid::Fluid;
 use crate::forces::Forces;
-use crate::loads::Load;
+use crate::loads::{Load, LoadSum};
 use crate::neighbors::{reorder, Grid, NeighborSearch, Neighborhoods, Periodicity};
 use crate::params::{Parameters, DEFAULT_SKIN};
 use crate::solver::{PressureSolver, SolverReport};
@@ -141,8 +141,10 @@ pub struct World<V: Vector> {
     /// The fluid's loads on each solid at the last step; `None` unless [`World::measure_loads`]
     /// turned them on.
     loads: Option<Vec<Load>>,
+    /// The loads' exact sums of this step (this rank's share until the halo adds the others').
+    load_sums: Vec<LoadSum>,
     /// The rigid bodies and their engine, if the scene has bodies.
-    bodies: Option<Coupling<V>>,
+    bodies: Option<Box<Coupling<V>>>,
     /// The emitters and sinks, if the scene has any.
     openings: Option<Openings<V>>,
     /// This step's held zones of the emitters.
@@ -171,6 +173,9 @@ pub(crate) trait Halo<V: Vector> {
     /// One Jacobi iteration's exchange: the owners' `next` values into their ghosts, and the
     /// error totals over every rank from this rank's.
     fn iteration(&mut self, next: &mut [f32], local: Totals) -> Result<Totals, SimError>;
+    /// The fluid's loads on the solids over every rank, from this rank's share (exact sums:
+    /// the one-process loads, bit for bit).
+    fn loads(&mut self, local: &mut [LoadSum]) -> Result<(), SimError>;
 }
 
 /// A sum over particles, their largest value and their count: what the DFSPH solvers reduce
@@ -237,6 +242,10 @@ impl<V: Vector> Halo<V> for Alone {
     #[inline(always)]
     fn iteration(&mut self, _: &mut [f32], local: Totals) -> Result<Totals, SimError> {
         Ok(local)
+    }
+    #[inline(always)]
+    fn loads(&mut self, _: &mut [LoadSum]) -> Result<(), SimError> {
+        Ok(())
     }
 }
 
@@ -333,6 +342,7 @@ impl<V: Vector> World<V> {
             scratch_ids: Vec::new(),
             ghost: Vec::new(),
             loads: None,
+            load_sums: Vec::new(),
             bodies: None,
             openings: None,
             zones: Vec::new(),
@@ -394,6 +404,15 @@ impl<V: Vector> World<V> {
         let forces = Instant::now();
         let report =
             self.advance(&mut solver_report, halo).map(|r| StepReport { rebuilt, pressure_solver: solver_report, ..r });
+        let report = match report {
+            Ok(report) if self.loads.is_some() => {
+                // The whole run's loads (every rank's share), then the bodies move with them.
+                halo.loads(&mut self.load_sums)?;
+                self.loads = Some(self.load_sums.iter().map(LoadSum::load).collect());
+                Ok(report)
+            }
+            other => other,
+        };
         if let (Ok(report), Some(bodies)) = (&report, &mut self.bodies) {
             bodies.step(report.dt, gravity, self.loads.as_deref().unwrap_or_default(), &mut self.boundary);
         }
@@ -425,7 +444,9 @@ impl<V: Vector> World<V> {
     pub(crate) fn sort_for_rebuild(&mut self) {
         self.sort_fluid();
         if let Some(bodies) = &mut self.bodies {
-            // The bodies' particles have moved: the boundary is sorted along its grid anew.
+            // The bodies' particles have moved: the boundary is sorted along its grid anew, by
+            // (cell, the slot each particle was built in).
+            bodies.sort_to_built(&mut self.boundary);
             sort_boundary(&mut self.boundary, &mut self.boundary_grid);
             bodies.resorted(self.boundary_grid.order());
             self.boundary_grid.bind(&self.boundary.position);
@@ -454,6 +475,46 @@ impl<V: Vector> World<V> {
         true
     }
 
+    /// Per boundary slot, the slot it was built in, in a world with rigid bodies.
+    pub(crate) fn bodies_built_slots(&self) -> Option<&[u32]> {
+        self.bodies.as_ref().map(|b| b.built_slots())
+    }
+
+    /// What a split run's checkpoint keeps of the bodies: the engine and the particles'
+    /// reference, the same on every rank, without the boundary's order (no rank holds the
+    /// whole boundary; a restore sorts it by (cell, built slot), as every list build does).
+    pub(crate) fn split_bodies_state(&self) -> Option<crate::bodies::BodiesState<V>> {
+        self.bodies.as_ref().map(|b| crate::bodies::BodiesState { boundary_order: Vec::new(), ..b.state() })
+    }
+
+    /// Puts the bodies' particles where the bodies' poses put them.
+    pub(crate) fn place_bodies(&mut self) {
+        if let Some(bodies) = &self.bodies {
+            bodies.place(&mut self.boundary);
+        }
+    }
+
+    /// The rigid bodies' coupling, if any (for a split run's exchanges).
+    pub(crate) fn coupling_mut(&mut self) -> Option<&mut Coupling<V>> {
+        self.bodies.as_deref_mut()
+    }
+
+    /// Replaces the boundary with `boundary`, a rank's part of a world with rigid bodies
+    /// (every body particle among it), whose particles were built in slots `built`: put in the
+    /// built order and sorted along the grid, by (cell, built slot), as every list build sorts
+    /// the whole boundary, so each fluid particle meets its boundary neighbours in the order it
+    /// would meet them in the whole.
+    pub(crate) fn set_boundary_with_bodies(&mut self, boundary: BoundaryParticles<V>, built: Vec<u32>) {
+        self.boundary = boundary;
+        if let Some(bodies) = &mut self.bodies {
+            bodies.set_built_slots(built);
+            bodies.sort_to_built(&mut self.boundary);
+            sort_boundary(&mut self.boundary, &mut self.boundary_grid);
+            bodies.resorted(self.boundary_grid.order());
+        }
+        self.boundary_grid.bind(&self.boundary.position);
+    }
+
     /// The fluid's grid (its geometry is the run's, on every rank).
     pub(crate) fn grid(&self) -> &Grid<V> {
         &self.grid
@@ -479,27 +540,26 @@ impl<V: Vector> World<V> {
     /// pressure force, if explicit, with the viscous and XSPH terms and gravity), then surface
     /// tension, adhesion and the shifting gradient.
     fn accelerations(&mut self, gravity: V) {
-        let mut loads = self.loads.take();
+        let mut sums = std::mem::take(&mut self.load_sums);
+        let measured = self.loads.is_some();
         let ghost = std::mem::take(&mut self.ghost);
         let (ctx, fluid, solver, forces) = self.split(gravity);
-        solver.forces(&ctx, fluid, forces, loads.as_mut().map(|l| (ghost.as_slice(), l)));
+        solver.forces(&ctx, fluid, forces, measured.then_some((ghost.as_slice(), &mut sums)));
         forces.add(&ctx, fluid);
         self.ghost = ghost;
-        self.loads = loads;
+        self.load_sums = sums;
     }
 
     /// The loads a solver sums after its pressure solve (DFSPH's), over the step of `dt` about
     /// to be moved.
     fn solver_loads(&mut self, dt: f32) {
         let gravity = self.current_gravity();
-        let mut loads = self.loads.take();
+        let mut sums = std::mem::take(&mut self.load_sums);
         let ghost = std::mem::take(&mut self.ghost);
         let (ctx, fluid, solver, forces) = self.split(gravity);
-        if let Some(loads) = loads.as_mut() {
-            solver.loads(&ctx, fluid, forces, (ghost.as_slice(), loads), dt);
-        }
+        solver.loads(&ctx, fluid, forces, (ghost.as_slice(), &mut sums), dt);
         self.ghost = ghost;
-        self.loads = loads;
+        self.load_sums = sums;
     }
 
     /// Measures the fluid's loads on the solids at every step from now on (or stops): the
@@ -514,13 +574,15 @@ impl<V: Vector> World<V> {
         }
         let solids = self.boundary.solid.iter().max().map_or(1, |&s| s as usize + 1);
         self.loads = Some(vec![Load::default(); solids]);
+        self.load_sums = vec![LoadSum::default(); solids];
         Ok(())
     }
 
     /// The fluid's loads on each solid at the last step — index [`crate::boundary::CONTAINER`]
     /// the container's walls, `k + 1` the scene's obstacle `k`, then the bodies — from the
     /// pressures and velocities the step's forces were computed from; `None` unless turned on
-    /// ([`World::measure_loads`]). In a split run, a rank's share: its own particles'.
+    /// ([`World::measure_loads`]). In a split run, the whole run's (every rank's share added
+    /// exactly: the one-process loads).
     pub fn loads(&self) -> Option<&[Load]> {
         self.loads.as_deref()
     }
@@ -538,7 +600,7 @@ impl<V: Vector> World<V> {
             return Ok(());
         }
         self.measure_loads(true)?;
-        self.bodies = Some(Coupling::new(bodies, fixed, first, &self.boundary, self.images));
+        self.bodies = Some(Box::new(Coupling::new(bodies, fixed, first, &self.boundary, self.images)));
         Ok(())
     }
 

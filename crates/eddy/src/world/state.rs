@@ -1,6 +1,6 @@
 //! What a checkpoint holds, and how a world continues from it bit for bit.
 
-use super::World;
+use super::{sort_boundary, World};
 use crate::bodies::BodiesState;
 use crate::density::{self, DensityPass};
 use crate::emitters::Flow;
@@ -122,10 +122,17 @@ impl<V: Vector> World<V> {
         self.fluid.position = state.position;
         if let (Some(bodies), Some(saved)) = (&mut self.bodies, state.bodies) {
             // The boundary in the state's order with the bodies where the lists were built, so
-            // that sorting it finds the same order and the lists below are the run's.
+            // that sorting it finds the same order and the lists below are the run's. A state
+            // without the order (a split run's) is sorted here: by (cell, built slot), as every
+            // list build sorts it.
+            let sort = saved.boundary_order.is_empty();
             bodies
                 .restore(saved, &mut self.boundary)
                 .map_err(|message| SetupError::InvalidState { quantity: "checkpoint", message })?;
+            if sort {
+                sort_boundary(&mut self.boundary, &mut self.boundary_grid);
+                bodies.resorted(self.boundary_grid.order());
+            }
             self.boundary_grid.sort(&self.boundary.position);
             if self.boundary_grid.order().iter().enumerate().any(|(k, &o)| o as usize != k) {
                 return Err(SetupError::InvalidState {

@@ -20,7 +20,7 @@ use crate::context::StepContext;
 use crate::fluid::Fluid;
 use crate::forces::viscosity::{ViscousTerms, WallPoint};
 use crate::kernel::{with_kernel_pair, KernelPair};
-use crate::loads::{sum_over_fluid, Load};
+use crate::loads::{sum_over_fluid, LoadSum};
 use crate::neighbors::difference;
 use crate::vector::Vector;
 
@@ -41,7 +41,7 @@ impl<V: Vector> Dfsph<V> {
         ghost: &[bool],
         solids: usize,
         dt: f32,
-    ) -> Vec<Load> {
+    ) -> Vec<LoadSum> {
         let morris = viscous.morris() && self.viscous_velocity.len() == fluid.len();
         let p = ctx.params;
         with_kernel_pair!(p.kernel, p.support_radius, p.dimension, |k| {
@@ -64,7 +64,7 @@ impl<V: Vector> Dfsph<V> {
         ghost: &[bool],
         solids: usize,
         dt: f32,
-    ) -> Vec<Load> {
+    ) -> Vec<LoadSum> {
         let (images, boundary, lists) = (ctx.images, ctx.boundary, ctx.lists);
         let (x, m, n) = (&fluid.position, fluid.mass, fluid.len());
         let h = ctx.params.support_radius;
