@@ -16,7 +16,18 @@
 //! neighbours in the same order as in one process, and every per-particle sum rounds the same.
 //! Reductions over the ranks are maxima and minima (exact in any order) and counts; the mean
 //! density error's sum is grouped by rank, so the report's mean may differ in its last bits.
-//! This holds for the weakly compressible solver, with every force, obstacle and moving wall.
+//! This holds for the weakly compressible solver, with every force, obstacle and moving wall,
+//! and with rigid bodies.
+//!
+//! **Rigid bodies.** Every rank holds every body particle (a body's particles are few beside
+//! the fluid) and runs the same rigid-body engine: the fluid's loads are summed exactly
+//! ([`crate::loads`]: fixed-point integers, which add up the same in any grouping), each
+//! rank's share added over the ranks, so every rank moves every body as one process does,
+//! bit for bit. The boundary is sorted at each list build by (cell, the slot each particle was
+//! built in), an order of the positions alone, which each rank finds for its part; a new split
+//! sends the static particles to their new holders and each rank keeps its body particles. A
+//! split run's checkpoint keeps the engine and the bodies' reference positions, not the
+//! boundary's order, which a restore sorts anew.
 //! A rank holds the boundary particles of its cells and of the cells whose fluid it holds as
 //! ghosts, in the whole boundary's order, so each fluid particle meets its boundary neighbours
 //! in the same order too; a new split sends them to their new holders.
