@@ -1,16 +1,18 @@
 //! `eddy render DIR` and `eddy mesh DIR`: pictures, video and surfaces from a saved run (its
-//! `scene.toml` and `frames/frame_NNNNN.vtu`), frames in parallel.
+//! `scene.toml` and `frames/frame_NNNNN.vtu`), frames in parallel; a run's rigid bodies drawn,
+//! and their surfaces written, where its `bodies.csv` puts them at each frame's time.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context};
+use eddy::bodies::BodyState;
 use eddy::glam::{Vec2, Vec3A};
 use eddy::io::particles::{pvtu_pieces, ParticleFrame};
 use eddy::io::write_atomic;
 use eddy::scene::file::{locate_field, setup_field, ColorName, SceneFile};
 use eddy::surface::SurfaceOptions;
-use eddy::Vector;
+use eddy::{Vector, World};
 use eddy_render::{FrameStyle, Geometry};
 use rayon::prelude::*;
 
@@ -28,10 +30,83 @@ fn load(dir: &Path, edit: impl FnOnce(&mut SceneFile)) -> anyhow::Result<(SceneF
     Ok((file, label, text))
 }
 
-fn geometry_and_style<V: Vector>(file: &SceneFile, label: &str, text: &str) -> anyhow::Result<(Geometry, FrameStyle)> {
+/// The run's drawing (its walls and obstacles), its frames' style, and where its rigid bodies
+/// were at each saved frame (none without bodies).
+fn geometry_and_style<V: Vector>(
+    dir: &Path,
+    file: &SceneFile,
+    label: &str,
+    text: &str,
+) -> anyhow::Result<(Geometry, FrameStyle, BodyFrames)> {
     let scene = file.scene::<V>().map_err(|e| locate_field(label, text, e))?;
     let world = scene.build().map_err(|e| locate_field(label, text, setup_field(e)))?;
-    Ok((geometry_of(&world, file), style_of(&world, file)))
+    Ok((geometry_of(&world, file), style_of(&world, file), body_frames(&world, dir)?))
+}
+
+/// Where a saved run's rigid bodies were at each row group of its `bodies.csv`: the time,
+/// their particles and their surfaces.
+#[derive(Default)]
+struct BodyFrames {
+    frames: Vec<BodyFrame>,
+}
+
+/// The bodies at one time: the time, their particles, their surfaces.
+type BodyFrame = (f64, Vec<[f32; 3]>, Vec<eddy::solid::SolidMesh>);
+
+impl BodyFrames {
+    /// The bodies at `time` (a frame's), if `bodies.csv` has a row group then.
+    fn at(&self, time: f64) -> Option<&BodyFrame> {
+        self.frames.iter().find(|(t, _, _)| (t - time).abs() <= 1e-9 * time.abs().max(1.0))
+    }
+}
+
+/// The bodies of `world` (the run's scene at its start) where `dir/bodies.csv` puts them at
+/// each of its times (centre of mass and orientation of each body); none without bodies. A
+/// malformed file is an error with its line.
+fn body_frames<V: Vector>(world: &World<V>, dir: &Path) -> anyhow::Result<BodyFrames> {
+    let count = world.bodies().len();
+    let path = dir.join("bodies.csv");
+    if count == 0 || !path.is_file() {
+        return Ok(BodyFrames::default());
+    }
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let mut groups: Vec<(f64, Vec<BodyState>)> = Vec::new();
+    for (n, line) in text.lines().enumerate().skip(1).filter(|(_, l)| !l.trim().is_empty()) {
+        let bad = || {
+            anyhow::anyhow!(
+                "{}:{}: not a row of bodies.csv (time, body, x, y, z, qx, qy, qz, qw, …)",
+                path.display(),
+                n + 1
+            )
+        };
+        let fields: Vec<f64> =
+            line.split(',').map(|f| f.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| bad())?;
+        if fields.len() < 15 {
+            return Err(bad());
+        }
+        let v3 = |at: usize| [fields[at] as f32, fields[at + 1] as f32, fields[at + 2] as f32];
+        let state = BodyState {
+            center: v3(2),
+            orientation: [fields[5] as f32, fields[6] as f32, fields[7] as f32, fields[8] as f32],
+            velocity: v3(9),
+            angular_velocity: v3(12),
+            mass: 0.0,
+            load: Default::default(),
+        };
+        match groups.last_mut() {
+            Some((t, states)) if *t == fields[0] => states.push(state),
+            _ => groups.push((fields[0], vec![state])),
+        }
+    }
+    let frames = groups
+        .into_iter()
+        .filter(|(_, states)| states.len() == count)
+        .map(|(t, states)| {
+            let (points, surfaces) = world.bodies_at(&states);
+            (t, points.into_iter().map(|p| p.to_xyz()).collect(), surfaces)
+        })
+        .collect();
+    Ok(BodyFrames { frames })
 }
 
 /// A saved frame: a `.vtu`, or a split run's `.pvtu` with its pieces assembled by id.
@@ -99,9 +174,9 @@ pub fn render(dir: &Path, options: &RenderOptions) -> anyhow::Result<()> {
             f.output.fps = options.fps;
         }
     })?;
-    let (geometry, style) = match file.dimension {
-        2 => geometry_and_style::<Vec2>(&file, &label, &text)?,
-        _ => geometry_and_style::<Vec3A>(&file, &label, &text)?,
+    let (geometry, style, bodies) = match file.dimension {
+        2 => geometry_and_style::<Vec2>(dir, &file, &label, &text)?,
+        _ => geometry_and_style::<Vec3A>(dir, &file, &label, &text)?,
     };
     let frames = vtk_frames(dir)?;
     if frames.is_empty() {
@@ -112,7 +187,9 @@ pub fn render(dir: &Path, options: &RenderOptions) -> anyhow::Result<()> {
     }
     frames.par_iter().try_for_each(|path| -> anyhow::Result<()> {
         let frame = read_frame(path)?;
-        let image = eddy_render::render(&frame, &geometry, &style);
+        // The bodies where they were at the frame's time (bodies.csv).
+        let moved = bodies.at(frame.time).map(|(_, points, _)| Geometry { bodies: points.clone(), ..geometry.clone() });
+        let image = eddy_render::render(&frame, moved.as_ref().unwrap_or(&geometry), &style);
         let png = path.with_extension("png");
         write_atomic(&png, |w| image.write_png(w)).with_context(|| format!("writing {}", png.display()))
     })?;
@@ -145,9 +222,9 @@ pub fn mesh(dir: &Path, grid_ratio: Option<f32>, iso: Option<f32>, quiet: bool) 
     if !(options.iso > 0.0 && options.iso < 1.0) {
         bail!("--iso {} is not allowed: a level of the colour field between 0 and 1 (½ is the surface)", options.iso);
     }
-    let (geometry, style) = match file.dimension {
-        2 => geometry_and_style::<Vec2>(&file, &label, &text)?,
-        _ => geometry_and_style::<Vec3A>(&file, &label, &text)?,
+    let (geometry, style, bodies) = match file.dimension {
+        2 => geometry_and_style::<Vec2>(dir, &file, &label, &text)?,
+        _ => geometry_and_style::<Vec3A>(dir, &file, &label, &text)?,
     };
     let frames = vtk_frames(dir)?;
     if frames.is_empty() {
@@ -159,6 +236,12 @@ pub fn mesh(dir: &Path, grid_ratio: Option<f32>, iso: Option<f32>, quiet: bool) 
             let frame = read_frame(path)?;
             let name = path.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
             let style = FrameStyle { surface_options: options, ..style };
+            // The bodies' surfaces where they were (bodies.csv), beside the fluid's.
+            if let Some((_, _, surfaces)) = bodies.at(frame.time) {
+                let obj = dir.join(format!("frames/{}.obj", name.replace("frame_", "bodies_")));
+                write_atomic(&obj, |w| eddy::bodies::surface::write_obj(surfaces, w))
+                    .with_context(|| format!("writing {}", obj.display()))?;
+            }
             Ok(write_surface(&frame, dir, &format!("frames/{name}"), &geometry, &style)?.1)
         })
         .sum::<anyhow::Result<usize>>()?;

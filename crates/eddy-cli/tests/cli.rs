@@ -976,3 +976,42 @@ fn a_run_with_bodies_split_between_ranks_writes_what_one_process_writes() {
     let csv = std::fs::read_to_string(split.join("bodies.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 3 * 4, "three bodies at four frames:\n{csv}");
 }
+
+/// `eddy render` and `eddy mesh` on a saved run with rigid bodies draw them, and write their
+/// surfaces, where `bodies.csv` puts them at each frame (not where they started).
+#[test]
+fn render_and_mesh_afterwards_put_the_bodies_where_they_were() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = eddy()
+        .args(["run", "--preset", "floating-boxes-2d", "--quiet", "--set", "particles.spacing=0.04"])
+        .args(["--set", "duration=0.5", "--set", "output.every=0.1", "--set", "output.video=false"])
+        .args(["--set", "output.formats=['vtk','png','mesh']", "--out", dir.path().to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    let frames = dir.path().join("frames");
+    let (png, obj) = (frames.join("frame_00005.png"), frames.join("bodies_00005.obj"));
+    let (drawn, surfaces) = (std::fs::read(&png).unwrap(), std::fs::read_to_string(&obj).unwrap());
+    std::fs::remove_file(&png).unwrap();
+    std::fs::remove_file(&obj).unwrap();
+    let output = eddy().args(["render", "--no-video", "--quiet"]).arg(dir.path()).output().unwrap();
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    assert!(std::fs::read(&png).unwrap() == drawn, "the re-rendered frame differs from the run's");
+    let output = eddy().args(["mesh", "--quiet"]).arg(dir.path()).output().unwrap();
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    let again = std::fs::read_to_string(&obj).unwrap();
+    let vertices = |text: &str| -> Vec<f32> {
+        text.lines()
+            .filter(|l| l.starts_with("v "))
+            .flat_map(|l| l.split_whitespace().skip(1).map(|x| x.parse::<f32>().unwrap()).collect::<Vec<_>>())
+            .collect()
+    };
+    let (a, b) = (vertices(&surfaces), vertices(&again));
+    assert_eq!(a.len(), b.len());
+    assert!(!a.is_empty());
+    let worst = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+    assert!(worst < 1e-4, "the bodies' surfaces moved by {worst} m");
+    // They had moved: the boxes fell.
+    let start = vertices(&std::fs::read_to_string(frames.join("bodies_00000.obj")).unwrap());
+    assert!(start.iter().zip(&b).any(|(x, y)| (x - y).abs() > 0.05));
+}

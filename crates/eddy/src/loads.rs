@@ -181,10 +181,17 @@ mod tests {
         let forward = sum_of(&mut (0..1000), 300);
         let backward = sum_of(&mut (0..1000).rev(), 700);
         assert_eq!(forward, backward);
-        let f64_sum = |order: &mut dyn Iterator<Item = usize>| order.fold(0.0f64, |s, k| s + f64::from(terms[k].1.x));
-        assert_ne!(f64_sum(&mut (0..1000)), f64_sum(&mut (0..1000).rev()), "this sum rounds differently in f64");
-        let exact = forward.load();
-        assert!((exact.force[0] - f64_sum(&mut (0..1000))).abs() < 1e-9 * 1e3);
+        // Where f64 sums depend on the order: 10¹⁶ + 1 − 10¹⁶.
+        let big = |f: f32| Load { force: [f64::from(f), 0.0, 0.0], torque: [0.0; 3] };
+        let mut sums = [LoadSum::default(), LoadSum::default()];
+        for (sum, order) in sums.iter_mut().zip([[1e16f32, 1.0, -1e16], [1e16, -1e16, 1.0]]) {
+            for f in order {
+                sum.add(&big(f));
+            }
+        }
+        assert_eq!(sums[0], sums[1]);
+        assert_eq!(sums[0].load().force[0], 1.0);
+        assert_ne!((1e16f64 + 1.0) - 1e16, (1e16f64 - 1e16) + 1.0, "the f64 sums round differently");
         let mut words = Vec::new();
         forward.push_words(&mut words);
         assert_eq!(words.len(), LoadSum::WORDS);

@@ -550,3 +550,30 @@ fn a_run_with_bodies_resumes_bit_identically() {
         check(scene, 0.3, 30);
     }
 }
+
+/// A saved frame's body states (centre of mass and orientation, as `bodies.csv` has them) put
+/// the bodies' particles and surfaces where the run had them: what `eddy render` and `eddy
+/// mesh` draw afterwards.
+#[test]
+fn saved_body_states_put_the_bodies_back_where_they_were() {
+    let dx = 1.0 / 40.0;
+    let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.2, 1.0), dx, (Vec2::ZERO, Vec2::new(1.2, 0.3)));
+    let mut body = Body::new(Shape::Box { lo: Vec2::new(0.5, 0.5), hi: Vec2::new(0.7, 0.6) }, 500.0);
+    body.angular_velocity = [0.0, 0.0, 3.0];
+    scene.bodies.push(body);
+    let mut world = scene.build().unwrap();
+    world.run_until(0.4).unwrap();
+    let (frame, _) = world.body_particles();
+    let (points, surfaces) = world.bodies_at(&world.bodies());
+    assert_eq!(points.len(), frame.position.len());
+    let worst =
+        points.iter().zip(&frame.position).map(|(a, b)| (a.x - b[0]).abs().max((a.y - b[1]).abs())).fold(0.0, f32::max);
+    assert!(worst < 1e-5, "the particles are {worst} m off");
+    let now = world.body_surfaces();
+    let corners = |m: &[eddy::solid::SolidMesh]| m[0].faces.iter().flatten().copied().collect::<Vec<_>>();
+    let worst =
+        corners(&surfaces).iter().zip(corners(&now)).map(|(a, b)| (*a - b).abs().max_element()).fold(0.0, f32::max);
+    assert!(worst < 1e-5, "the surface is {worst} m off");
+    let turned = world.bodies()[0].orientation[2];
+    assert!(turned.abs() > 0.1 && world.bodies()[0].center[1] < 0.5, "it fell and turned: {:?}", world.bodies()[0]);
+}

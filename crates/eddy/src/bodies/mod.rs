@@ -166,6 +166,8 @@ pub(crate) struct Coupling<V: Vector> {
     /// The domain's periodic axes: a body particle is kept wrapped into the period, and the
     /// engine moves a body that crosses a periodic face by a period.
     images: Periodicity<V>,
+    /// Each body's centre of mass at the start.
+    start: Vec<[f32; 3]>,
 }
 
 /// The bodies' part of a checkpoint ([`crate::WorldState::bodies`]).
@@ -224,6 +226,7 @@ impl<V: Vector> Coupling<V> {
         }
         let mut poses = Vec::new();
         engine.poses(&mut poses);
+        let start = poses.iter().map(|p| p.center).collect();
         let mut coupling = Self {
             engine,
             first,
@@ -236,6 +239,7 @@ impl<V: Vector> Coupling<V> {
             surfaces: bodies.iter().map(|b| surface::faces_of(&b.shape).into_iter().flatten().collect()).collect(),
             dimension: V::DIM,
             images,
+            start,
         };
         coupling.reference = coupling.rest.clone();
         coupling
@@ -351,9 +355,59 @@ impl<V: Vector> Coupling<V> {
 
     /// Each body's surface where its pose puts it.
     pub(crate) fn surfaces(&self) -> Vec<crate::solid::SolidMesh> {
+        self.surfaces_at(&self.poses)
+    }
+
+    /// The poses that put each body's centre of mass at `states[k].center`, turned by
+    /// `states[k].orientation` (a saved frame's, as `bodies.csv` has them): x ↦ R (x − c0) + c,
+    /// c0 its centre at the start.
+    pub(crate) fn poses_of(&self, states: &[BodyState]) -> Vec<Pose> {
+        states
+            .iter()
+            .zip(&self.start)
+            .map(|(s, c0)| {
+                let [x, y, z, w] = s.orientation;
+                let rotation = [
+                    [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
+                    [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
+                    [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
+                ];
+                let mut pose = Pose {
+                    rotation,
+                    translation: [0.0; 3],
+                    center: s.center,
+                    velocity: s.velocity,
+                    angular_velocity: s.angular_velocity,
+                    quaternion: s.orientation,
+                    mass: s.mass,
+                };
+                let turned = pose.vector(*c0);
+                pose.translation = std::array::from_fn(|a| s.center[a] - turned[a]);
+                pose
+            })
+            .collect()
+    }
+
+    /// The body particles' positions (by sample, wrapped into a periodic domain's period)
+    /// where `poses` put their bodies.
+    pub(crate) fn positions_at(&self, poses: &[Pose], boundary: &BoundaryParticles<V>) -> Vec<V> {
+        let mut out = vec![V::ZERO; self.rest.len()];
+        for b in 0..boundary.len() {
+            let p = boundary.point[b];
+            if p != STATIC {
+                let at = poses[(boundary.solid[b] - self.first) as usize].point(self.rest[p as usize].to_xyz());
+                let at = V::from_fn(|a| at[a]);
+                out[p as usize] = if self.images.any() { self.images.wrap(at) } else { at };
+            }
+        }
+        out
+    }
+
+    /// Each body's surface where `poses` put it.
+    pub(crate) fn surfaces_at(&self, poses: &[Pose]) -> Vec<crate::solid::SolidMesh> {
         self.surfaces
             .iter()
-            .zip(&self.poses)
+            .zip(poses)
             .map(|(corners, pose)| {
                 let corners: Vec<glam::Vec3> =
                     corners.iter().map(|c| glam::Vec3::from_array(pose.point(c.to_array()))).collect();

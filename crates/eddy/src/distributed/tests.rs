@@ -621,9 +621,46 @@ fn a_checkpoint_of_two_ranks_with_bodies_resumes_on_three_and_in_one_process_bit
     );
 }
 
+/// DFSPH with rigid bodies in the surge on 3 ranks against one process: every step converges
+/// with mean density errors within the tolerance of each other, and after 40 steps the fluid
+/// and the bodies are no farther from one process's than 4 times what separates two
+/// one-process runs started one ulp apart (the heavy box at the column's foot makes this flow
+/// chaotic within a few dozen steps, so the dam breaks' later front and centre checks do not
+/// apply).
 #[test]
 fn dfsph_with_rigid_bodies_agrees_with_one_process() {
     let mut scene = bodies_scene::<Vec2>(3000);
     scene.solver = crate::Solver::Dfsph(Default::default());
-    dfsph_agrees(&|| scene.build().unwrap(), 120, 30, 3);
+    let make = || scene.build().unwrap();
+    let eta = make().solver.dfsph().unwrap().options.max_density_error;
+    let steps = 40;
+    let (alone, alone_reports, alone_x) = one_process(&make, steps, steps, false);
+    let (nudged, _, nudged_x) = one_process(&make, steps, steps, true);
+    let centres = |a: &World<Vec2>, b: &[crate::bodies::BodyState]| {
+        a.bodies()
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (0..2).map(|i| (x.center[i] - y.center[i]).abs()).fold(0.0, f32::max))
+            .fold(0.0, f32::max)
+    };
+    let (rounding, body_rounding) = (largest_distance(&alone_x, &nudged_x), centres(&alone, &nudged.bodies()));
+    let (reports, fluid, bodies) = on_ranks(3, |comm| {
+        let mut run = Distributed::new(make(), comm).unwrap();
+        let reports: Vec<StepReport> = (0..steps).map(|_| run.step().unwrap()).collect();
+        (reports, run.gather(0).unwrap(), run.world.bodies())
+    })
+    .swap_remove(0);
+    let solver = |r: &StepReport| r.pressure_solver.unwrap();
+    for (a, b) in alone_reports.iter().zip(&reports) {
+        assert!(solver(a).converged && solver(b).converged, "step {} converges", b.step);
+        let (ea, eb) = (solver(a).density_error, solver(b).density_error);
+        assert!((ea - eb).abs() <= eta, "step {}: mean density errors {ea} and {eb}", b.step);
+    }
+    let off = largest_distance(&alone_x, &fluid.unwrap().positions_by_id());
+    let body_off = centres(&alone, &bodies);
+    eprintln!(
+        "fluid {off:e} m off (one ulp apart: {rounding:e}), bodies {body_off:e} m (one ulp apart: {body_rounding:e})"
+    );
+    assert!(off <= 4.0 * rounding, "{off} m off after {steps} steps; one ulp apart: {rounding} m");
+    assert!(body_off <= 4.0 * body_rounding + 1e-6, "bodies {body_off} m off; one ulp apart: {body_rounding} m");
 }

@@ -616,6 +616,21 @@ impl<V: Vector> World<V> {
         self.bodies.as_ref().map(|b| b.surfaces()).unwrap_or_default()
     }
 
+    /// Where `states` (one per body: a saved frame's centres of mass and orientations, as
+    /// `bodies.csv` has them) put the bodies: their particles' positions, in the order of
+    /// [`World::body_particles`], and their surfaces ([`World::body_surfaces`]). For drawing
+    /// and meshing a saved run's frames afterwards; empty without bodies, and for too few
+    /// states.
+    pub fn bodies_at(&self, states: &[BodyState]) -> (Vec<V>, Vec<crate::solid::SolidMesh>) {
+        match &self.bodies {
+            Some(b) if states.len() >= self.bodies().len() => {
+                let poses = b.poses_of(states);
+                (b.positions_at(&poses, &self.boundary), b.surfaces_at(&poses))
+            }
+            _ => (Vec::new(), Vec::new()),
+        }
+    }
+
     /// The rigid bodies' particles as a frame ([`crate::io::particles`]), in the order they were
     /// sampled, with each one's body: positions and the rigid velocity v + ω × (x − c) they
     /// carry; their density is ρ0 and their pressure 0 (a body particle holds neither). Empty
