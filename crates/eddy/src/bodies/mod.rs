@@ -421,11 +421,13 @@ impl<V: Vector> Coupling<V> {
 
     /// What a checkpoint keeps of the bodies.
     pub(crate) fn state(&self) -> BodiesState<V> {
-        BodiesState {
-            engine: self.engine.snapshot(),
-            boundary_order: self.order.clone(),
-            reference: self.reference.clone(),
-        }
+        BodiesState { boundary_order: self.order.clone(), ..self.state_without_order() }
+    }
+
+    /// [`Coupling::state`] without the boundary's order (a split run's: no rank holds the
+    /// whole boundary, and a restore sorts it anew).
+    pub(crate) fn state_without_order(&self) -> BodiesState<V> {
+        BodiesState { engine: self.engine.snapshot(), boundary_order: Vec::new(), reference: self.reference.clone() }
     }
 
     /// Continues from `state`: the engine's state, and the boundary reordered into the state's
@@ -453,14 +455,14 @@ impl<V: Vector> Coupling<V> {
         self.engine.restore(&state.engine)?;
         self.engine.poses(&mut self.poses);
         self.loads.fill(Load::default());
-        // The slot now holding each built slot, then the current slot of each of the state's.
-        let mut now = vec![0u32; n];
-        for (k, &built) in self.order.iter().enumerate() {
-            now[built as usize] = k as u32;
-        }
         if state.boundary_order.is_empty() {
             self.sort_to_built(boundary);
         } else {
+            // The slot now holding each built slot, then the current slot of each of the state's.
+            let mut now = vec![0u32; n];
+            for (k, &built) in self.order.iter().enumerate() {
+                now[built as usize] = k as u32;
+            }
             let order: Vec<u32> = state.boundary_order.iter().map(|&built| now[built as usize]).collect();
             boundary.reorder(&order);
             self.order = state.boundary_order;

@@ -426,15 +426,21 @@ fn split_run<V: Vector>(make: &Make<'_, V>, ranks: usize, steps: u64) -> (crate:
     (state.unwrap(), fluid.unwrap())
 }
 
-#[test]
-fn a_checkpoint_of_two_ranks_resumes_on_three_and_in_one_process_bit_identically() {
-    let scene = Scene::<Vec2>::dam_break(1500);
+/// `scene` run to `steps` in one process, and checkpointed by 2 ranks at `steps / 2` (in the
+/// single-process format, `check` looking at the state) then resumed to `steps` on 3 ranks
+/// and in one process: all three end bit for bit alike, bodies included. Returns the
+/// uninterrupted world and the resumed one.
+fn resumes_bit_identically(
+    scene: &Scene<Vec2>,
+    steps: u64,
+    check: impl Fn(&crate::WorldState<Vec2>),
+) -> (World<Vec2>, World<Vec2>) {
     let mut alone = scene.build().unwrap();
-    for _ in 0..400 {
+    while alone.step < steps {
         alone.step().unwrap();
     }
-    // Two ranks to step 200, checkpointed in the single-process format.
-    let (state, _) = split_run(&|| scene.build().unwrap(), 2, 200);
+    let (state, _) = split_run(&|| scene.build().unwrap(), 2, steps / 2);
+    check(&state);
     let bytes = crate::io::checkpoint::encode(&state, b"{}");
     let restore = || {
         let (decoded, _) = crate::io::checkpoint::decode::<Vec2>(&bytes).unwrap();
@@ -442,10 +448,9 @@ fn a_checkpoint_of_two_ranks_resumes_on_three_and_in_one_process_bit_identically
         world.restore(decoded).unwrap();
         world
     };
-    // Resumed on three ranks, and in one process, to step 400.
-    let (_, three) = split_run(&restore, 3, 400);
+    let (_, three) = split_run(&restore, 3, steps);
     let mut one = restore();
-    while one.step < 400 {
+    while one.step < steps {
         one.step().unwrap();
     }
     let bits = |v: &[Vec2]| v.iter().flat_map(|x| [x.x.to_bits(), x.y.to_bits()]).collect::<Vec<_>>();
@@ -453,6 +458,18 @@ fn a_checkpoint_of_two_ranks_resumes_on_three_and_in_one_process_bit_identically
     assert!(bits(&three.position) == bits(&alone.fluid.position), "2 → 3 ranks: positions differ");
     assert!(bits(&three.velocity) == bits(&alone.fluid.velocity), "2 → 3 ranks: velocities differ");
     assert!(bits(&one.fluid.position) == bits(&alone.fluid.position), "2 ranks → 1 process: positions differ");
+    assert!(
+        one.bodies() == alone.bodies(),
+        "2 ranks → 1 process: bodies {:?} against {:?}",
+        one.bodies(),
+        alone.bodies()
+    );
+    (alone, one)
+}
+
+#[test]
+fn a_checkpoint_of_two_ranks_resumes_on_three_and_in_one_process_bit_identically() {
+    resumes_bit_identically(&Scene::<Vec2>::dam_break(1500), 400, |_| {});
 }
 
 #[test]
@@ -541,6 +558,7 @@ fn bodies_scene<V: Vector>(particles: usize) -> Scene<V> {
     use crate::boundary::Shape;
     let mut scene = Scene::<V>::dam_break(particles);
     let hi = scene.domain_hi;
+    // Fractions of the domain along x and y (z: 0.3 of it), for corners and sizes alike.
     let at = |x: f32, y: f32| {
         V::from_fn(|a| match a {
             0 => x * hi.get(0),
@@ -548,13 +566,7 @@ fn bodies_scene<V: Vector>(particles: usize) -> Scene<V> {
             _ => 0.3 * hi.get(a),
         })
     };
-    let size = |x: f32, y: f32| {
-        V::from_fn(|a| match a {
-            0 => x * hi.get(0),
-            1 => y * hi.get(1),
-            _ => 0.3 * hi.get(a),
-        })
-    };
+    let size = at;
     scene.bodies.push(Body::new(Shape::Box { lo: at(0.27, 0.0), hi: at(0.27, 0.0) + size(0.08, 0.08) }, 1500.0));
     scene.bodies.push(Body::new(Shape::Box { lo: at(0.1, 0.67), hi: at(0.1, 0.67) + size(0.1, 0.05) }, 500.0));
     scene.bodies.push(Body::new(Shape::Sphere { center: at(0.5, 0.3), radius: 0.05 * hi.get(1) }, 800.0));
@@ -590,35 +602,11 @@ fn rigid_bodies_are_bit_identical_on_two_and_three_ranks() {
 
 #[test]
 fn a_checkpoint_of_two_ranks_with_bodies_resumes_on_three_and_in_one_process_bit_identically() {
-    let scene = bodies_scene::<Vec2>(1500);
-    let mut alone = scene.build().unwrap();
-    for _ in 0..300 {
-        alone.step().unwrap();
-    }
-    let (state, _) = split_run(&|| scene.build().unwrap(), 2, 150);
-    assert!(state.bodies.as_ref().is_some_and(|b| b.boundary_order.is_empty()));
-    let bytes = crate::io::checkpoint::encode(&state, b"{}");
-    let restore = || {
-        let (decoded, _) = crate::io::checkpoint::decode::<Vec2>(&bytes).unwrap();
-        let mut world = scene.build().unwrap();
-        world.restore(decoded).unwrap();
-        world
+    // A split run's checkpoint leaves the boundary's order out: the restore sorts it.
+    let split_state = |state: &crate::WorldState<Vec2>| {
+        assert!(state.bodies.as_ref().is_some_and(|b| b.boundary_order.is_empty()));
     };
-    let (_, three) = split_run(&restore, 3, 300);
-    let mut one = restore();
-    while one.step < 300 {
-        one.step().unwrap();
-    }
-    let bits = |v: &[Vec2]| v.iter().flat_map(|x| [x.x.to_bits(), x.y.to_bits()]).collect::<Vec<_>>();
-    assert_eq!(three.id, alone.fluid.id);
-    assert!(bits(&three.position) == bits(&alone.fluid.position), "2 → 3 ranks: positions differ");
-    assert!(bits(&one.fluid.position) == bits(&alone.fluid.position), "2 ranks → 1 process: positions differ");
-    assert!(
-        one.bodies() == alone.bodies(),
-        "2 ranks → 1 process: bodies {:?} against {:?}",
-        one.bodies(),
-        alone.bodies()
-    );
+    resumes_bit_identically(&bodies_scene::<Vec2>(1500), 300, split_state);
 }
 
 /// DFSPH with rigid bodies in the surge on 3 ranks against one process: every step converges

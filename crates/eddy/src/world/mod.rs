@@ -408,7 +408,10 @@ impl<V: Vector> World<V> {
             Ok(report) if self.loads.is_some() => {
                 // The whole run's loads (every rank's share), then the bodies move with them.
                 halo.loads(&mut self.load_sums)?;
-                self.loads = Some(self.load_sums.iter().map(LoadSum::load).collect());
+                if let Some(loads) = &mut self.loads {
+                    loads.clear();
+                    loads.extend(self.load_sums.iter().map(LoadSum::load));
+                }
                 Ok(report)
             }
             other => other,
@@ -484,7 +487,7 @@ impl<V: Vector> World<V> {
     /// reference, the same on every rank, without the boundary's order (no rank holds the
     /// whole boundary; a restore sorts it by (cell, built slot), as every list build does).
     pub(crate) fn split_bodies_state(&self) -> Option<crate::bodies::BodiesState<V>> {
-        self.bodies.as_ref().map(|b| crate::bodies::BodiesState { boundary_order: Vec::new(), ..b.state() })
+        self.bodies.as_ref().map(|b| b.state_without_order())
     }
 
     /// Puts the bodies' particles where the bodies' poses put them.
