@@ -110,7 +110,7 @@ struct ValidateArgs {
     /// The cases to run (default: all): hydrostatic-2d, hydrostatic-2d-dfsph, hydrostatic-3d,
     /// hydrostatic-3d-dfsph, hydrostatic-convergence, dam-break, dam-break-dfsph, poiseuille, couette,
     /// poiseuille-dfsph, couette-dfsph, poiseuille-convergence, taylor-green,
-    /// taylor-green-dfsph, square-droplet, cube-droplet, floating.
+    /// taylor-green-dfsph, square-droplet, cube-droplet, floating, floating-dfsph.
     cases: Vec<String>,
     /// Coarse versions with the quick tolerances.
     #[arg(long)]

@@ -1,22 +1,26 @@
 //! Archimedes' floating box: a rigid box of density ρ_b = r·ρ0 (r = 0.3, 0.5, 0.8), 0.4 m wide
 //! and 0.2 m high (twice as wide as high: upright is stable at every r), is set on the surface
-//! of water 0.5 m deep in a 2D tank 1.2 m wide and let go as gravity ramps up over 0.3 s. It
-//! sinks to the draft at which the water it displaces weighs what it weighs,
+//! of water 0.5 m deep in a 2D tank 1.2 m wide and let go as gravity ramps up over 2 s (longer
+//! than the heave's period, so the box goes down to its draft without plunging past it and
+//! taking water over its top). It sinks to the draft at which the water it displaces weighs
+//! what it weighs,
 //!
 //! d = (ρ_b/ρ0)·height,
 //!
-//! and rocks about it while the waves it made die down. The draft is the free surface between
-//! the walls and the box (the mean top of the fluid's columns there, plus half a spacing) minus
-//! the box's bottom, averaged over a window at the end; the fluid's vertical load on the box over
-//! its weight is averaged over the same window (WCSPH, the defaults; the two-way coupling of
-//! `eddy::bodies`). The full run (1/80 m) runs 10 s and averages the last 3 s, the quick one
-//! (1/40 m) 6 s and the last 2 s: the heave dies down by about half a period (0.9 s).
+//! and rocks about it while the waves it made die down. The draft is the depth of water above
+//! the box's bottom between the walls and the box, by volume ([`depth_by_volume`]: at rest, the
+//! hydrostatic pressure at the box's bottom over ρ0 g), averaged over a window at the end; the
+//! fluid's vertical load on the box over its weight is averaged over the same window (the
+//! defaults; the two-way coupling of `eddy::bodies`). The free-surface estimate's draft
+//! ([`free_surface`] minus the bottom) is reported beside it. The full run (1/80 m) runs 10 s
+//! and averages the last 3 s, the quick one (1/40 m) 6 s and the last 2 s: the heave dies down
+//! by about half a period (0.9 s). [`run`] is WCSPH's, [`run_dfsph`] DFSPH's.
 
 use eddy::bodies::Body;
 use eddy::boundary::Shape;
 use eddy::glam::Vec2;
-use eddy::measure::free_surface;
-use eddy::Scene;
+use eddy::measure::{depth_by_volume, free_surface};
+use eddy::{Scene, Solver};
 
 use crate::plot::{Plot, Series, Style};
 use crate::{output, Figure, Outcome, Settings, ValidateError};
@@ -35,23 +39,29 @@ pub struct Floating {
     pub ratio: f32,
     /// (t, draft / expected draft), every 0.01 s.
     pub drafts: Vec<(f64, f64)>,
-    /// The draft averaged over the window, over the expected draft.
+    /// The draft (by volume) averaged over the window, over the expected draft.
     pub mean_draft: f64,
+    /// The free-surface estimate's draft averaged over the window, over the expected draft.
+    pub surface_draft: f64,
     /// The fluid's vertical load averaged over the window, over the box's weight.
     pub load_over_weight: f64,
     /// The box's largest turn in the window (rad).
     pub turn: f64,
 }
 
-/// Runs a box of `ratio` ρ0 at spacing `dx` for `duration` s and averages over the last
-/// `window` s.
-pub fn float(ratio: f32, dx: f32, duration: f64, window: f64) -> Result<Floating, ValidateError> {
+/// How long gravity ramps up (s).
+const RAMP: f64 = 2.0;
+
+/// Runs a box of `ratio` ρ0 at spacing `dx` under `solver` for `duration` s and averages over
+/// the last `window` s.
+pub fn float(solver: Solver, ratio: f32, dx: f32, duration: f64, window: f64) -> Result<Floating, ValidateError> {
     let left = 0.5 * (TANK - WIDTH);
     let right = left + WIDTH;
     let mut scene = Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(TANK, 1.0), dx, (Vec2::ZERO, Vec2::new(TANK, DEPTH)));
     let lo = Vec2::new(left, DEPTH);
     scene.bodies.push(Body::new(Shape::Box { lo, hi: lo + Vec2::new(WIDTH, HEIGHT) }, ratio * 1000.0));
-    scene.gravity_ramp = 0.3;
+    scene.gravity_ramp = RAMP;
+    scene.solver = solver;
     let mut world = scene.build()?;
     let g = world.gravity.length() as f64;
     let expected = (ratio * HEIGHT) as f64;
@@ -59,39 +69,62 @@ pub fn float(ratio: f32, dx: f32, duration: f64, window: f64) -> Result<Floating
     let ranges =
         [(Vec2::new(0.1, 0.0), Vec2::new(left - 0.1, 0.0)), (Vec2::new(right + 0.1, 0.0), Vec2::new(TANK - 0.1, 0.0))];
     let (mut drafts, mut next) = (Vec::new(), 0.0);
-    let (mut draft, mut load, mut time, mut turn) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let (mut draft, mut surface, mut load, mut time, mut turn) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
     while world.time < duration {
         let dt = world.step()?.dt as f64;
         let b = world.bodies()[0];
         let bottom = b.center[1] - 0.5 * HEIGHT;
-        let d = (free_surface(&world, &ranges) - bottom) as f64;
+        let d = depth_by_volume(&world, &ranges, bottom) as f64;
         if world.time >= next {
             drafts.push((world.time, d / expected));
             next += 0.01;
         }
         if world.time > duration - window {
             draft += dt * d;
+            surface += dt * (free_surface(&world, &ranges) - bottom) as f64;
             load += dt * b.load.force[1] / (b.mass as f64 * g);
             time += dt;
             turn = turn.max(2.0 * (b.orientation[2] as f64).abs().asin());
         }
     }
-    Ok(Floating { ratio, drafts, mean_draft: draft / time / expected, load_over_weight: load / time, turn })
+    Ok(Floating {
+        ratio,
+        drafts,
+        mean_draft: draft / time / expected,
+        surface_draft: surface / time / expected,
+        load_over_weight: load / time,
+        turn,
+    })
 }
 
 /// The draft's error allowed in the full run, of the draft (the rigid-body issue's).
 const TOLERANCE: f64 = 0.03;
 
-/// Runs the case: the three boxes, the draft against time plotted.
+/// Runs the case under WCSPH: the three boxes, the draft against time plotted.
 pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
+    run_with(settings, Solver::Wcsph(Default::default()), "muller2003", "floating.png", "WCSPH")
+}
+
+/// The case under DFSPH (the bodies' particle velocities in its divergence and density solves).
+pub fn run_dfsph(settings: &Settings) -> Result<Outcome, ValidateError> {
+    run_with(settings, Solver::Dfsph(Default::default()), "dfsph", "floating-dfsph.png", "DFSPH")
+}
+
+fn run_with(
+    settings: &Settings,
+    solver: Solver,
+    solver_name: &'static str,
+    file: &str,
+    title: &str,
+) -> Result<Outcome, ValidateError> {
     let (dx, duration, window) = if settings.quick { (1.0 / 40.0, 6.0, 2.0) } else { (1.0 / 80.0, 10.0, 3.0) };
-    let runs = RATIOS.iter().map(|&r| float(r, dx, duration, window)).collect::<Result<Vec<_>, _>>()?;
-    let path = output(settings, "floating.png")?;
+    let runs = RATIOS.iter().map(|&r| float(solver, r, dx, duration, window)).collect::<Result<Vec<_>, _>>()?;
+    let path = output(settings, file)?;
     let mut series: Vec<Series> =
         runs.iter().map(|f| Series::new(format!("ρ/ρ0 = {}", f.ratio), f.drafts.clone(), Style::Line)).collect();
     series.push(Series::new("Archimedes", vec![(0.0, 1.0), (duration, 1.0)], Style::Line));
     Plot {
-        title: format!("Floating box 0.4 × 0.2 m, dx = {:.4} m, WCSPH", dx),
+        title: format!("Floating box 0.4 × 0.2 m, dx = {dx:.4} m, {title}"),
         x_label: "t (s)".into(),
         y_label: "draft / (ρ/ρ0 · height)".into(),
         series,
@@ -99,25 +132,26 @@ pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
     }
     .write_png(&path)?;
     let worst = runs.iter().map(|f| (f.mean_draft - 1.0).abs()).fold(0.0, f64::max);
-    // The quick run's spacing resolves the free surface and the outline to a fraction of a
-    // spacing: half a spacing of the lightest box's draft.
-    let tolerance = if settings.quick { 0.5 * dx as f64 / (RATIOS[0] * HEIGHT) as f64 } else { TOLERANCE };
+    // The quick run's spacing resolves the box's outline to a fraction of a spacing, and its
+    // lightest box's draft is 2.4 spacings: a quarter of a spacing of that draft.
+    let tolerance = if settings.quick { 0.25 * dx as f64 / (RATIOS[0] * HEIGHT) as f64 } else { TOLERANCE };
     let mut figures = vec![Figure { name: "spacing".into(), value: format!("{dx:.4} m") }];
     figures.push(Figure { name: "window".into(), value: format!("{:.0}–{duration:.0} s", duration - window) });
     for f in &runs {
         figures.push(Figure {
             name: format!("ρ/ρ0 {}", f.ratio),
             value: format!(
-                "draft {:+.2} %, load/weight {:.4}, turn {:.3} rad",
+                "draft {:+.2} % (surface estimate {:+.2} %), load/weight {:.4}, turn {:.3} rad",
                 100.0 * (f.mean_draft - 1.0),
+                100.0 * (f.surface_draft - 1.0),
                 f.load_over_weight,
                 f.turn
             ),
         });
     }
     Ok(Outcome {
-        case: "floating",
-        solver: "muller2003",
+        case: if solver_name == "dfsph" { "floating-dfsph" } else { "floating" },
+        solver: solver_name,
         measure_name: "worst draft error".into(),
         measure: worst,
         tolerance,

@@ -179,8 +179,14 @@ pub const CASES: &[Case] = &[
     },
     Case {
         name: "floating",
-        description: "2D boxes of 0.3, 0.5 and 0.8 ρ0 floating (rigid bodies, WCSPH): draft against Archimedes",
+        description:
+            "2D boxes of 0.3, 0.5 and 0.8 ρ0 floating (rigid bodies, WCSPH): draft by volume against Archimedes",
         run: floating::run,
+    },
+    Case {
+        name: "floating-dfsph",
+        description: "the floating boxes with DFSPH (the bodies' particle velocities in its solves)",
+        run: floating::run_dfsph,
     },
 ];
 

@@ -356,6 +356,34 @@ pub(crate) fn sample_solid<V: Vector>(shape: &Shape<V>, origin: V, dx: f32, thic
     lattice_points(origin, dx, lo, hi, |p| shape.depth(p).is_some_and(|d| d < thickness))
 }
 
+/// Samples a rigid body's `shape` on a lattice of its own: its bounding box cut into
+/// n_a = max(1, round(size_a/dx)) equal cells along each axis, the cells' centres inside the
+/// shape within `thickness` of its surface. Returns them with the cell's size over `dx` per
+/// axis: a particle stands for (Π_a ratio_a) fluid particles' mass. A box's faces lie half a
+/// cell outside its first layer wherever the box stands, as the container's walls lie half a
+/// spacing outside theirs; on the fluid's lattice a face lies anywhere from 0 to 1 spacing out,
+/// and the fluid, which keeps about a spacing from the first layer, sees the body that much
+/// larger or smaller.
+pub(crate) fn sample_body<V: Vector>(shape: &Shape<V>, dx: f32, thickness: f32) -> (Vec<V>, V) {
+    let (lo, hi) = shape.bounds();
+    let cells = V::from_fn(|a| ((hi.get(a) - lo.get(a)) / dx).round().max(1.0));
+    let cell = V::from_fn(|a| (hi.get(a) - lo.get(a)) / cells.get(a));
+    let count = |a: usize| if a < V::DIM { cells.get(a) as usize } else { 1 };
+    let mut out = Vec::new();
+    for k in 0..count(2) {
+        for j in 0..count(1) {
+            for i in 0..count(0) {
+                let index = [i, j, k];
+                let p = V::from_fn(|a| lo.get(a) + (index[a] as f32 + 0.5) * cell.get(a));
+                if shape.depth(p).is_some_and(|d| d < thickness) {
+                    out.push(p);
+                }
+            }
+        }
+    }
+    (out, cell / dx)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

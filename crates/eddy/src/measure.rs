@@ -49,6 +49,36 @@ pub fn free_surface<V: Vector>(world: &World<V>, ranges: &[(V, V)]) -> f32 {
     filled.iter().sum::<f32>() / filled.len() as f32 + 0.5 * dx
 }
 
+/// The depth of water above the height `level` (m) over the horizontal `ranges` (boxes; their
+/// vertical extent is ignored), by volume: the fluid's volume above `level` there over the
+/// ranges' horizontal area, each particle standing for the cell of the lattice it was sampled
+/// on (dx^d, so the lattice as sampled gives each region's depth exactly) and counted by the
+/// part of that cell, a spacing high and centred on it, above `level`. At rest this is the
+/// weight of the water above `level` per unit area over ρ0 g: the hydrostatic pressure at
+/// `level`, so a floating body's draft is this at its bottom, whatever the free surface's
+/// particles do (their kernel sums fall short of ρ0 and the top layers close up, so their mean
+/// top reads below the water's level, [`free_surface`]). 0 if no range has any area.
+pub fn depth_by_volume<V: Vector>(world: &World<V>, ranges: &[(V, V)], level: f32) -> f32 {
+    let dx = world.params.spacing;
+    let cell = dx.powi(V::DIM as i32) as f64;
+    let horizontal: Vec<usize> = (0..V::DIM).filter(|&a| a != 1).collect();
+    let (mut volume, mut area) = (0.0f64, 0.0f64);
+    for &(lo, hi) in ranges {
+        area += horizontal.iter().map(|&a| (hi.get(a) - lo.get(a)).max(0.0) as f64).product::<f64>();
+        for x in &world.fluid.position {
+            if horizontal.iter().all(|&a| x.get(a) >= lo.get(a) && x.get(a) < hi.get(a)) {
+                let above = ((x.get(1) - level) / dx + 0.5).clamp(0.0, 1.0) as f64;
+                volume += above * cell;
+            }
+        }
+    }
+    if area > 0.0 {
+        (volume / area) as f32
+    } else {
+        0.0
+    }
+}
+
 /// The outline of a convex 2D body of particles: their convex hull grown by half a spacing
 /// (each particle stands for the cell around it), measured from the particles' centroid.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -129,5 +159,30 @@ mod tests {
         let o = outline_2d(&ring, 0.0).unwrap();
         assert!((o.spread - 1.0).abs() < 1e-3 && (o.radius - 10.0).abs() < 1e-3, "{o:?}");
         assert!(outline_2d(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]], 1.0).is_none());
+    }
+
+    /// The lattice as sampled: the depth above any level in the water is the fill's height
+    /// minus the level, on the lattice's planes and between them, in 2D and 3D; the surface
+    /// estimate reads the fill's height too.
+    #[test]
+    fn the_depth_by_volume_of_a_tank_as_sampled() {
+        use glam::{Vec2, Vec3A};
+        let dx = 0.05;
+        let world = crate::Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(1.0, 1.0), dx, (Vec2::ZERO, Vec2::new(1.0, 0.5)))
+            .build()
+            .unwrap();
+        let ranges = [(Vec2::new(0.2, 0.0), Vec2::new(0.8, 0.0))];
+        for level in [0.0, 0.1, 0.2137, 0.45, 0.49] {
+            let depth = depth_by_volume(&world, &ranges, level);
+            assert!((depth - (0.5 - level)).abs() < 1e-5, "at {level}: {depth}");
+        }
+        assert_eq!(depth_by_volume(&world, &ranges, 0.6), 0.0);
+        assert!((free_surface(&world, &ranges) - 0.5).abs() < 1e-5);
+        let world = crate::Scene::<Vec3A>::new(Vec3A::ZERO, Vec3A::ONE, 0.1, (Vec3A::ZERO, Vec3A::new(1.0, 0.4, 1.0)))
+            .build()
+            .unwrap();
+        let ranges = [(Vec3A::new(0.2, 0.0, 0.1), Vec3A::new(0.5, 0.0, 0.9))];
+        let depth = depth_by_volume(&world, &ranges, 0.17);
+        assert!((depth - 0.23).abs() < 1e-5, "{depth}");
     }
 }

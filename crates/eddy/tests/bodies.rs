@@ -3,12 +3,12 @@
 use eddy::bodies::Body;
 use eddy::boundary::Shape;
 use eddy::glam::Vec2;
-use eddy::measure::free_surface;
+use eddy::measure::depth_by_volume;
 use eddy::{Scene, World};
 
 /// A box `width` × `height` of `ratio` ρ0 floating in a tank 1.2 m wide, spacing `dx`, started
-/// at its draft in water 0.5 m deep (the fluid sampled around it): its draft (the free surface
-/// between the wall and the box, minus the box's bottom) averaged over `window` s after
+/// at its draft in water 0.5 m deep (the fluid sampled around it): its draft (the depth of water
+/// above its bottom between the wall and the box, by volume) averaged over `window` s after
 /// `settle` s, the mean of the fluid's vertical load over the box's weight, and the box's
 /// largest turn in the window (rad). With `solver`, which pressure solver.
 fn floating(ratio: f32, width: f32, height: f32, dx: f32, settle: f64, window: f64) -> (f32, f64, f32) {
@@ -40,8 +40,11 @@ fn floating_with(
         let dt = world.step().unwrap().dt as f64;
         if world.time > settle {
             let b = world.bodies()[0];
-            let d = free_surface(&world, &[(Vec2::new(0.1, 0.0), Vec2::new(left - 0.1, 0.0))])
-                - (b.center[1] - 0.5 * height);
+            let d = depth_by_volume(
+                &world,
+                &[(Vec2::new(0.1, 0.0), Vec2::new(left - 0.1, 0.0))],
+                b.center[1] - 0.5 * height,
+            );
             draft += dt * d as f64;
             load += dt * b.load.force[1] / (b.mass as f64 * 9.81);
             duration += dt;
@@ -52,9 +55,9 @@ fn floating_with(
 }
 
 /// Archimedes: a box twice as wide as high (stable upright at any density) of 0.3, 0.5 and
-/// 0.8 ρ0 floats at the draft (ρ_body/ρ0)·height, within half a spacing (the free surface and
-/// the boundary are resolved to a spacing; VALIDATION.md has the figures at two resolutions),
-/// held up by a load equal to its weight, and does not turn over.
+/// 0.8 ρ0 floats at the draft (ρ_body/ρ0)·height, within a quarter of a spacing (the box's
+/// outline is resolved to a fraction of a spacing; VALIDATION.md has the figures at two
+/// resolutions), held up by a load equal to its weight, and does not turn over.
 #[test]
 fn a_floating_box_settles_at_its_draft() {
     let dx = 1.0 / 40.0;
@@ -65,7 +68,7 @@ fn a_floating_box_settles_at_its_draft() {
             "ratio {ratio} dx {dx}: draft {draft:.4} against {expected:.4} ({:+.2} %), load/weight {load:.4}, turn {turn:.4}",
             100.0 * (draft / expected - 1.0)
         );
-        assert!((draft - expected).abs() < 0.5 * dx, "ρ/ρ0 = {ratio}: draft {draft}, expected {expected}");
+        assert!((draft - expected).abs() < 0.25 * dx, "ρ/ρ0 = {ratio}: draft {draft}, expected {expected}");
         assert!((load - 1.0).abs() < 0.01, "ρ/ρ0 = {ratio}: the fluid holds {load} of the weight");
         assert!(turn < 0.05, "ρ/ρ0 = {ratio}: turned {turn} rad");
     }
@@ -83,14 +86,15 @@ fn a_floating_box_settles_at_its_draft_under_dfsph() {
             "DFSPH ratio {ratio} dx {dx}: draft {draft:.4} against {expected:.4} ({:+.2} %), load/weight {load:.4}, turn {turn:.4}",
             100.0 * (draft / expected - 1.0)
         );
-        assert!((draft - expected).abs() < 0.5 * dx, "ρ/ρ0 = {ratio}: draft {draft}, expected {expected}");
+        assert!((draft - expected).abs() < 0.25 * dx, "ρ/ρ0 = {ratio}: draft {draft}, expected {expected}");
         assert!((load - 1.0).abs() < 0.01, "ρ/ρ0 = {ratio}: the fluid holds {load} of the weight");
         assert!(turn < 0.05, "ρ/ρ0 = {ratio}: turned {turn} rad");
     }
 }
 
-/// A body heavier than water sinks and rests on the floor (the engine's contact with the
-/// container's wall), not through it, and stays there.
+/// A body heavier than water sinks and rests on the floor, not through it (the engine's contact
+/// with the container's wall stops it there; the fluid caught under it holds it a fraction of a
+/// spacing above), and stays there.
 #[test]
 fn a_heavy_box_sinks_to_the_floor_and_rests_there() {
     let dx = 1.0 / 40.0;
@@ -102,14 +106,15 @@ fn a_heavy_box_sinks_to_the_floor_and_rests_there() {
     let before = world.bodies()[0].center;
     world.run_until(2.0).unwrap();
     let b = world.bodies()[0];
-    // On the floor (its centre half its height up), not through it: the fluid's particles at its
-    // edges hold it up to a fraction of a spacing.
+    // On the floor (its centre half its height up), not through it: the fluid's particles
+    // trapped under it hold it up by less than a spacing (a particle keeps half a spacing from
+    // each solid surface, so a film of fluid thinner than a spacing is one the box pressed out).
     let gap = b.center[1] - 0.05;
-    assert!(gap > -1e-3 * dx && gap < 0.5 * dx, "the box rests at {:?}, {gap} above the floor", b.center);
-    // At rest: it rocks with the fluid's pressure noise (about a centimetre per second) but
-    // goes nowhere in the last half second.
+    assert!(gap > -1e-3 * dx && gap < dx, "the box rests at {:?}, {gap} above the floor", b.center);
+    // At rest: it rocks on that film with the fluid's pressure noise (a few centimetres per
+    // second) but goes nowhere in the last half second.
     let moved = ((b.center[0] - before[0]).powi(2) + (b.center[1] - before[1]).powi(2)).sqrt();
-    assert!(moved < 0.1 * dx, "moved {moved} m in the last 0.5 s, from {before:?} to {:?}", b.center);
+    assert!(moved < 0.25 * dx, "moved {moved} m in the last 0.5 s, from {before:?} to {:?}", b.center);
     let speed = (b.velocity[0].powi(2) + b.velocity[1].powi(2)).sqrt();
     assert!(speed < 0.05, "still moving at {speed} m/s: {:?}", b.velocity);
 }
@@ -473,15 +478,16 @@ fn a_floating_box_settles_at_its_draft_in_3d() {
     scene.bodies.push(Body::new(Shape::Box { lo, hi: lo + Vec3::new(width, height, width) }, ratio * 1000.0));
     scene.gravity_ramp = 0.3;
     let mut world = scene.build().unwrap();
-    // The free surface between the wall and the box (x below 0.2 m, every z).
-    let region = [(Vec3::ZERO, Vec3::new(0.2, 0.0, tank))];
+    // The water between the walls and the box, a spacing and a half from the walls (whose
+    // particles the fluid keeps its distance from, as from the box's).
+    let region = [(Vec3::new(0.06, 0.0, 0.06), Vec3::new(0.18, 0.0, tank - 0.06))];
     let (settle, window) = (1.0, 1.0);
     let (mut draft, mut load, mut duration, mut turn) = (0.0f64, 0.0f64, 0.0f64, 0.0f32);
     while world.time < settle + window {
         let dt = world.step().unwrap().dt as f64;
         if world.time > settle {
             let b = world.bodies()[0];
-            draft += dt * (free_surface(&world, &region) - (b.center[1] - 0.5 * height)) as f64;
+            draft += dt * depth_by_volume(&world, &region, b.center[1] - 0.5 * height) as f64;
             load += dt * b.load.force[1] / (b.mass as f64 * 9.81);
             duration += dt;
             let q = b.orientation;

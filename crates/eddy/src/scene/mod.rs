@@ -5,7 +5,7 @@
 use crate::bodies::engine::ColliderShape;
 use crate::bodies::{collider_of, Body, BodyMass};
 use crate::boundary::{
-    sample_container_walls, sample_solid, visit_lattice, BoundaryParticles, BoxWalls, Shape, CONTAINER,
+    sample_body, sample_container_walls, sample_solid, visit_lattice, BoundaryParticles, BoxWalls, Shape, CONTAINER,
 };
 use crate::emitters::{Emitter, Face, Sink};
 use crate::error::SetupError;
@@ -91,6 +91,13 @@ pub struct Scene<V: Vector> {
     /// `(1, true, v)` for the wall at the top (y = domain_hi.y) moving at v. They act through the
     /// Morris viscosity (no slip at the wall's velocity).
     pub moving_walls: Vec<(usize, bool, V)>,
+}
+
+/// Whether `p` lies inside `shape` or within `margin` outside it.
+fn near_body<V: Vector>(shape: &Shape<V>, p: V, margin: f32) -> bool {
+    let (lo, hi) = shape.bounds();
+    let close = (0..V::DIM).all(|a| p.get(a) > lo.get(a) - margin && p.get(a) < hi.get(a) + margin);
+    close && (shape.contains(p) || shape.signed_distance(p) < margin)
 }
 
 impl<V: Vector> Scene<V> {
@@ -298,10 +305,12 @@ impl<V: Vector> Scene<V> {
                 // upper wall.
                 let jammed =
                     (0..V::DIM).any(|a| !self.periodic[a] && self.domain_hi.get(a) - p.get(a) < 0.5 * dx - on_face);
-                // Obstacles and bodies displace the fluid: none is sampled inside them.
+                // Obstacles and bodies displace the fluid: none is sampled inside them, nor
+                // (bodies, sampled on lattices of their own) within half a spacing of a
+                // body's surface, where its cell would overlap the body.
                 if !jammed
                     && self.obstacles.iter().all(|s| !s.contains(p))
-                    && self.bodies.iter().all(|b| !b.shape.contains(p))
+                    && self.bodies.iter().all(|b| !near_body(&b.shape, p, 0.5 * dx - on_face))
                 {
                     visit(p);
                     count += 1;
@@ -358,8 +367,9 @@ impl<V: Vector> Scene<V> {
         for (k, body) in self.bodies.iter().enumerate() {
             let shape = &body.shape;
             let start = boundary.len();
-            let samples = sample_solid(shape, self.domain_lo, dx, thickness);
-            boundary.extend(samples, params.mass, self.first_body_solid() + k as u32, |p| shape.signed_distance(p));
+            let (samples, ratio) = sample_body(shape, dx, thickness);
+            let psi = params.mass * (0..V::DIM).map(|a| ratio.get(a)).product::<f32>();
+            boundary.extend(samples, psi, self.first_body_solid() + k as u32, |p| shape.signed_distance(p));
             for point in &mut boundary.point[start..] {
                 *point = points;
                 points += 1;
