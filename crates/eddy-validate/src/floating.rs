@@ -12,9 +12,10 @@
 //! hydrostatic pressure at the box's bottom over ρ0 g), averaged over a window at the end; the
 //! fluid's vertical load on the box over its weight is averaged over the same window (the
 //! defaults; the two-way coupling of `eddy::bodies`). The free-surface estimate's draft
-//! ([`free_surface`] minus the bottom) is reported beside it. The full run (1/80 m) runs 10 s
-//! and averages the last 3 s, the quick one (1/40 m) 6 s and the last 2 s: the heave dies down
-//! by about half a period (0.9 s). [`run`] is WCSPH's, [`run_dfsph`] DFSPH's.
+//! ([`free_surface`] minus the bottom) is reported beside it. The full run (1/80 m; DFSPH's
+//! 1/160 m) runs 10 s and averages the last 3 s, the quick one (1/40 m) 6 s and the last 2 s:
+//! the heave dies down by about half a period (0.9 s). [`run`] is WCSPH's, [`run_dfsph`]
+//! DFSPH's.
 
 use eddy::bodies::Body;
 use eddy::boundary::Shape;
@@ -102,22 +103,25 @@ const TOLERANCE: f64 = 0.03;
 
 /// Runs the case under WCSPH: the three boxes, the draft against time plotted.
 pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
-    run_with(settings, Solver::Wcsph(Default::default()), "muller2003", "floating.png", "WCSPH")
+    run_with(settings, Solver::Wcsph(Default::default()), 1.0 / 80.0, "muller2003", "floating.png", "WCSPH")
 }
 
-/// The case under DFSPH (the bodies' particle velocities in its divergence and density solves).
+/// The case under DFSPH (the bodies' particle velocities in its divergence and density solves),
+/// the full run at 1/160 m: at 1/80 m its 0.5 box settles a quarter of a spacing high (−3.07 %,
+/// VALIDATION.md).
 pub fn run_dfsph(settings: &Settings) -> Result<Outcome, ValidateError> {
-    run_with(settings, Solver::Dfsph(Default::default()), "dfsph", "floating-dfsph.png", "DFSPH")
+    run_with(settings, Solver::Dfsph(Default::default()), 1.0 / 160.0, "dfsph", "floating-dfsph.png", "DFSPH")
 }
 
 fn run_with(
     settings: &Settings,
     solver: Solver,
+    full_dx: f32,
     solver_name: &'static str,
     file: &str,
     title: &str,
 ) -> Result<Outcome, ValidateError> {
-    let (dx, duration, window) = if settings.quick { (1.0 / 40.0, 6.0, 2.0) } else { (1.0 / 80.0, 10.0, 3.0) };
+    let (dx, duration, window) = if settings.quick { (1.0 / 40.0, 6.0, 2.0) } else { (full_dx, 10.0, 3.0) };
     let runs = RATIOS.iter().map(|&r| float(solver, r, dx, duration, window)).collect::<Result<Vec<_>, _>>()?;
     let path = output(settings, file)?;
     let mut series: Vec<Series> =
