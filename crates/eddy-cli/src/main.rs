@@ -110,7 +110,8 @@ struct ValidateArgs {
     /// The cases to run (default: all): hydrostatic-2d, hydrostatic-2d-dfsph, hydrostatic-3d,
     /// hydrostatic-3d-dfsph, hydrostatic-convergence, dam-break, dam-break-dfsph, poiseuille, couette,
     /// poiseuille-dfsph, couette-dfsph, poiseuille-convergence, taylor-green,
-    /// taylor-green-dfsph, square-droplet, cube-droplet, floating, floating-dfsph.
+    /// taylor-green-dfsph, square-droplet, cube-droplet, floating, floating-dfsph, floating-3d,
+    /// floating-3d-dfsph.
     cases: Vec<String>,
     /// Coarse versions with the quick tolerances.
     #[arg(long)]

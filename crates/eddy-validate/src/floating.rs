@@ -19,9 +19,9 @@
 
 use eddy::bodies::Body;
 use eddy::boundary::Shape;
-use eddy::glam::Vec2;
+use eddy::glam::{Vec2, Vec3A};
 use eddy::measure::{depth_by_volume, free_surface};
-use eddy::{Scene, Solver};
+use eddy::{Scene, Solver, Vector, World};
 
 use crate::plot::{Plot, Series, Style};
 use crate::{output, Figure, Outcome, Settings, ValidateError};
@@ -63,29 +63,71 @@ pub fn float(solver: Solver, ratio: f32, dx: f32, duration: f64, window: f64) ->
     scene.bodies.push(Body::new(Shape::Box { lo, hi: lo + Vec2::new(WIDTH, HEIGHT) }, ratio * 1000.0));
     scene.gravity_ramp = RAMP;
     scene.solver = solver;
-    let mut world = scene.build()?;
-    let g = world.gravity.length() as f64;
-    let expected = (ratio * HEIGHT) as f64;
     // The surface away from the walls' and the box's menisci.
     let ranges =
         [(Vec2::new(0.1, 0.0), Vec2::new(left - 0.1, 0.0)), (Vec2::new(right + 0.1, 0.0), Vec2::new(TANK - 0.1, 0.0))];
+    observe(scene.build()?, ratio, HEIGHT, &ranges, duration, window)
+}
+
+/// The 3D box: 0.32 × 0.16 × 0.32 m (twice as wide as high) in a tank 0.8 m square.
+const TANK_3D: f32 = 0.8;
+const DEPTH_3D: f32 = 0.4;
+const WIDTH_3D: f32 = 0.32;
+const HEIGHT_3D: f32 = 0.16;
+
+/// The 3D box of `ratio` ρ0, started at its draft in water 0.4 m deep (the fluid sampled
+/// around it) as gravity ramps up over 0.3 s, at spacing `dx` under `solver` for `duration` s,
+/// averaged over the last `window` s. The draft is by volume between the box and the walls,
+/// 0.06 m from each (the fluid keeps its distance from the walls' particles as from the box's).
+pub fn float_3d(solver: Solver, ratio: f32, dx: f32, duration: f64, window: f64) -> Result<Floating, ValidateError> {
+    let (tank, depth) = (TANK_3D, DEPTH_3D);
+    let mut scene =
+        Scene::<Vec3A>::new(Vec3A::ZERO, Vec3A::new(tank, 0.7, tank), dx, (Vec3A::ZERO, Vec3A::new(tank, depth, tank)));
+    let side = 0.5 * (tank - WIDTH_3D);
+    let lo = Vec3A::new(side, depth - ratio * HEIGHT_3D, side);
+    let size = Vec3A::new(WIDTH_3D, HEIGHT_3D, WIDTH_3D);
+    scene.bodies.push(Body::new(Shape::Box { lo, hi: lo + size }, ratio * 1000.0));
+    scene.gravity_ramp = 0.3;
+    scene.solver = solver;
+    let margin = 0.06;
+    let ranges = [
+        (Vec3A::new(margin, 0.0, margin), Vec3A::new(side - margin, 0.0, tank - margin)),
+        (Vec3A::new(tank - side + margin, 0.0, margin), Vec3A::new(tank - margin, 0.0, tank - margin)),
+    ];
+    observe(scene.build()?, ratio, HEIGHT_3D, &ranges, duration, window)
+}
+
+/// Steps `world` (one box of `ratio` ρ0 and `height`) for `duration` s: the draft by volume over
+/// `ranges` every 0.01 s, and the window's means.
+fn observe<V: Vector>(
+    mut world: World<V>,
+    ratio: f32,
+    height: f32,
+    ranges: &[(V, V)],
+    duration: f64,
+    window: f64,
+) -> Result<Floating, ValidateError> {
+    let g = world.gravity.length() as f64;
+    let expected = (ratio * height) as f64;
     let (mut drafts, mut next) = (Vec::new(), 0.0);
     let (mut draft, mut surface, mut load, mut time, mut turn) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
     while world.time < duration {
         let dt = world.step()?.dt as f64;
         let b = world.bodies()[0];
-        let bottom = b.center[1] - 0.5 * HEIGHT;
-        let d = depth_by_volume(&world, &ranges, bottom) as f64;
+        let bottom = b.center[1] - 0.5 * height;
+        let d = depth_by_volume(&world, ranges, bottom) as f64;
         if world.time >= next {
             drafts.push((world.time, d / expected));
             next += 0.01;
         }
         if world.time > duration - window {
             draft += dt * d;
-            surface += dt * (free_surface(&world, &ranges) - bottom) as f64;
+            surface += dt * (free_surface(&world, ranges) - bottom) as f64;
             load += dt * b.load.force[1] / (b.mass as f64 * g);
             time += dt;
-            turn = turn.max(2.0 * (b.orientation[2] as f64).abs().asin());
+            let q = b.orientation;
+            let sine = ((q[0] * q[0] + q[1] * q[1] + q[2] * q[2]) as f64).sqrt().min(1.0);
+            turn = turn.max(2.0 * sine.asin());
         }
     }
     Ok(Floating {
@@ -101,34 +143,88 @@ pub fn float(solver: Solver, ratio: f32, dx: f32, duration: f64, window: f64) ->
 /// The draft's error allowed in the full run, of the draft (the rigid-body issue's).
 const TOLERANCE: f64 = 0.03;
 
+/// One variant of the case.
+struct Variant {
+    case: &'static str,
+    solver: Solver,
+    solver_name: &'static str,
+    file: &'static str,
+    title: &'static str,
+    /// The box's run.
+    float: fn(Solver, f32, f32, f64, f64) -> Result<Floating, ValidateError>,
+    /// (spacing, duration, window) of the quick and the full runs.
+    quick: (f32, f64, f64),
+    full: (f32, f64, f64),
+    /// The lightest box's draft (m).
+    lightest: f32,
+}
+
 /// Runs the case under WCSPH: the three boxes, the draft against time plotted.
 pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
-    run_with(settings, Solver::Wcsph(Default::default()), 1.0 / 80.0, "muller2003", "floating.png", "WCSPH")
+    run_variant(settings, two_d("floating", Solver::Wcsph(Default::default()), "muller2003", 1.0 / 80.0))
 }
 
 /// The case under DFSPH (the bodies' particle velocities in its divergence and density solves),
 /// the full run at 1/160 m: at 1/80 m its 0.5 box settles a quarter of a spacing high (−3.07 %,
 /// VALIDATION.md).
 pub fn run_dfsph(settings: &Settings) -> Result<Outcome, ValidateError> {
-    run_with(settings, Solver::Dfsph(Default::default()), 1.0 / 160.0, "dfsph", "floating-dfsph.png", "DFSPH")
+    run_variant(settings, two_d("floating-dfsph", Solver::Dfsph(Default::default()), "dfsph", 1.0 / 160.0))
 }
 
-fn run_with(
-    settings: &Settings,
-    solver: Solver,
-    full_dx: f32,
-    solver_name: &'static str,
-    file: &str,
-    title: &str,
-) -> Result<Outcome, ValidateError> {
-    let (dx, duration, window) = if settings.quick { (1.0 / 40.0, 6.0, 2.0) } else { (full_dx, 10.0, 3.0) };
-    let runs = RATIOS.iter().map(|&r| float(solver, r, dx, duration, window)).collect::<Result<Vec<_>, _>>()?;
-    let path = output(settings, file)?;
+/// The 3D boxes ([`float_3d`]) under WCSPH: the full run at 0.02 m (the lightest draft 2.4
+/// spacings) for 5 s, averaged over the last 2.5 s.
+pub fn run_3d(settings: &Settings) -> Result<Outcome, ValidateError> {
+    run_variant(settings, three_d("floating-3d", Solver::Wcsph(Default::default()), "muller2003"))
+}
+
+/// The 3D boxes under DFSPH.
+pub fn run_3d_dfsph(settings: &Settings) -> Result<Outcome, ValidateError> {
+    run_variant(settings, three_d("floating-3d-dfsph", Solver::Dfsph(Default::default()), "dfsph"))
+}
+
+fn two_d(case: &'static str, solver: Solver, solver_name: &'static str, full_dx: f32) -> Variant {
+    let dfsph = solver_name == "dfsph";
+    Variant {
+        case,
+        solver,
+        solver_name,
+        file: if dfsph { "floating-dfsph.png" } else { "floating.png" },
+        title: if dfsph { "Floating box 0.4 × 0.2 m, DFSPH" } else { "Floating box 0.4 × 0.2 m, WCSPH" },
+        float,
+        quick: (1.0 / 40.0, 6.0, 2.0),
+        full: (full_dx, 10.0, 3.0),
+        lightest: RATIOS[0] * HEIGHT,
+    }
+}
+
+fn three_d(case: &'static str, solver: Solver, solver_name: &'static str) -> Variant {
+    let dfsph = solver_name == "dfsph";
+    Variant {
+        case,
+        solver,
+        solver_name,
+        file: if dfsph { "floating-3d-dfsph.png" } else { "floating-3d.png" },
+        title: if dfsph {
+            "Floating box 0.32 × 0.16 × 0.32 m, DFSPH"
+        } else {
+            "Floating box 0.32 × 0.16 × 0.32 m, WCSPH"
+        },
+        float: float_3d,
+        quick: (0.04, 2.0, 1.0),
+        full: (0.02, 5.0, 2.5),
+        lightest: RATIOS[0] * HEIGHT_3D,
+    }
+}
+
+fn run_variant(settings: &Settings, v: Variant) -> Result<Outcome, ValidateError> {
+    let (dx, duration, window) = if settings.quick { v.quick } else { v.full };
+    let runs = RATIOS.iter().map(|&r| (v.float)(v.solver, r, dx, duration, window)).collect::<Result<Vec<_>, _>>()?;
+    let path = output(settings, v.file)?;
     let mut series: Vec<Series> =
         runs.iter().map(|f| Series::new(format!("ρ/ρ0 = {}", f.ratio), f.drafts.clone(), Style::Line)).collect();
     series.push(Series::new("Archimedes", vec![(0.0, 1.0), (duration, 1.0)], Style::Line));
     Plot {
-        title: format!("Floating box 0.4 × 0.2 m, dx = {dx:.4} m, {title}"),
+        title: format!("{}, dx = {dx:.4} m", v.title),
         x_label: "t (s)".into(),
         y_label: "draft / (ρ/ρ0 · height)".into(),
         series,
@@ -136,11 +232,13 @@ fn run_with(
     }
     .write_png(&path)?;
     let worst = runs.iter().map(|f| (f.mean_draft - 1.0).abs()).fold(0.0, f64::max);
-    // The quick run's spacing resolves the box's outline to a fraction of a spacing, and its
-    // lightest box's draft is 2.4 spacings: a quarter of a spacing of that draft.
-    let tolerance = if settings.quick { 0.25 * dx as f64 / (RATIOS[0] * HEIGHT) as f64 } else { TOLERANCE };
+    // The quick run's spacing resolves the box's outline to a fraction of a spacing: in 2D a
+    // quarter of a spacing of the lightest box's draft (2.4 spacings), in 3D half a spacing
+    // (1.2 spacings; its edges' share of the load is twice the 2D box's).
+    let share = if v.case.contains("3d") { 0.5 } else { 0.25 };
+    let tolerance = if settings.quick { share * dx as f64 / v.lightest as f64 } else { TOLERANCE };
     let mut figures = vec![Figure { name: "spacing".into(), value: format!("{dx:.4} m") }];
-    figures.push(Figure { name: "window".into(), value: format!("{:.0}–{duration:.0} s", duration - window) });
+    figures.push(Figure { name: "window".into(), value: format!("{:.1}–{duration:.0} s", duration - window) });
     for f in &runs {
         figures.push(Figure {
             name: format!("ρ/ρ0 {}", f.ratio),
@@ -154,8 +252,8 @@ fn run_with(
         });
     }
     Ok(Outcome {
-        case: if solver_name == "dfsph" { "floating-dfsph" } else { "floating" },
-        solver: solver_name,
+        case: v.case,
+        solver: v.solver_name,
         measure_name: "worst draft error".into(),
         measure: worst,
         tolerance,

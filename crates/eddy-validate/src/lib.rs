@@ -188,6 +188,12 @@ pub const CASES: &[Case] = &[
         description: "the floating boxes with DFSPH (the bodies' particle velocities in its solves)",
         run: floating::run_dfsph,
     },
+    Case {
+        name: "floating-3d",
+        description: "3D boxes of 0.3, 0.5 and 0.8 ρ0 started at their draft (rigid bodies, WCSPH): draft by volume",
+        run: floating::run_3d,
+    },
+    Case { name: "floating-3d-dfsph", description: "the 3D floating boxes with DFSPH", run: floating::run_3d_dfsph },
 ];
 
 /// The case called `name`.

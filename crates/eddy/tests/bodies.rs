@@ -463,9 +463,9 @@ fn a_hinged_bar_swings_with_the_physical_pendulums_period() {
 }
 
 /// Archimedes in 3D: a box 0.32 × 0.16 × 0.32 m of 0.5 ρ0, started at its draft in water 0.4 m
-/// deep (spacing 0.04 m), floats at (ρ_body/ρ0)·height within half a spacing, held up by a load
-/// equal to its weight, upright. (The draft reads short by the volume of a gap of about a
-/// quarter spacing between the fluid and the box's submerged faces, VALIDATION.md.)
+/// deep (spacing 0.04 m), floats at (ρ_body/ρ0)·height within half a spacing (its draft by
+/// volume), held up by a load equal to its weight, upright. (`eddy validate floating-3d` has
+/// the three densities at 0.02 m, VALIDATION.md.)
 #[test]
 fn a_floating_box_settles_at_its_draft_in_3d() {
     use eddy::glam::Vec3A as Vec3;
