@@ -69,7 +69,7 @@ pub fn float(solver: Solver, ratio: f32, dx: f32, duration: f64, window: f64) ->
     observe(scene.build()?, ratio, HEIGHT, &ranges, duration, window)
 }
 
-/// The 3D box: 0.32 × 0.16 × 0.32 m (twice as wide as high) in a tank 0.8 m square.
+/// The 3D box, twice as wide as high (upright is stable at every r), in a square tank.
 const TANK_3D: f32 = 0.8;
 const DEPTH_3D: f32 = 0.4;
 const WIDTH_3D: f32 = 0.32;
@@ -143,88 +143,87 @@ fn observe<V: Vector>(
 /// The draft's error allowed in the full run, of the draft (the rigid-body issue's).
 const TOLERANCE: f64 = 0.03;
 
-/// One variant of the case.
+/// One variant of the case: the plot is `CASE.png`.
 struct Variant {
     case: &'static str,
     solver: Solver,
-    solver_name: &'static str,
-    file: &'static str,
-    title: &'static str,
+    /// The box, for the plot's title.
+    shape: &'static str,
     /// The box's run.
     float: fn(Solver, f32, f32, f64, f64) -> Result<Floating, ValidateError>,
     /// (spacing, duration, window) of the quick and the full runs.
     quick: (f32, f64, f64),
     full: (f32, f64, f64),
-    /// The lightest box's draft (m).
+    /// The lightest box's draft (m), and the quick run's tolerance as a fraction of a spacing
+    /// of it.
     lightest: f32,
+    quick_share: f64,
 }
 
 /// Runs the case under WCSPH: the three boxes, the draft against time plotted.
 pub fn run(settings: &Settings) -> Result<Outcome, ValidateError> {
-    run_variant(settings, two_d("floating", Solver::Wcsph(Default::default()), "muller2003", 1.0 / 80.0))
+    run_variant(settings, two_d("floating", Solver::Wcsph(Default::default()), 1.0 / 80.0))
 }
 
 /// The case under DFSPH (the bodies' particle velocities in its divergence and density solves),
-/// the full run at 1/160 m: at 1/80 m its 0.5 box settles a quarter of a spacing high (−3.07 %,
-/// VALIDATION.md).
+/// the full run at half WCSPH's spacing (VALIDATION.md says why).
 pub fn run_dfsph(settings: &Settings) -> Result<Outcome, ValidateError> {
-    run_variant(settings, two_d("floating-dfsph", Solver::Dfsph(Default::default()), "dfsph", 1.0 / 160.0))
+    run_variant(settings, two_d("floating-dfsph", Solver::Dfsph(Default::default()), 1.0 / 160.0))
 }
 
-/// The 3D boxes ([`float_3d`]) under WCSPH: the full run at 0.02 m (the lightest draft 2.4
-/// spacings) for 5 s, averaged over the last 2.5 s.
+/// The 3D boxes ([`float_3d`]) under WCSPH: the full run at 0.02 m for 5 s, averaged over the
+/// last 2.5 s.
 pub fn run_3d(settings: &Settings) -> Result<Outcome, ValidateError> {
-    run_variant(settings, three_d("floating-3d", Solver::Wcsph(Default::default()), "muller2003"))
+    run_variant(settings, three_d("floating-3d", Solver::Wcsph(Default::default())))
 }
 
 /// The 3D boxes under DFSPH.
 pub fn run_3d_dfsph(settings: &Settings) -> Result<Outcome, ValidateError> {
-    run_variant(settings, three_d("floating-3d-dfsph", Solver::Dfsph(Default::default()), "dfsph"))
+    run_variant(settings, three_d("floating-3d-dfsph", Solver::Dfsph(Default::default())))
 }
 
-fn two_d(case: &'static str, solver: Solver, solver_name: &'static str, full_dx: f32) -> Variant {
-    let dfsph = solver_name == "dfsph";
+// The quick runs' spacing resolves the box's outline to a fraction of a spacing: in 2D a
+// quarter of a spacing of the lightest box's draft, in 3D (half the 2D draft in spacings, the
+// box's edges twice its perimeter over its area) half a spacing.
+fn two_d(case: &'static str, solver: Solver, full_dx: f32) -> Variant {
     Variant {
         case,
         solver,
-        solver_name,
-        file: if dfsph { "floating-dfsph.png" } else { "floating.png" },
-        title: if dfsph { "Floating box 0.4 × 0.2 m, DFSPH" } else { "Floating box 0.4 × 0.2 m, WCSPH" },
+        shape: "Floating box 0.4 × 0.2 m",
         float,
         quick: (1.0 / 40.0, 6.0, 2.0),
         full: (full_dx, 10.0, 3.0),
         lightest: RATIOS[0] * HEIGHT,
+        quick_share: 0.25,
     }
 }
 
-fn three_d(case: &'static str, solver: Solver, solver_name: &'static str) -> Variant {
-    let dfsph = solver_name == "dfsph";
+fn three_d(case: &'static str, solver: Solver) -> Variant {
     Variant {
         case,
         solver,
-        solver_name,
-        file: if dfsph { "floating-3d-dfsph.png" } else { "floating-3d.png" },
-        title: if dfsph {
-            "Floating box 0.32 × 0.16 × 0.32 m, DFSPH"
-        } else {
-            "Floating box 0.32 × 0.16 × 0.32 m, WCSPH"
-        },
+        shape: "Floating box 0.32 × 0.16 × 0.32 m",
         float: float_3d,
         quick: (0.04, 2.0, 1.0),
         full: (0.02, 5.0, 2.5),
         lightest: RATIOS[0] * HEIGHT_3D,
+        quick_share: 0.5,
     }
 }
 
 fn run_variant(settings: &Settings, v: Variant) -> Result<Outcome, ValidateError> {
     let (dx, duration, window) = if settings.quick { v.quick } else { v.full };
     let runs = RATIOS.iter().map(|&r| (v.float)(v.solver, r, dx, duration, window)).collect::<Result<Vec<_>, _>>()?;
-    let path = output(settings, v.file)?;
+    let (solver_name, solver_label) = match v.solver {
+        Solver::Wcsph(_) => ("muller2003", "WCSPH"),
+        Solver::Dfsph(_) => ("dfsph", "DFSPH"),
+    };
+    let path = output(settings, &format!("{}.png", v.case))?;
     let mut series: Vec<Series> =
         runs.iter().map(|f| Series::new(format!("ρ/ρ0 = {}", f.ratio), f.drafts.clone(), Style::Line)).collect();
     series.push(Series::new("Archimedes", vec![(0.0, 1.0), (duration, 1.0)], Style::Line));
     Plot {
-        title: format!("{}, dx = {dx:.4} m", v.title),
+        title: format!("{}, dx = {dx:.4} m, {solver_label}", v.shape),
         x_label: "t (s)".into(),
         y_label: "draft / (ρ/ρ0 · height)".into(),
         series,
@@ -232,11 +231,7 @@ fn run_variant(settings: &Settings, v: Variant) -> Result<Outcome, ValidateError
     }
     .write_png(&path)?;
     let worst = runs.iter().map(|f| (f.mean_draft - 1.0).abs()).fold(0.0, f64::max);
-    // The quick run's spacing resolves the box's outline to a fraction of a spacing: in 2D a
-    // quarter of a spacing of the lightest box's draft (2.4 spacings), in 3D half a spacing
-    // (1.2 spacings; its edges' share of the load is twice the 2D box's).
-    let share = if v.case.contains("3d") { 0.5 } else { 0.25 };
-    let tolerance = if settings.quick { share * dx as f64 / v.lightest as f64 } else { TOLERANCE };
+    let tolerance = if settings.quick { v.quick_share * dx as f64 / v.lightest as f64 } else { TOLERANCE };
     let mut figures = vec![Figure { name: "spacing".into(), value: format!("{dx:.4} m") }];
     figures.push(Figure { name: "window".into(), value: format!("{:.1}–{duration:.0} s", duration - window) });
     for f in &runs {
@@ -253,7 +248,7 @@ fn run_variant(settings: &Settings, v: Variant) -> Result<Outcome, ValidateError
     }
     Ok(Outcome {
         case: v.case,
-        solver: v.solver_name,
+        solver: solver_name,
         measure_name: "worst draft error".into(),
         measure: worst,
         tolerance,

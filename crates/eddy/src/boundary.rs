@@ -358,13 +358,13 @@ pub(crate) fn sample_solid<V: Vector>(shape: &Shape<V>, origin: V, dx: f32, thic
 
 /// Samples a rigid body's `shape` on a lattice of its own: its bounding box cut into
 /// n_a = max(1, round(size_a/dx)) equal cells along each axis, the cells' centres inside the
-/// shape within `thickness` of its surface. Returns them with the cell's size over `dx` per
-/// axis: a particle stands for (Π_a ratio_a) fluid particles' mass. A box's faces lie half a
+/// shape within `thickness` of its surface. Returns them with the cell's volume over dx^d: a
+/// particle stands for that many fluid particles' mass. A box's faces lie half a
 /// cell outside its first layer wherever the box stands, as the container's walls lie half a
 /// spacing outside theirs; on the fluid's lattice a face lies anywhere from 0 to 1 spacing out,
 /// and the fluid, which keeps about a spacing from the first layer, sees the body that much
 /// larger or smaller.
-pub(crate) fn sample_body<V: Vector>(shape: &Shape<V>, dx: f32, thickness: f32) -> (Vec<V>, V) {
+pub(crate) fn sample_body<V: Vector>(shape: &Shape<V>, dx: f32, thickness: f32) -> (Vec<V>, f32) {
     let (lo, hi) = shape.bounds();
     let cells = V::from_fn(|a| ((hi.get(a) - lo.get(a)) / dx).round().max(1.0));
     let cell = V::from_fn(|a| (hi.get(a) - lo.get(a)) / cells.get(a));
@@ -381,7 +381,7 @@ pub(crate) fn sample_body<V: Vector>(shape: &Shape<V>, dx: f32, thickness: f32) 
             }
         }
     }
-    (out, cell / dx)
+    (out, (0..V::DIM).map(|a| cell.get(a) / dx).product())
 }
 
 #[cfg(test)]

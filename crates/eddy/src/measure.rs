@@ -61,12 +61,12 @@ pub fn free_surface<V: Vector>(world: &World<V>, ranges: &[(V, V)]) -> f32 {
 pub fn depth_by_volume<V: Vector>(world: &World<V>, ranges: &[(V, V)], level: f32) -> f32 {
     let dx = world.params.spacing;
     let cell = dx.powi(V::DIM as i32) as f64;
-    let horizontal: Vec<usize> = (0..V::DIM).filter(|&a| a != 1).collect();
+    let horizontal = || (0..V::DIM).filter(|&a| a != 1);
     let (mut volume, mut area) = (0.0f64, 0.0f64);
     for &(lo, hi) in ranges {
-        area += horizontal.iter().map(|&a| (hi.get(a) - lo.get(a)).max(0.0) as f64).product::<f64>();
+        area += horizontal().map(|a| (hi.get(a) - lo.get(a)).max(0.0) as f64).product::<f64>();
         for x in &world.fluid.position {
-            if horizontal.iter().all(|&a| x.get(a) >= lo.get(a) && x.get(a) < hi.get(a)) {
+            if horizontal().all(|a| x.get(a) >= lo.get(a) && x.get(a) < hi.get(a)) {
                 let above = ((x.get(1) - level) / dx + 0.5).clamp(0.0, 1.0) as f64;
                 volume += above * cell;
             }

@@ -367,9 +367,10 @@ impl<V: Vector> Scene<V> {
         for (k, body) in self.bodies.iter().enumerate() {
             let shape = &body.shape;
             let start = boundary.len();
-            let (samples, ratio) = sample_body(shape, dx, thickness);
-            let psi = params.mass * (0..V::DIM).map(|a| ratio.get(a)).product::<f32>();
-            boundary.extend(samples, psi, self.first_body_solid() + k as u32, |p| shape.signed_distance(p));
+            let (samples, volume) = sample_body(shape, dx, thickness);
+            boundary.extend(samples, params.mass * volume, self.first_body_solid() + k as u32, |p| {
+                shape.signed_distance(p)
+            });
             for point in &mut boundary.point[start..] {
                 *point = points;
                 points += 1;
