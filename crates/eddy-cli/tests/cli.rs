@@ -919,6 +919,40 @@ fn a_run_with_an_emitter_and_a_sink_writes_changing_counts_and_resumes_bit_ident
     assert_eq!(summary(&stopped)["flow"], s["flow"]);
 }
 
+/// The fountain split between ranks: each rank creates the jet's particles of its own cells,
+/// and the run writes what one process writes, the emitter's counts included; stopped on two
+/// ranks and resumed on three, it ends the same.
+#[test]
+fn a_run_with_an_emitter_split_between_ranks_writes_what_one_process_writes() {
+    let root = tempfile::tempdir().unwrap();
+    let run = |duration: &str, out: &Path, extra: &[&str]| {
+        let output = eddy()
+            .args(["run", "--preset", "fountain-2d", "--quiet", "--set", "particles.spacing=0.02"])
+            .args(["--set", &format!("duration={duration}"), "--set", "output.every=0.05"])
+            .args(["--set", "output.formats=['vtk']", "--out", out.to_str().unwrap()])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(output.status.success(), "{}", text(&output.stderr));
+    };
+    let (one, split, stopped) = (root.path().join("one"), root.path().join("split"), root.path().join("stopped"));
+    run("0.3", &one, &[]);
+    run("0.3", &split, &["--ranks", "3"]);
+    assert_eq!(std::fs::read(one.join("final.vtu")).unwrap(), std::fs::read(split.join("final.vtu")).unwrap());
+    let (a, b) = (summary(&one), summary(&split));
+    assert!(a["flow"]["created"].as_u64().unwrap() > 0, "{a}");
+    assert_eq!((&a["flow"], &a["particles"], &a["steps"]), (&b["flow"], &b["particles"], &b["steps"]));
+    let owned: u64 = b["ranks"].as_array().unwrap().iter().map(|r| r["particles"].as_u64().unwrap()).sum();
+    assert_eq!(owned, b["particles"].as_u64().unwrap(), "{b}");
+    run("0.15", &stopped, &["--ranks", "2"]);
+    let saved = std::fs::read_to_string(stopped.join("scene.toml")).unwrap();
+    std::fs::write(stopped.join("scene.toml"), saved.replace("duration = 0.15", "duration = 0.3")).unwrap();
+    let output = eddy().args(["resume", "--quiet", "--ranks", "3"]).arg(&stopped).output().unwrap();
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    assert_eq!(std::fs::read(one.join("final.vtu")).unwrap(), std::fs::read(stopped.join("final.vtu")).unwrap());
+    assert_eq!(summary(&stopped)["flow"], a["flow"]);
+}
+
 #[test]
 fn a_run_with_bodies_resumes_bit_identically_with_its_bodies_csv() {
     let root = tempfile::tempdir().unwrap();

@@ -1,8 +1,8 @@
 //! The `mpi` feature under `mpirun` (Open MPI): 2 and 3 processes write the same files as one,
-//! byte for byte, in 2D and 3D, and the VTK frames in one piece per rank with the same
-//! particles; DFSPH converges on 2 and 3; `eddy bench` prints each rank's share; ranks that
-//! built different scenes stop with the reason instead of hanging; a world of one behaves as
-//! the ordinary run. Built only with `--features mpi`; needs `mpirun` on the PATH.
+//! byte for byte, in 2D and 3D and with an emitter, and the VTK frames in one piece per rank
+//! with the same particles; DFSPH converges on 2 and 3; `eddy bench` prints each rank's share;
+//! ranks that built different scenes stop with the reason instead of hanging; a world of one
+//! behaves as the ordinary run. Built only with `--features mpi`; needs `mpirun` on the PATH.
 #![cfg(feature = "mpi")]
 
 use std::path::Path;
@@ -27,6 +27,12 @@ fn mpirun(np: usize, args: &[String], dir: &Path) -> Output {
 }
 
 fn run_args(preset: &str, particles: usize, duration: f64, out: &str) -> Vec<String> {
+    run_args_at(preset, &format!("particles.count={particles}"), duration, out)
+}
+
+/// [`run_args`] with the resolution `particles` sets (`particles.count=N` or
+/// `particles.spacing=DX`).
+fn run_args_at(preset: &str, particles: &str, duration: f64, out: &str) -> Vec<String> {
     [
         "run",
         "--preset",
@@ -37,7 +43,7 @@ fn run_args(preset: &str, particles: usize, duration: f64, out: &str) -> Vec<Str
         "--threads",
         "1",
         "--set",
-        &format!("particles.count={particles}"),
+        particles,
         "--set",
         &format!("duration={duration}"),
         "--set",
@@ -55,17 +61,17 @@ fn file(dir: &Path, name: &str) -> Vec<u8> {
     std::fs::read(dir.join(name)).unwrap_or_else(|e| panic!("{}: {e}", dir.join(name).display()))
 }
 
-fn same_files(preset: &str, particles: usize, duration: f64) {
+fn same_files(preset: &str, particles: &str, duration: f64) {
     let tmp = tempfile::tempdir().unwrap();
     let one = Command::new(env!("CARGO_BIN_EXE_eddy"))
-        .args(run_args(preset, particles, duration, "one"))
+        .args(run_args_at(preset, particles, duration, "one"))
         .current_dir(tmp.path())
         .output()
         .unwrap();
     assert!(one.status.success(), "{}", text(&one.stderr));
     for np in [2, 3] {
         let out = format!("np{np}");
-        let split = mpirun(np, &run_args(preset, particles, duration, &out), tmp.path());
+        let split = mpirun(np, &run_args_at(preset, particles, duration, &out), tmp.path());
         assert!(split.status.success(), "{np} ranks: {}{}", text(&split.stdout), text(&split.stderr));
         let dir = tmp.path().join(&out);
         for name in ["final.vtu", "final.csv", "frames/frame_00001.csv"] {
@@ -92,12 +98,18 @@ fn same_files(preset: &str, particles: usize, duration: f64) {
 
 #[test]
 fn two_and_three_processes_write_the_single_process_files_2d() {
-    same_files("dam-break-2d", 2000, 0.1);
+    same_files("dam-break-2d", "particles.count=2000", 0.1);
+}
+
+/// An emitter's jet into a pool: each process creates the particles of its own cells.
+#[test]
+fn two_and_three_processes_write_the_single_process_files_with_an_emitter() {
+    same_files("fountain-2d", "particles.spacing=0.015", 0.2);
 }
 
 #[test]
 fn two_and_three_processes_write_the_single_process_files_3d() {
-    same_files("dam-break-3d", 3000, 0.03);
+    same_files("dam-break-3d", "particles.count=3000", 0.03);
 }
 
 #[test]

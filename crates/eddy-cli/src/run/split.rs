@@ -280,7 +280,7 @@ fn rank_loop<V: Vector, C: Communicator>(
                 break;
             }
         };
-        book.add(&r, 0);
+        book.add(&r, run.stepped());
         if run.world.time + 1e-9 * every >= book.frame_index as f64 * every {
             let stem = format!("frames/frame_{:05}", book.frame_index);
             write(&mut run, &mut book, &stem, &mut output_time)?;
@@ -338,14 +338,16 @@ fn rank_loop<V: Vector, C: Communicator>(
         stats.boundary as u32,
     ];
     let all = run.comm().all_gather(&mine)?;
+    let now = all.iter().map(|w| w[0] as usize).sum();
     if root {
         let wall = book.wall_time + session.elapsed().as_secs_f64();
         let phases = phases_of(&book, &run.world, start_phases, output_time);
         let stepping = book.step_time + step_time.as_secs_f64();
         let mut summary = summary_of(&run.world, &book, out, threads, (wall, stepping, phases), &status);
-        summary.particles = particles;
+        summary.particles = now;
         summary.boundary_particles = boundary_particles;
-        summary.particle_steps_per_second = particles as f64 * run.world.step as f64 / wall.max(1e-9);
+        // The particles each step moved, summed (emitters and sinks change the count).
+        summary.particle_steps_per_second = book.particle_steps / wall.max(1e-9);
         summary.ranks = Some(
             all.iter()
                 .enumerate()

@@ -17,7 +17,7 @@
 //! Reductions over the ranks are maxima and minima (exact in any order) and counts; the mean
 //! density error's sum is grouped by rank, so the report's mean may differ in its last bits.
 //! This holds for the weakly compressible solver, with every force, obstacle and moving wall,
-//! and with rigid bodies.
+//! with rigid bodies, and with emitters and sinks.
 //!
 //! **Rigid bodies.** Every rank holds every body particle (a body's particles are few beside
 //! the fluid) and runs the same rigid-body engine: the fluid's loads are summed exactly
@@ -57,6 +57,14 @@
 //! **Checkpoints**: [`Distributed::state`] gathers the single-process [`WorldState`]; a world
 //! restored from one (on any number of ranks) is split by the cells of its last list build,
 //! and every rank rebuilds its part of those lists from the same positions.
+//!
+//! **Emitters and sinks.** Every rank runs the same emitters and creates every layer, keeping
+//! the particles of the cells it owns; they take the run's next ids, and keys after every
+//! cell's in the order of their ids ([`created_key`]) — where one process appends them — so
+//! the next rebuild sorts them into the single-process order. A rank's sinks remove its owned
+//! particles (its ghosts are replaced at that rebuild), and the removals are summed over the
+//! ranks, so every rank's counts are the run's. A run from its scene opens the emitters once
+//! each rank holds its fluid, the new ids after the whole sampling's.
 //!
 //! **Periodic axes**: the ghost layers wrap around them as the stencil does, and ghosts keep
 //! their wrapped positions (the passes take the nearest image).
@@ -124,6 +132,8 @@ pub struct Distributed<V: Vector, C: Communicator> {
     /// This rank's world: its particles in the run's order, with the ghosts among them.
     pub world: World<V>,
     halo: Exchange<C>,
+    /// The fluid particles the last step moved, over the ranks.
+    stepped: usize,
 }
 
 #[derive(Debug)]
@@ -148,19 +158,6 @@ struct Exchange<C: Communicator> {
     /// Owned particles outside the grid's box at the last rebuild, over the ranks.
     outside: usize,
     stats: ExchangeStats,
-}
-
-/// A split run of a world with emitters or sinks is refused: a rank would create the layers
-/// of the emitters in its cells.
-fn splittable<V: Vector>(world: &World<V>) -> Result<(), SetupError> {
-    if world.flow().is_some() {
-        return Err(SetupError::Distribution {
-            message: "emitters and sinks ([[emitter]], [[sink]]) are not split between ranks yet: run the scene in \
-                      one process"
-                .into(),
-        });
-    }
-    Ok(())
 }
 
 /// Words of a particle record: key (2), id, position, velocity, and the solver's `carried`
@@ -188,7 +185,6 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
     /// own cells — so no rank holds the whole fluid. The same run as
     /// `Distributed::new(scene.build()?, comm)`, particle for particle.
     pub fn from_scene(mut empty: World<V>, scene: &Scene<V>, mut comm: C) -> Result<Self, SetupError> {
-        splittable(&empty)?;
         if !empty.fluid.is_empty() || empty.step > 0 {
             return Err(SetupError::Distribution {
                 message: "a split run starts from its scene's world without fluid (Scene::build_without_fluid)".into(),
@@ -230,16 +226,23 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
         let size = comm.size();
         let layout =
             Layout { layers, curve: None, partition, keys, send: vec![Vec::new(); size], recv: vec![Vec::new(); size] };
-        Self::settle(empty, comm, layout, None)
+        let mut run = Self::settle(empty, comm, layout, None)?;
+        // The emitters open now, their particles' ids after the whole fluid's, as in one process.
+        let domain = (scene.domain_lo, scene.domain_hi);
+        run.world
+            .open_with(&scene.emitters, &scene.sinks, domain, k, &mut run.halo)
+            .map_err(|e| SetupError::Distribution { message: e.to_string() })?;
+        Ok(run)
     }
 
     fn split(mut world: World<V>, mut comm: C, curve: Option<Curve>) -> Result<Self, SetupError> {
-        splittable(&world)?;
-        let restored = world.step > 0;
-        if restored && world.reference().is_none() {
+        // A checkpoint taken where the lists were to be rebuilt (an emitter or a sink had just
+        // changed the particles) resumes as a fresh world does: rebuilding at its first step.
+        let restored = world.step > 0 && world.reference().is_some();
+        if world.step > 0 && !restored && world.first_body_solid().is_some() {
             return Err(SetupError::Distribution {
-                message: "a checkpoint without the positions of its last list build cannot be split between \
-                          ranks; resume it in one process"
+                message: "a checkpoint with rigid bodies without the positions of its last list build cannot be \
+                          split between ranks; resume it in one process"
                     .into(),
             });
         }
@@ -357,6 +360,7 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
         }
         Ok(Self {
             world,
+            stepped: 0,
             halo: Exchange {
                 comm,
                 layers,
@@ -409,7 +413,8 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
         self.halo.step = self.world.step + 1;
         self.halo.time = self.world.time;
         let mut report = self.world.step_with(&mut self.halo)?;
-        // Pair counts of the owned particles, over the ranks.
+        // Pair counts of the owned particles, over the ranks (before the emitters and sinks
+        // change the particles the lists were built for).
         let ghost = &self.world.ghost;
         let lists = self.world.neighborhoods();
         let (mut fluid_pairs, mut boundary_pairs) = (0u64, 0u64);
@@ -428,12 +433,21 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
         let start = Instant::now();
         let [a, b] = split_u64(fluid_pairs);
         let [c, d] = split_u64(boundary_pairs);
-        let all = self.halo.comm.all_gather(&[a, b, c, d]).map_err(|e| self.halo.fail(e))?;
+        let [e, f] = split_u64(self.halo.stats.owned as u64);
+        let all = self.halo.comm.all_gather(&[a, b, c, d, e, f]).map_err(|e| self.halo.fail(e))?;
         self.halo.stats.time += start.elapsed();
         report.fluid_pairs = all.iter().map(|w| join_u64(w[0], w[1]) as usize).sum();
         report.boundary_pairs = all.iter().map(|w| join_u64(w[2], w[3]) as usize).sum();
         report.outside_grid = self.halo.outside;
+        self.stepped = all.iter().map(|w| join_u64(w[4], w[5]) as usize).sum();
+        self.world.end_step(report.dt, &mut self.halo)?;
         Ok(report)
+    }
+
+    /// The fluid particles the last step moved, over the ranks (emitters and sinks change the
+    /// count between steps).
+    pub fn stepped(&self) -> usize {
+        self.stepped
     }
 
     /// Steps until the simulated time reaches `end` (s); returns the last report.
@@ -450,7 +464,10 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
     /// or in one process.
     pub fn state(&mut self, root: usize) -> Result<Option<WorldState<V>>, CommError> {
         let d = V::DIM;
-        let reference = self.world.reference().map(<[V]>::to_vec);
+        // The lists' positions, unless some rank's are to be rebuilt (its emitters or sinks
+        // changed its particles): then the checkpoint has none, as one process's would.
+        let unlisted = comm::any(&mut self.halo.comm, self.world.reference().is_none())?;
+        let reference = if unlisted { None } else { self.world.reference().map(<[V]>::to_vec) };
         let (fluid, solver) = (&self.world.fluid, &self.world.solver);
         let words = 3 + 3 * d + solver.carried();
         let encode = |k: usize, out: &mut Vec<u32>| {
@@ -471,7 +488,7 @@ impl<V: Vector, C: Communicator> Distributed<V, C> {
             id: rows.iter().map(|r| r[2]).collect(),
             reference: reference.map(|_| rows.iter().map(|r| vector(r, 3 + 2 * d)).collect()),
             solver_state: self.world.solver.state_of(rows.iter().map(|r| &r[3 + 3 * d..])),
-            flow: None,
+            flow: self.world.flow(),
             bodies: self.world.split_bodies_state(),
         }))
     }
@@ -682,8 +699,14 @@ fn split_cells<V: Vector>(
 /// compare as the particles' indices in the whole run's sorted arrays (cells in linear order,
 /// each in the order the sort keeps).
 fn cell_key(cell: usize, place: u64) -> u64 {
-    debug_assert!(place < 1 << 32 && (cell as u64) < 1 << 32);
+    debug_assert!(place < 1 << 32 && (cell as u64) < u64::from(u32::MAX));
     ((cell as u64) << 32) | place
+}
+
+/// The key of a particle an emitter created since the last rebuild: after every cell's
+/// ([`cell_key`]), in the order of the ids, which is the order one process appends them in.
+fn created_key(id: u32) -> u64 {
+    (u64::from(u32::MAX) << 32) | u64::from(id)
 }
 
 /// Marks in `targets` the ranks other than `owner` that own a cell within `layers` stencils of
@@ -1123,6 +1146,27 @@ impl<V: Vector, C: Communicator> Halo<V> for Exchange<C> {
         let received = self.send_to_ghosts(1, |k, words| words.push(next[k].to_bits()))?;
         self.write_ghosts(&received, 1, |k, w| next[k] = f32::from_bits(w[0]));
         <Self as Halo<V>>::totals(self, local)
+    }
+
+    fn removed(&mut self, local: usize) -> Result<usize, SimError> {
+        let all = self.gather(&split_u64(local as u64))?;
+        Ok(all.iter().map(|w| join_u64(w[0], w[1]) as usize).sum())
+    }
+
+    fn keeps_created(&self, cell: usize) -> bool {
+        self.partition.as_ref().is_none_or(|p| p.owner(cell) == self.comm.rank())
+    }
+
+    fn changed(&mut self, removed: &[bool], ids: &[u32], kept: usize) {
+        let gone = removed.iter().filter(|&&r| r).count();
+        if gone > 0 {
+            let mut flags = removed.iter();
+            self.keys.retain(|_| !flags.next().copied().unwrap_or(false));
+        }
+        debug_assert_eq!(self.keys.len(), kept);
+        // After every particle there was: in the order they were created, as one process appends them.
+        self.keys.extend(ids.iter().map(|&id| created_key(id)));
+        self.stats.owned = self.stats.owned + ids.len() - gone;
     }
 
     fn loads(&mut self, local: &mut [LoadSum]) -> Result<(), SimError> {

@@ -74,13 +74,16 @@ fn same_along<V: Vector>(scene: &Scene<V>, steps: usize, ranks: usize, curve: Op
             last = Some(run.step().unwrap());
         }
         let gathered = run.gather(0).unwrap();
-        (gathered, run.stats(), last.unwrap(), run.world.time, run.world.bodies())
+        let stepped = run.stepped();
+        (gathered, run.stats(), last.unwrap(), run.world.time, run.world.bodies(), run.world.flow(), stepped)
     });
-    let (gathered, _, report, time, _) = &results[0];
+    let (gathered, _, report, time, ..) = &results[0];
     let fluid = gathered.as_ref().expect("rank 0 gathers");
-    // Every rank moves every body as one process does, with the whole run's loads.
+    // Every rank moves every body as one process does, with the whole run's loads, and counts
+    // the whole run's created and removed particles.
     for (rank, r) in results.iter().enumerate() {
         assert!(r.4 == alone.bodies(), "{ranks} ranks: rank {rank}'s bodies {:?} against {:?}", r.4, alone.bodies());
+        assert_eq!(r.5, alone.flow(), "{ranks} ranks: rank {rank}'s emitters' and sinks' counts");
     }
     assert_eq!(*time, alone.time, "{ranks} ranks: time");
     assert_eq!(report.step, alone.step);
@@ -651,4 +654,128 @@ fn dfsph_with_rigid_bodies_agrees_with_one_process() {
     );
     assert!(off <= 4.0 * rounding, "{off} m off after {steps} steps; one ulp apart: {rounding} m");
     assert!(body_off <= 4.0 * body_rounding + 1e-6, "bodies {body_off} m off; one ulp apart: {body_rounding} m");
+}
+
+/// A 2D tank 0.4 × 0.3 m whose right face is open (a sink): a block of water against it
+/// drains out through it while a jet from an emitter high on the left, 1 m/s downwards, falls
+/// into the tank. The emitter's face lies within a row of grid cells, not on its edge, so a new
+/// layer often shares its cells with the layer before: the order within a cell of the
+/// particles created since the last rebuild is tested.
+fn flowing_scene() -> Scene<Vec2> {
+    use crate::emitters::{Emitter, Face, Sink};
+    let mut scene = Scene::new(Vec2::ZERO, Vec2::new(0.4, 0.3), 0.01, (Vec2::new(0.2, 0.0), Vec2::new(0.4, 0.15)));
+    scene.emitters.push(Emitter::new(
+        Vec2::new(0.06, 0.245),
+        Vec2::new(0.0, -1.0),
+        Face::Rectangle { width: 0.06, height: 0.0 },
+    ));
+    scene.sinks.push(Sink::Face { axis: 0, upper: true });
+    scene
+}
+
+/// Emitters and sinks split between ranks: each rank removes its own particles in the sinks
+/// and keeps the new particles of its cells (keyed after every other, in the order of their
+/// ids), and every rank counts the whole run's; the run is bit-identical to one process, from
+/// the scene (each rank adding its own fluid, then opening the emitters) and from a whole world.
+#[test]
+fn emitters_and_sinks_are_bit_identical_on_two_and_three_ranks() {
+    let scene = flowing_scene();
+    let steps = 400;
+    let mut alone = scene.build().unwrap();
+    for _ in 0..steps {
+        alone.step().unwrap();
+    }
+    let flow = alone.flow().unwrap();
+    assert!(flow.created > 40 && flow.removed > 20, "the run creates and removes particles: {flow:?}");
+    for ranks in [2, 3] {
+        let stats = same_as_one_process(&scene, steps, ranks);
+        assert!(stats.iter().all(|s| s.owned > 0), "{stats:?}");
+    }
+    same_along(&scene, steps, 3, Some(Curve::Linear));
+}
+
+/// A checkpoint of two ranks taken just after an emitter created a layer (the lists to be
+/// rebuilt, so without their positions, as one process's would be) resumes on three ranks and
+/// in one process bit-identically.
+#[test]
+fn a_checkpoint_of_two_ranks_taken_as_an_emitter_creates_resumes_bit_identically() {
+    let scene = flowing_scene();
+    let steps = 300;
+    let mut alone = scene.build().unwrap();
+    while alone.step < steps {
+        alone.step().unwrap();
+    }
+    // Two ranks stepped until a step that created particles, past the first hundred.
+    let state = on_ranks(2, |comm| {
+        let mut run = Distributed::from_scene(scene.build_without_fluid().unwrap(), &scene, comm).unwrap();
+        loop {
+            let before = run.world.flow().unwrap().created;
+            run.step().unwrap();
+            if run.world.step > 100 && run.world.flow().unwrap().created > before {
+                break;
+            }
+        }
+        run.state(0).unwrap()
+    })
+    .swap_remove(0)
+    .unwrap();
+    assert!(state.reference.is_none(), "the lists are to be rebuilt after a creation");
+    assert!(state.flow.as_ref().is_some_and(|f| f.created > 0), "{:?}", state.flow);
+    let bytes = crate::io::checkpoint::encode(&state, b"{}");
+    let restore = || {
+        let (decoded, _) = crate::io::checkpoint::decode::<Vec2>(&bytes).unwrap();
+        let mut world = scene.build().unwrap();
+        world.restore(decoded).unwrap();
+        world
+    };
+    let (end, three) = on_ranks(3, |comm| {
+        let mut run = Distributed::new(restore(), comm).unwrap();
+        while run.world.step < steps {
+            run.step().unwrap();
+        }
+        (run.world.flow(), run.gather(0).unwrap())
+    })
+    .swap_remove(0);
+    let three = three.unwrap();
+    let mut one = restore();
+    while one.step < steps {
+        one.step().unwrap();
+    }
+    let bits = |v: &[Vec2]| v.iter().flat_map(|x| [x.x.to_bits(), x.y.to_bits()]).collect::<Vec<_>>();
+    assert_eq!(end, alone.flow());
+    assert_eq!(three.id, alone.fluid.id);
+    assert!(bits(&three.position) == bits(&alone.fluid.position), "2 → 3 ranks: positions differ");
+    assert!(bits(&three.velocity) == bits(&alone.fluid.velocity), "2 → 3 ranks: velocities differ");
+    assert_eq!(one.fluid.id, alone.fluid.id);
+    assert!(bits(&one.fluid.position) == bits(&alone.fluid.position), "2 ranks → 1 process: positions differ");
+}
+
+/// DFSPH with an emitter and a sink: bit-identical on one rank; on two and three, every solve
+/// converges, and the run creates what one process creates (within the one layer a slightly
+/// different step size may move across the end) and removes as many within 5 %.
+#[test]
+fn dfsph_with_emitters_and_sinks_agrees_with_one_process() {
+    let mut scene = flowing_scene();
+    scene.solver = crate::Solver::Dfsph(Default::default());
+    let steps = 200;
+    same_as_one_process(&scene, steps, 1);
+    let mut alone = scene.build().unwrap();
+    for _ in 0..steps {
+        alone.step().unwrap();
+    }
+    let flow = alone.flow().unwrap();
+    assert!(flow.removed > 10, "{flow:?}");
+    let layer = alone.emitters()[0].face_points(scene.spacing).len() as u64;
+    for ranks in [2, 3] {
+        let (reports, split) = on_ranks(ranks, |comm| {
+            let mut run = Distributed::from_scene(scene.build_without_fluid().unwrap(), &scene, comm).unwrap();
+            let reports: Vec<StepReport> = (0..steps).map(|_| run.step().unwrap()).collect();
+            (reports, run.world.flow().unwrap())
+        })
+        .swap_remove(0);
+        assert!(reports.iter().all(|r| r.pressure_solver.unwrap().converged), "{ranks} ranks");
+        assert!(split.created.abs_diff(flow.created) <= layer, "{ranks} ranks: {split:?} against {flow:?}");
+        let removed = split.removed.abs_diff(flow.removed) as f64 / flow.removed as f64;
+        assert!(removed <= 0.05, "{ranks} ranks: {split:?} against {flow:?}");
+    }
 }

@@ -560,16 +560,21 @@ impl<V: Vector> Scene<V> {
         self.check_bodies()?;
         self.check_openings(&params)?;
         let positions = self.sample_fluid()?;
-        self.world_of(params, positions)
+        let mut world = self.world_of(params, positions)?;
+        world.open(&self.emitters, &self.sinks, (self.domain_lo, self.domain_hi));
+        Ok(world)
     }
 
     /// The scene's world without its fluid: its boundary, grid, parameters and forces, as
     /// [`Scene::build`] makes them. A run split between ranks starts from it, each rank adding
     /// the fluid of its own cells ([`crate::distributed::Distributed::from_scene`]) instead of
-    /// holding the whole fluid first.
+    /// holding the whole fluid first. Its emitters and sinks are not open yet: the ranks open
+    /// them once they hold their fluid, the new particles' ids following the fluid's.
     pub fn build_without_fluid(&self) -> Result<World<V>, SetupError> {
         let params = self.parameters()?;
         self.check()?;
+        self.check_bodies()?;
+        self.check_openings(&params)?;
         self.world_of(params, Vec::new())
     }
 
@@ -601,7 +606,6 @@ impl<V: Vector> Scene<V> {
         })?;
         world.gravity_ramp = self.gravity_ramp;
         world.couple_bodies(&self.bodies, &self.fixed_colliders(), self.first_body_solid())?;
-        world.open(&self.emitters, &self.sinks, (self.domain_lo, self.domain_hi));
         Ok(world)
     }
 }

@@ -176,6 +176,15 @@ pub(crate) trait Halo<V: Vector> {
     /// The fluid's loads on the solids over every rank, from this rank's share (exact sums:
     /// the one-process loads, bit for bit).
     fn loads(&mut self, local: &mut [LoadSum]) -> Result<(), SimError>;
+    /// The particles the sinks removed over every rank, from this rank's count of its owned
+    /// ones.
+    fn removed(&mut self, local: usize) -> Result<usize, SimError>;
+    /// Whether this rank keeps a particle an emitter creates in linear grid cell `cell`: every
+    /// rank creates every layer, and the particle is kept by exactly one of them.
+    fn keeps_created(&self, cell: usize) -> bool;
+    /// The emitters and sinks changed the particles: those flagged in `removed` (over the
+    /// slots before, or empty when none was) are gone, and the slots from `kept` on are new.
+    fn changed(&mut self, removed: &[bool], ids: &[u32], kept: usize);
 }
 
 /// A sum over particles, their largest value and their count: what the DFSPH solvers reduce
@@ -247,6 +256,13 @@ impl<V: Vector> Halo<V> for Alone {
     fn loads(&mut self, _: &mut [LoadSum]) -> Result<(), SimError> {
         Ok(())
     }
+    fn removed(&mut self, local: usize) -> Result<usize, SimError> {
+        Ok(local)
+    }
+    fn keeps_created(&self, _: usize) -> bool {
+        true
+    }
+    fn changed(&mut self, _: &[bool], _: &[u32], _: usize) {}
 }
 
 /// What a world is assembled from (by [`crate::Scene::build`]).
@@ -386,7 +402,9 @@ impl<V: Vector> World<V> {
 
     /// The step, instantiated where it is called.
     fn step_here(&mut self) -> Result<StepReport, SimError> {
-        self.step_with(&mut Alone)
+        let report = self.step_with(&mut Alone)?;
+        self.end_step(report.dt, &mut Alone)?;
+        Ok(report)
     }
 
     /// The step's phases, talking to the other ranks through `halo`.
@@ -419,9 +437,6 @@ impl<V: Vector> World<V> {
         if let (Ok(report), Some(bodies)) = (&report, &mut self.bodies) {
             bodies.step(report.dt, gravity, self.loads.as_deref().unwrap_or_default(), &mut self.boundary);
         }
-        if let Ok(report) = &report {
-            self.exchange(report.dt);
-        }
         let done = Instant::now();
         let correction = std::mem::take(&mut self.correction_time);
         self.timings.neighbor_search += sorted - start;
@@ -430,6 +445,18 @@ impl<V: Vector> World<V> {
         self.timings.integration += (done - forces).saturating_sub(correction);
         self.timings.pressure_solve += (begun - densities) + correction;
         report
+    }
+
+    /// The step's end with emitters or sinks, after [`World::step_with`]: the sinks' particles
+    /// removed and the emitters' due layers created ([`World::exchange`]).
+    #[inline(always)]
+    pub(crate) fn end_step<H: Halo<V>>(&mut self, dt: f32, halo: &mut H) -> Result<(), SimError> {
+        if self.openings.is_some() {
+            let start = Instant::now();
+            self.exchange(dt, halo)?;
+            self.timings.integration += start.elapsed();
+        }
+        Ok(())
     }
 
     /// The neighbours phase: when the lists are stale, the fluid is re-sorted along the grid and
@@ -663,14 +690,28 @@ impl<V: Vector> World<V> {
     /// Opens the world's emitters and sinks ([`crate::emitters`]): new particles take ids
     /// from the largest so far + 1; an emitter that starts at 0 creates its first layer now.
     pub(crate) fn open(&mut self, emitters: &[Emitter<V>], sinks: &[Sink<V>], domain: (V, V)) {
-        if emitters.is_empty() && sinks.is_empty() {
-            return;
-        }
         let next_id = self.fluid.id.iter().max().map_or(0, |&id| id + 1);
+        // Alone, the exchange reduces nothing and cannot fail.
+        let _ = self.open_with(emitters, sinks, domain, next_id, &mut Alone);
+    }
+
+    /// [`World::open`] with the ids so far below `next_id`, talking to the other ranks through
+    /// `halo` (a rank of a split run holds a part of the ids).
+    pub(crate) fn open_with<H: Halo<V>>(
+        &mut self,
+        emitters: &[Emitter<V>],
+        sinks: &[Sink<V>],
+        domain: (V, V),
+        next_id: u32,
+        halo: &mut H,
+    ) -> Result<(), SimError> {
+        if emitters.is_empty() && sinks.is_empty() {
+            return Ok(());
+        }
         let p = &self.params;
         let constants = (p.spacing, p.support_radius, p.rest_density);
         self.openings = Some(Openings::new(emitters, sinks, domain, constants, next_id));
-        self.exchange(0.0);
+        self.exchange(0.0, halo).map(|_| ())
     }
 
     /// The emitters (empty without).
@@ -691,8 +732,11 @@ impl<V: Vector> World<V> {
     /// The end of a step of `dt` with emitters or sinks: the particles in a sink are removed,
     /// then the emitters' due layers created (at rest density and pressure 0, the solver's
     /// state cold); the neighbour lists are rebuilt at the next step when the particles changed.
-    fn exchange(&mut self, dt: f32) -> Exchange {
-        let Some(openings) = &mut self.openings else { return Exchange::default() };
+    /// On a rank of a split run, the sinks remove its owned particles (a ghost goes at the next
+    /// rebuild, with the other ghosts), the removals are counted over the ranks, and of each
+    /// layer the rank keeps the particles of the cells it owns (`halo` says which).
+    fn exchange<H: Halo<V>>(&mut self, dt: f32, halo: &mut H) -> Result<Exchange, SimError> {
+        let Some(openings) = &mut self.openings else { return Ok(Exchange::default()) };
         let n = self.fluid.len();
         let carried = self.solver.carried();
         // The solver's carried rows (in the sort's scratch, free between the sorts).
@@ -700,36 +744,61 @@ impl<V: Vector> World<V> {
         rows.clear();
         let mut removed = 0;
         let mut remove = std::mem::take(&mut self.sunk);
+        let ghost = &self.ghost;
         if openings.has_sinks() {
             let o = &*openings;
             remove.resize(n, false);
-            remove.par_iter_mut().zip(&self.fluid.position).with_min_len(4096).for_each(|(r, &x)| *r = o.sinks(x));
+            remove.par_iter_mut().zip(&self.fluid.position).enumerate().with_min_len(4096).for_each(|(k, (r, &x))| {
+                *r = (ghost.is_empty() || !ghost[k]) && o.sinks(x);
+            });
             removed = remove.iter().filter(|&&r| r).count();
-            if removed > 0 {
-                if carried > 0 {
-                    for k in (0..n).filter(|&k| !remove[k]) {
-                        self.solver.carry(k, &mut rows);
-                    }
+        }
+        // Every rank counts the run's removals.
+        let run_removed = if openings.has_sinks() { halo.removed(removed)? } else { 0 };
+        openings.count_removed(run_removed);
+        if removed > 0 {
+            if carried > 0 {
+                for k in (0..n).filter(|&k| !remove[k]) {
+                    self.solver.carry(k, &mut rows);
                 }
-                let fluid = &mut self.fluid;
-                retain(&mut fluid.position, &remove);
-                retain(&mut fluid.velocity, &remove);
-                retain(&mut fluid.acceleration, &remove);
-                retain(&mut fluid.density, &remove);
-                retain(&mut fluid.pressure, &remove);
-                retain(&mut fluid.id, &remove);
-                openings.count_removed(removed);
+            }
+            let fluid = &mut self.fluid;
+            retain(&mut fluid.position, &remove);
+            retain(&mut fluid.velocity, &remove);
+            retain(&mut fluid.acceleration, &remove);
+            retain(&mut fluid.density, &remove);
+            retain(&mut fluid.pressure, &remove);
+            retain(&mut fluid.id, &remove);
+            if !self.ghost.is_empty() {
+                retain(&mut self.ghost, &remove);
             }
         }
         let kept = self.fluid.len();
         let fluid = &mut self.fluid;
         openings.emit(dt, self.time, &mut fluid.position, &mut fluid.velocity, &mut fluid.id);
-        let m = fluid.len();
+        // This rank's share of the new particles, in their order.
+        let (grid, mut m) = (&self.grid, kept);
+        let dims = grid.dims();
+        for k in kept..fluid.position.len() {
+            let c = grid.cell_of(fluid.position[k]).0;
+            if halo.keeps_created(c[0] + dims[0] * (c[1] + dims[1] * c[2])) {
+                fluid.position.swap(m, k);
+                fluid.velocity.swap(m, k);
+                fluid.id.swap(m, k);
+                m += 1;
+            }
+        }
+        fluid.position.truncate(m);
+        fluid.velocity.truncate(m);
+        fluid.id.truncate(m);
         let created = m - kept;
         if created > 0 {
             fluid.acceleration.resize(m, V::ZERO);
             fluid.density.resize(m, openings.rest_density());
             fluid.pressure.resize(m, 0.0);
+            if !self.ghost.is_empty() {
+                self.ghost.resize(m, false);
+            }
         }
         if removed + created > 0 {
             if carried > 0 {
@@ -744,11 +813,15 @@ impl<V: Vector> World<V> {
                 }
                 self.solver.set_carried(rows.chunks_exact(carried));
             }
+            halo.changed(if removed > 0 { &remove[..n] } else { &[] }, &self.fluid.id[kept..], kept);
+        }
+        if removed + created > 0 {
+            // Rebuilt at the next step; on every rank of a split run, which votes on stale lists.
             self.reference = None;
         }
         self.scratch_ids = rows;
         self.sunk = remove;
-        Exchange { removed, created }
+        Ok(Exchange { removed, created })
     }
 
     /// The step's context and the parts the passes write to.
