@@ -1055,6 +1055,8 @@ impl<C: Communicator> Exchange<C> {
 }
 
 impl<V: Vector, C: Communicator> Halo<V> for Exchange<C> {
+    const SPLIT: bool = true;
+
     fn neighbors(&mut self, world: &mut World<V>) -> Result<bool, SimError> {
         let stale = world.lists_stale();
         let start = Instant::now();

@@ -692,6 +692,13 @@ fn emitters_and_sinks_are_bit_identical_on_two_and_three_ranks() {
         assert!(stats.iter().all(|s| s.owned > 0), "{stats:?}");
     }
     same_along(&scene, steps, 3, Some(Curve::Linear));
+    // Over 16 ranks, rebalanced as the jet and the drain move the fluid.
+    let stats = same_as_one_process(&scene, 150, 16);
+    assert!(stats.iter().all(|s| s.rebalances > 0), "{stats:?}");
+    // A tank that starts empty: every rank starts without fluid, and the emitter's fill it.
+    let mut empty = scene.clone();
+    empty.fluid.clear();
+    same_as_one_process(&empty, 150, 3);
 }
 
 /// A checkpoint of two ranks taken just after an emitter created a layer (the lists to be

@@ -156,6 +156,9 @@ pub struct World<V: Vector> {
 /// The points where a domain-decomposed step talks to the other ranks; the single-process step
 /// uses [`Alone`], which does nothing.
 pub(crate) trait Halo<V: Vector> {
+    /// Whether the world is a rank's part of a split run, whose ghost mask
+    /// ([`World::ghost`]) covers every particle, even when it holds none yet.
+    const SPLIT: bool;
     /// The neighbours phase: decides (with every rank) whether the lists are stale and
     /// rebuilds them, or brings the ghosts up to date. Returns whether the lists were rebuilt.
     fn neighbors(&mut self, world: &mut World<V>) -> Result<bool, SimError>;
@@ -224,6 +227,7 @@ impl<H> Peers<'_, H> {
 pub(crate) struct Alone;
 
 impl<V: Vector> Halo<V> for Alone {
+    const SPLIT: bool = false;
     #[inline(always)]
     fn neighbors(&mut self, world: &mut World<V>) -> Result<bool, SimError> {
         Ok(world.update_neighbors())
@@ -769,7 +773,7 @@ impl<V: Vector> World<V> {
             retain(&mut fluid.density, &remove);
             retain(&mut fluid.pressure, &remove);
             retain(&mut fluid.id, &remove);
-            if !self.ghost.is_empty() {
+            if H::SPLIT {
                 retain(&mut self.ghost, &remove);
             }
         }
@@ -796,7 +800,7 @@ impl<V: Vector> World<V> {
             fluid.acceleration.resize(m, V::ZERO);
             fluid.density.resize(m, openings.rest_density());
             fluid.pressure.resize(m, 0.0);
-            if !self.ghost.is_empty() {
+            if H::SPLIT {
                 self.ghost.resize(m, false);
             }
         }
