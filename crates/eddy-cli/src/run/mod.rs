@@ -508,6 +508,8 @@ fn drive_in_pool<V: Vector>(
     let mut status = Ok(());
     while world.time < duration {
         let t0 = Instant::now();
+        // The particles this step moves (its emitters and sinks change the count after it).
+        let stepped = world.fluid.len();
         let result = world.step();
         step_time += t0.elapsed();
         let r = match result {
@@ -517,7 +519,7 @@ fn drive_in_pool<V: Vector>(
                 break;
             }
         };
-        book.add(&r, world.fluid.len());
+        book.add(&r, stepped);
         if world.time + 1e-9 * every >= book.frame_index as f64 * every {
             write(&world, &mut book, &mut output_time)?;
         }

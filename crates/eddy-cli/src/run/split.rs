@@ -346,8 +346,11 @@ fn rank_loop<V: Vector, C: Communicator>(
         let mut summary = summary_of(&run.world, &book, out, threads, (wall, stepping, phases), &status);
         summary.particles = now;
         summary.boundary_particles = boundary_particles;
-        // The particles each step moved, summed (emitters and sinks change the count).
-        summary.particle_steps_per_second = book.particle_steps / wall.max(1e-9);
+        // The particles each step moved, summed (emitters and sinks change the count); a book
+        // from before the sum was kept: the particles now, for every step.
+        let particle_steps =
+            if book.particle_steps > 0.0 { book.particle_steps } else { (now as u64 * run.world.step) as f64 };
+        summary.particle_steps_per_second = particle_steps / wall.max(1e-9);
         summary.ranks = Some(
             all.iter()
                 .enumerate()

@@ -56,7 +56,10 @@
 //!
 //! **Checkpoints**: [`Distributed::state`] gathers the single-process [`WorldState`]; a world
 //! restored from one (on any number of ranks) is split by the cells of its last list build,
-//! and every rank rebuilds its part of those lists from the same positions.
+//! and every rank rebuilds its part of those lists from the same positions. One taken right
+//! after an emitter or a sink changed the particles has no list build (one process's has none
+//! either): it is split by the cells of its positions and rebuilds at its first step, as a fresh
+//! world does.
 //!
 //! **Emitters and sinks.** Every rank runs the same emitters and creates every layer, keeping
 //! the particles of the cells it owns; they take the run's next ids, and keys after every
@@ -1156,7 +1159,7 @@ impl<V: Vector, C: Communicator> Halo<V> for Exchange<C> {
     }
 
     fn keeps_created(&self, cell: usize) -> bool {
-        self.partition.as_ref().is_none_or(|p| p.owner(cell) == self.comm.rank())
+        self.partition.as_ref().expect("a rank's part has its split from the start").owner(cell) == self.comm.rank()
     }
 
     fn changed(&mut self, removed: &[bool], ids: &[u32], kept: usize) {

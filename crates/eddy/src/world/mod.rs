@@ -136,7 +136,7 @@ pub struct World<V: Vector> {
     scratch_ids: Vec<u32>,
     /// Per particle, whether it is a ghost: a copy of another rank's particle in a
     /// domain-decomposed run ([`crate::distributed`]), moved with the others but left out of
-    /// every reduction. Empty when the world holds no ghosts.
+    /// every reduction. Empty in one process; on a rank of a split run, one flag per particle.
     pub(crate) ghost: Vec<bool>,
     /// The fluid's loads on each solid at the last step; `None` unless [`World::measure_loads`]
     /// turned them on.
