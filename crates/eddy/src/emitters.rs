@@ -211,13 +211,6 @@ pub(crate) struct Openings<V: Vector> {
     removed: u64,
 }
 
-/// What one exchange did: particles removed and created.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub(crate) struct Exchange {
-    pub removed: usize,
-    pub created: usize,
-}
-
 impl<V: Vector> Openings<V> {
     /// The run-time state of `emitters` and `sinks` for a world of spacing `dx`, support radius
     /// `h`, whose ids so far are below `next_id`.

@@ -1164,10 +1164,7 @@ impl<V: Vector, C: Communicator> Halo<V> for Exchange<C> {
 
     fn changed(&mut self, removed: &[bool], ids: &[u32], kept: usize) {
         let gone = removed.iter().filter(|&&r| r).count();
-        if gone > 0 {
-            let mut flags = removed.iter();
-            self.keys.retain(|_| !flags.next().copied().unwrap_or(false));
-        }
+        crate::world::retain(&mut self.keys, removed);
         debug_assert_eq!(self.keys.len(), kept);
         // After every particle there was: in the order they were created, as one process appends them.
         self.keys.extend(ids.iter().map(|&id| created_key(id)));

@@ -375,13 +375,7 @@ fn dfsph_checkpoint_of_two_ranks_resumes_on_three() {
     let mut scene = Scene::<Vec2>::dam_break(4000);
     scene.solver = crate::Solver::Dfsph(Default::default());
     let (state, _) = split_run(&|| scene.build().unwrap(), 2, 40);
-    let bytes = crate::io::checkpoint::encode(&state, b"{}");
-    let restore = || {
-        let (decoded, _) = crate::io::checkpoint::decode::<Vec2>(&bytes).unwrap();
-        let mut world = scene.build().unwrap();
-        world.restore(decoded).unwrap();
-        world
-    };
+    let restore = restorer(&scene, &state);
     // Resumed on three ranks against resumed in one process.
     dfsph_agrees(&restore, 80, 20, 3);
 }
@@ -415,6 +409,18 @@ fn ranks_with_different_scenes_are_told_so() {
     }
 }
 
+/// The world of `scene` restored from `state` through the checkpoint's bytes, as each rank
+/// (or one process) builds it when it resumes.
+fn restorer<'a>(scene: &'a Scene<Vec2>, state: &crate::WorldState<Vec2>) -> impl Fn() -> World<Vec2> + Sync + 'a {
+    let bytes = crate::io::checkpoint::encode(state, b"{}");
+    move || {
+        let (decoded, _) = crate::io::checkpoint::decode::<Vec2>(&bytes).unwrap();
+        let mut world = scene.build().unwrap();
+        world.restore(decoded).unwrap();
+        world
+    }
+}
+
 /// Steps `run` until `steps`, every rank on its own thread; `make` gives each rank its world.
 /// Returns rank 0's gathered state and fluid.
 fn split_run<V: Vector>(make: &Make<'_, V>, ranks: usize, steps: u64) -> (crate::WorldState<V>, Fluid<V>) {
@@ -444,13 +450,7 @@ fn resumes_bit_identically(
     }
     let (state, _) = split_run(&|| scene.build().unwrap(), 2, steps / 2);
     check(&state);
-    let bytes = crate::io::checkpoint::encode(&state, b"{}");
-    let restore = || {
-        let (decoded, _) = crate::io::checkpoint::decode::<Vec2>(&bytes).unwrap();
-        let mut world = scene.build().unwrap();
-        world.restore(decoded).unwrap();
-        world
-    };
+    let restore = restorer(scene, &state);
     let (_, three) = split_run(&restore, 3, steps);
     let mut one = restore();
     while one.step < steps {
@@ -728,13 +728,7 @@ fn a_checkpoint_of_two_ranks_taken_as_an_emitter_creates_resumes_bit_identically
     .unwrap();
     assert!(state.reference.is_none(), "the lists are to be rebuilt after a creation");
     assert!(state.flow.as_ref().is_some_and(|f| f.created > 0), "{:?}", state.flow);
-    let bytes = crate::io::checkpoint::encode(&state, b"{}");
-    let restore = || {
-        let (decoded, _) = crate::io::checkpoint::decode::<Vec2>(&bytes).unwrap();
-        let mut world = scene.build().unwrap();
-        world.restore(decoded).unwrap();
-        world
-    };
+    let restore = restorer(&scene, &state);
     let (end, three) = on_ranks(3, |comm| {
         let mut run = Distributed::new(restore(), comm).unwrap();
         while run.world.step < steps {

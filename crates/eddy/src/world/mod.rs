@@ -22,7 +22,7 @@ use crate::bodies::{BodyState, Coupling};
 use crate::boundary::{BoundaryParticles, BoxWalls};
 use crate::context::StepContext;
 use crate::density::DensityPass;
-use crate::emitters::{Emitter, Exchange, Flow, Openings, Sink, Zone};
+use crate::emitters::{Emitter, Flow, Openings, Sink, Zone};
 use crate::error::{SetupError, SimError};
 use crate::fluid::Fluid;
 use crate::forces::Forces;
@@ -715,7 +715,7 @@ impl<V: Vector> World<V> {
         let p = &self.params;
         let constants = (p.spacing, p.support_radius, p.rest_density);
         self.openings = Some(Openings::new(emitters, sinks, domain, constants, next_id));
-        self.exchange(0.0, halo).map(|_| ())
+        self.exchange(0.0, halo)
     }
 
     /// The emitters (empty without).
@@ -739,8 +739,8 @@ impl<V: Vector> World<V> {
     /// On a rank of a split run, the sinks remove its owned particles (a ghost goes at the next
     /// rebuild, with the other ghosts), the removals are counted over the ranks, and of each
     /// layer the rank keeps the particles of the cells it owns (`halo` says which).
-    fn exchange<H: Halo<V>>(&mut self, dt: f32, halo: &mut H) -> Result<Exchange, SimError> {
-        let Some(openings) = &mut self.openings else { return Ok(Exchange::default()) };
+    fn exchange<H: Halo<V>>(&mut self, dt: f32, halo: &mut H) -> Result<(), SimError> {
+        let Some(openings) = &mut self.openings else { return Ok(()) };
         let n = self.fluid.len();
         let carried = self.solver.carried();
         // The solver's carried rows (in the sort's scratch, free between the sorts).
@@ -825,7 +825,7 @@ impl<V: Vector> World<V> {
         }
         self.scratch_ids = rows;
         self.sunk = remove;
-        Ok(Exchange { removed, created })
+        Ok(())
     }
 
     /// The step's context and the parts the passes write to.
@@ -928,7 +928,7 @@ pub fn step_3d(world: &mut World<glam::Vec3A>) -> Result<StepReport, SimError> {
 }
 
 /// Keeps the entries of `values` whose `remove` flag is false, in order.
-fn retain<T>(values: &mut Vec<T>, remove: &[bool]) {
+pub(crate) fn retain<T>(values: &mut Vec<T>, remove: &[bool]) {
     let mut flags = remove.iter();
     values.retain(|_| !flags.next().copied().unwrap_or(false));
 }
