@@ -51,6 +51,45 @@ pub struct PressureSolver {
     pub divergence_error: f64,
     /// Steps whose solvers stopped at the iteration limit without reaching their tolerance.
     pub unconverged_steps: u64,
+    /// The largest compression one particle kept after the constant-density solver, over the
+    /// run (fraction): what `max_peak_density_error` bounds.
+    #[serde(default)]
+    pub peak_density_error: f64,
+    /// Steps whose constant-density solver stopped at its iteration limit with particles
+    /// above the peak tolerance.
+    #[serde(default)]
+    pub steps_above_peak: u64,
+    /// Those particles over the run (particle-steps), by where they were.
+    #[serde(default)]
+    pub above_peak: AbovePeakCounts,
+    /// The solver's tolerances (fractions) and iteration limit, for reading the figures.
+    #[serde(default)]
+    pub tolerances: Tolerances,
+}
+
+/// Particle-steps a DFSPH density solve left above its peak tolerance, by where they were
+/// ([`eddy::solver::AbovePeak`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct AbovePeakCounts {
+    /// Too few neighbours for the divergence solver: in a splash.
+    pub splash: u64,
+    /// Less than a full neighbourhood: at a free surface.
+    pub free_surface: u64,
+    /// A full neighbourhood with boundary neighbours: at a wall or body.
+    pub wall: u64,
+    /// A full fluid neighbourhood.
+    pub bulk: u64,
+}
+
+/// DFSPH's tolerances and iteration limit.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Tolerances {
+    /// The mean density error's (`max_density_error`).
+    pub density: f64,
+    /// The largest one's (`max_peak_density_error`).
+    pub peak_density: f64,
+    /// `max_iterations`.
+    pub max_iterations: u32,
 }
 
 impl PressureSolver {
@@ -61,6 +100,16 @@ impl PressureSolver {
         self.density_error += report.density_error as f64;
         self.divergence_error += report.divergence_error as f64;
         self.unconverged_steps += u64::from(!report.converged);
+        self.peak_density_error = self.peak_density_error.max(report.peak_density_error as f64);
+        let a = &report.above_peak;
+        if a.total() > 0 {
+            self.steps_above_peak += 1;
+            let counts = &mut self.above_peak;
+            counts.splash += a.splash;
+            counts.free_surface += a.free_surface;
+            counts.wall += a.wall;
+            counts.bulk += a.bulk;
+        }
     }
 
     /// The sums over `steps` steps as means.
@@ -71,7 +120,7 @@ impl PressureSolver {
             divergence_iterations: self.divergence_iterations / n,
             density_error: self.density_error / n,
             divergence_error: self.divergence_error / n,
-            unconverged_steps: self.unconverged_steps,
+            ..*self
         }
     }
 }
@@ -112,10 +161,19 @@ pub struct Summary {
     /// The fluid–boundary pairs' share of them (computed in the same loops as the fluid pairs,
     /// inside the density and forces phases).
     pub boundary_pair_fraction: f64,
-    /// Largest (ρ − ρ0)/ρ0 over the run (0.001 = 0.1 %).
+    /// Largest (ρ − ρ0)/ρ0 over the run (0.001 = 0.1 %): under WCSPH of the kernel sums;
+    /// under DFSPH the compression its density solve left (what its tolerances bound).
     pub max_density_error: f64,
-    /// Mean over steps of the mean compression max(ρ − ρ0, 0)/ρ0.
+    /// Mean over steps of the mean compression max(ρ − ρ0, 0)/ρ0, of the same.
     pub mean_density_error: f64,
+    /// DFSPH: the largest kernel-sum (ρ − ρ0)/ρ0 over the run, before the solves corrected
+    /// the velocities (a particle hit hard at a step's start reads high here).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kernel_sum_max_density_error: Option<f64>,
+    /// WCSPH: the largest over the steps of each step's 99th percentile of (ρ − ρ0)/ρ0 over
+    /// the particles (to about 9 %): how far the bulk is from the maximum's few particles.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub p99_density_error: Option<f64>,
     /// Steps that rebuilt the neighbour lists.
     pub neighbor_rebuilds: u64,
     /// Seconds per phase.
@@ -167,7 +225,30 @@ pub struct RankSummary {
     pub boundary: usize,
 }
 
+/// A fraction as a percentage with the digits it needs (0.0005 → "0.05 %").
+fn percent(x: f64) -> String {
+    format!("{} %", (x * 1e6).round() / 1e4)
+}
+
 impl Summary {
+    /// The density error row: WCSPH's kernel sums; DFSPH's solve and, apart, its kernel sums.
+    fn density_error_row(&self) -> String {
+        let (max, mean) = (self.max_density_error * 100.0, self.mean_density_error * 100.0);
+        match (&self.pressure_solver, self.kernel_sum_max_density_error) {
+            (Some(p), Some(kernel)) => format!(
+                "left by the density solve: max {max:.3} %, mean {mean:.3} % (tolerances {}, {}); \
+                 kernel sums before it: max {:.3} %",
+                percent(p.tolerances.peak_density),
+                percent(p.tolerances.density),
+                kernel * 100.0
+            ),
+            _ => match self.p99_density_error {
+                Some(p99) => format!("max {max:.3} %, 99th percentile {:.3} %, mean {mean:.3} %", p99 * 100.0),
+                None => format!("max {max:.3} %, mean {mean:.3} %"),
+            },
+        }
+    }
+
     /// The short text table printed at the end of a run.
     pub fn table(&self, profile: bool) -> String {
         let mut rows: Vec<(String, String)> = vec![
@@ -187,10 +268,7 @@ impl Summary {
             ("simulated time".into(), format!("{:.3} s", self.simulated_time)),
             ("wall time".into(), format!("{:.2} s on {} threads", self.wall_time, self.threads)),
             ("particle-steps/s".into(), format!("{:.3e}", self.particle_steps_per_second)),
-            (
-                "density error".into(),
-                format!("max {:.3} %, mean {:.3} %", self.max_density_error * 100.0, self.mean_density_error * 100.0),
-            ),
+            ("density error".into(), self.density_error_row()),
         ];
         if let Some(p) = &self.pressure_solver {
             rows.push((
@@ -204,6 +282,23 @@ impl Summary {
                     p.unconverged_steps
                 ),
             ));
+            if p.steps_above_peak > 0 {
+                let a = &p.above_peak;
+                rows.push((
+                    "above peak tolerance".into(),
+                    format!(
+                        "{} steps stopped at the iteration limit ({}) with particles above {}: {} particle-steps \
+                         at a free surface, {} in splashes, {} at walls or bodies, {} in the bulk",
+                        p.steps_above_peak,
+                        p.tolerances.max_iterations,
+                        percent(p.tolerances.peak_density),
+                        a.free_surface,
+                        a.splash,
+                        a.wall,
+                        a.bulk
+                    ),
+                ));
+            }
         }
         let total = self.phases.total().max(1e-12);
         let phases: Vec<String> =

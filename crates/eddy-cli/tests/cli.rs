@@ -97,8 +97,13 @@ fn default_run_writes_frames_final_state_and_summary() {
     assert!((s["simulated_time"].as_f64().unwrap() - 2.0).abs() < 1e-2);
     let n = s["particles"].as_u64().unwrap();
     assert!((9000..=11000).contains(&n), "{n}");
-    assert!(s["max_density_error"].as_f64().unwrap() > 0.0);
+    let max = s["max_density_error"].as_f64().unwrap();
+    assert!(max > 0.0);
     assert!(s["mean_density_error"].as_f64().unwrap() < 0.01);
+    // The 99th percentile beside the maximum: below it, and above the mean.
+    let p99 = s["p99_density_error"].as_f64().unwrap();
+    assert!(p99 > s["mean_density_error"].as_f64().unwrap() && p99 <= max * 1.13, "{p99} {max}");
+    assert!(s.get("kernel_sum_max_density_error").is_none());
     for name in ["scene.toml", "particles.pvd", "final.vtu", "final.png", "checkpoint.bin", "video.gif"] {
         assert!(out.join(name).is_file(), "{name} missing");
     }
@@ -174,6 +179,20 @@ fn every_preset_runs_a_few_steps() {
         assert!(s["steps"].as_u64().unwrap() >= 2, "{name}: {s}");
         assert_eq!(s["solver"], if dfsph { "dfsph" } else { "muller2003" }, "{name}");
         assert_eq!(s["pressure_solver"]["density_iterations"].as_f64().is_some_and(|i| i >= 2.0), dfsph, "{name}: {s}");
+        // DFSPH's density error is what its solve left, the kernel sums' apart; WCSPH's has
+        // its 99th percentile beside it.
+        let max = s["max_density_error"].as_f64().unwrap();
+        if dfsph {
+            let p = &s["pressure_solver"];
+            let peak = p["tolerances"]["peak_density"].as_f64().unwrap();
+            let above = p["steps_above_peak"].as_u64().unwrap();
+            assert_eq!(max, p["peak_density_error"].as_f64().unwrap(), "{name}");
+            assert!(above > 0 || max <= peak * (1.0 + 1e-6), "{name}: {s}");
+            assert!(s["kernel_sum_max_density_error"].as_f64().is_some(), "{name}");
+            assert!(s.get("p99_density_error").is_none(), "{name}");
+        } else {
+            assert!(s["p99_density_error"].as_f64().is_some_and(|p| p <= max.max(0.0) * 1.13 + 1e-6), "{name}: {s}");
+        }
         for key in [
             "solver",
             "particles",

@@ -367,6 +367,7 @@ fn report_dict<'py>(py: Python<'py>, r: &StepReport) -> PyResult<Bound<'py, PyDi
     d.set_item("max_acceleration", r.max_acceleration)?;
     d.set_item("max_density_error", r.max_density_error)?;
     d.set_item("mean_density_error", r.mean_density_error)?;
+    d.set_item("p99_density_error", r.p99_density_error)?;
     d.set_item("fluid_pairs", r.fluid_pairs)?;
     d.set_item("boundary_pairs", r.boundary_pairs)?;
     d.set_item("wall_contacts", r.wall_contacts)?;
@@ -376,6 +377,8 @@ fn report_dict<'py>(py: Python<'py>, r: &StepReport) -> PyResult<Bound<'py, PyDi
     if let Some(s) = r.pressure_solver {
         d.set_item("density_iterations", s.density_iterations)?;
         d.set_item("density_solve_error", s.density_error)?;
+        d.set_item("density_solve_peak_error", s.peak_density_error)?;
+        d.set_item("above_peak_tolerance", s.above_peak.total())?;
         d.set_item("divergence_iterations", s.divergence_iterations)?;
         d.set_item("divergence_solve_error", s.divergence_error)?;
         d.set_item("converged", s.converged)?;
@@ -503,10 +506,12 @@ impl Simulation {
         Ok(sim)
     }
     /// Advances one time step (the GIL is released while it runs) and returns its report:
-    /// step, time, dt, max_speed, max_acceleration, max_density_error, mean_density_error,
-    /// fluid_pairs, boundary_pairs, wall_contacts, rebuilt, iterations (the pressure solver's:
-    /// 0 for the explicit WCSPH step; DFSPH adds density_iterations, divergence_iterations,
-    /// their errors and converged), step_time (s, the step alone, timed on the worker thread:
+    /// step, time, dt, max_speed, max_acceleration, max_density_error, mean_density_error and
+    /// p99_density_error (the kernel sums' largest, mean and 99th percentile), fluid_pairs,
+    /// boundary_pairs, wall_contacts, rebuilt, iterations (the pressure solver's: 0 for the
+    /// explicit WCSPH step; DFSPH adds density_iterations, divergence_iterations, their errors,
+    /// density_solve_peak_error (the largest compression its density solve left),
+    /// above_peak_tolerance (the particles it left above its peak tolerance) and converged), step_time (s, the step alone, timed on the worker thread:
     /// a loop's wall time less the sum of these is what driving it from Python costs). Raises eddy.SimulationError (with .step and .hint) when the
     /// simulation blows up.
     fn step<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {

@@ -51,7 +51,8 @@ def test_from_file_and_from_toml_read_the_scene_format(tmp_path):
 
 def test_step_reports_what_happened(dam):
     report = dam.step()
-    for key in ("step", "time", "dt", "max_speed", "max_density_error", "mean_density_error", "iterations"):
+    keys = ("step", "time", "dt", "max_speed", "max_density_error", "mean_density_error", "p99_density_error")
+    for key in keys + ("iterations",):
         assert key in report, key
     assert report["step"] == 1 == dam.steps
     assert report["time"] == dam.time > 0
@@ -63,6 +64,8 @@ def test_step_reports_what_happened(dam):
     r = dfsph.step()
     assert r["iterations"] == r["density_iterations"] + r["divergence_iterations"] > 0
     assert isinstance(r["converged"], bool)
+    assert r["density_solve_peak_error"] >= r["density_solve_error"]
+    assert r["above_peak_tolerance"] >= 0
 
 
 def test_state_arrays_have_the_documented_shapes(dam):

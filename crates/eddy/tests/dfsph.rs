@@ -134,12 +134,26 @@ fn the_density_solver_removes_a_compression_and_reports_when_it_cannot() {
     let report = world.step().unwrap().pressure_solver.unwrap();
     println!("{report:?}");
     assert!(report.converged && report.density_error <= 5e-4 && report.density_iterations >= 2);
+    // Its peak is the largest particle's error, within the peak tolerance: none left above it.
+    let peak_tolerance = DfsphOptions::default().max_peak_density_error;
+    assert!(report.peak_density_error >= report.density_error && report.peak_density_error <= peak_tolerance);
+    assert_eq!(report.above_peak.total(), 0);
     // The next step's densities: the compression was removed.
     let next = world.step().unwrap();
     assert!(next.max_density_error < 0.01, "density error {} after the solve", next.max_density_error);
-    let mut world = build(DfsphOptions { max_density_error: 1e-7, max_iterations: 1, ..Default::default() });
+    let options =
+        DfsphOptions { max_density_error: 1e-7, max_peak_density_error: 1e-6, max_iterations: 1, ..Default::default() };
+    let mut world = build(options);
     let report = world.step().unwrap().pressure_solver.unwrap();
     assert!(!report.converged && report.density_iterations == 1);
+    // The particles it left above the peak tolerance are counted, none at a wall or in a splash
+    // (a periodic box; a few where the waves pull the fluid apart have less than a full
+    // neighbourhood), and the peak is above the tolerance.
+    let above = report.above_peak;
+    println!("{above:?}, peak {}", report.peak_density_error);
+    assert!(report.peak_density_error > 1e-6);
+    assert!(above.bulk > 0 && above.wall == 0 && above.splash == 0, "{above:?}");
+    assert!(above.total() < world.fluid.len() as u64);
 }
 
 /// The same waves with a two-sided pressure: the solver removes the expansions as well as the

@@ -22,7 +22,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use crate::frames::{geometry_of, make_video, style_of, write_frame};
-use crate::summary::{Phases, PressureSolver, Summary};
+use crate::summary::{Phases, PressureSolver, Summary, Tolerances};
 use crate::{LoadedScene, ReportArgs};
 
 /// The run's bookkeeping, kept in checkpoints so a resumed run continues its outputs and its
@@ -44,6 +44,9 @@ struct Book {
     /// The next checkpoint's number.
     checkpoint_index: u64,
     max_density_error: f64,
+    /// The largest over the steps of each step's 99th percentile of the density error.
+    #[serde(default)]
+    p99_density_error: f64,
     density_error_sum: f64,
     pair_sum: f64,
     /// Fluid–boundary pairs among them.
@@ -79,6 +82,7 @@ impl Book {
     fn add(&mut self, r: &eddy::StepReport, particles: usize) {
         self.particle_steps += particles as f64;
         self.max_density_error = self.max_density_error.max(r.max_density_error as f64);
+        self.p99_density_error = self.p99_density_error.max(r.p99_density_error as f64);
         self.density_error_sum += r.mean_density_error as f64;
         self.pair_sum += (r.fluid_pairs + r.boundary_pairs) as f64;
         self.boundary_pair_sum += r.boundary_pairs as f64;
@@ -643,12 +647,26 @@ fn summary_of<V: Vector>(
     let n = world.fluid.len();
     let mut outputs: Vec<String> = book.outputs.iter().map(|p| out.join(p).display().to_string()).collect();
     outputs.push(out.join("summary.json").display().to_string());
+    let pressure_solver = book.pressure_solver.map(|p| {
+        let o = world.solver.dfsph().map(|d| d.options).unwrap_or_default();
+        let tolerances = Tolerances {
+            density: o.max_density_error as f64,
+            peak_density: o.max_peak_density_error as f64,
+            max_iterations: o.max_iterations,
+        };
+        PressureSolver { tolerances, ..p.means(steps) }
+    });
+    // DFSPH's density error is the compression its solve left; its kernel sums apart.
+    let (max_density_error, mean_density_error) = match pressure_solver {
+        Some(p) => (p.peak_density_error, p.density_error),
+        None => (book.max_density_error, book.density_error_sum / steps.max(1) as f64),
+    };
     Summary {
         preset: book.preset.clone(),
         scene: book.scene.clone(),
         dimension: V::DIM,
         solver: world.params.solver.name().into(),
-        pressure_solver: book.pressure_solver.map(|p| p.means(steps)),
+        pressure_solver,
         particles: n,
         boundary_particles: world.boundary.len(),
         steps,
@@ -663,8 +681,10 @@ fn summary_of<V: Vector>(
         } / wall.max(1e-9),
         pair_interactions_per_second: book.pair_sum / stepping.max(1e-9),
         boundary_pair_fraction: book.boundary_pair_sum / book.pair_sum.max(1.0),
-        max_density_error: book.max_density_error,
-        mean_density_error: book.density_error_sum / steps.max(1) as f64,
+        max_density_error,
+        mean_density_error,
+        kernel_sum_max_density_error: pressure_solver.map(|_| book.max_density_error),
+        p99_density_error: pressure_solver.is_none().then_some(book.p99_density_error),
         neighbor_rebuilds: world.rebuilds,
         phases,
         threads,

@@ -1076,7 +1076,7 @@ impl<V: Vector, C: Communicator> Halo<V> for Exchange<C> {
     fn maxima(&mut self, local: Maxima) -> Result<Maxima, SimError> {
         let excess = split_u64(local.excess.to_bits());
         let count = split_u64(local.count as u64);
-        let mine = [
+        let mut mine = vec![
             local.speed.to_bits(),
             local.acceleration.to_bits(),
             local.density.to_bits(),
@@ -1085,14 +1085,25 @@ impl<V: Vector, C: Communicator> Halo<V> for Exchange<C> {
             count[0],
             count[1],
         ];
+        mine.extend_from_slice(&local.errors.0);
         let all = self.gather(&mine)?;
-        let mut out = Maxima { speed: 0.0, acceleration: 0.0, density: f32::NEG_INFINITY, excess: 0.0, count: 0 };
+        let mut out = Maxima {
+            speed: 0.0,
+            acceleration: 0.0,
+            density: f32::NEG_INFINITY,
+            excess: 0.0,
+            count: 0,
+            errors: Default::default(),
+        };
         for w in &all {
             out.speed = out.speed.max(f32::from_bits(w[0]));
             out.acceleration = out.acceleration.max(f32::from_bits(w[1]));
             out.density = out.density.max(f32::from_bits(w[2]));
             out.excess += f64::from_bits(join_u64(w[3], w[4]));
             out.count += join_u64(w[5], w[6]) as usize;
+            for (sum, &c) in out.errors.0.iter_mut().zip(&w[7..]) {
+                *sum += c;
+            }
         }
         Ok(out)
     }
@@ -1153,9 +1164,10 @@ impl<V: Vector, C: Communicator> Halo<V> for Exchange<C> {
         <Self as Halo<V>>::totals(self, local)
     }
 
-    fn removed(&mut self, local: usize) -> Result<usize, SimError> {
-        let all = self.gather(&split_u64(local as u64))?;
-        Ok(all.iter().map(|w| join_u64(w[0], w[1]) as usize).sum())
+    fn sums<const N: usize>(&mut self, local: [u64; N]) -> Result<[u64; N], SimError> {
+        let mine: Vec<u32> = local.iter().flat_map(|&x| split_u64(x)).collect();
+        let all = self.gather(&mine)?;
+        Ok(std::array::from_fn(|k| all.iter().map(|w| join_u64(w[2 * k], w[2 * k + 1])).sum()))
     }
 
     fn keeps_created(&self, cell: usize) -> bool {

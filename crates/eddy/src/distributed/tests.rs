@@ -60,9 +60,7 @@ fn same_as_one_process<V: Vector>(scene: &Scene<V>, steps: usize, ranks: usize) 
 /// [`same_as_one_process`] with the cells cut along `curve` (if given).
 fn same_along<V: Vector>(scene: &Scene<V>, steps: usize, ranks: usize, curve: Option<Curve>) -> Vec<ExchangeStats> {
     let mut alone = scene.build().unwrap();
-    for _ in 0..steps {
-        alone.step().unwrap();
-    }
+    let alone_last = (0..steps).map(|_| alone.step().unwrap()).last().unwrap();
     let results = on_ranks(ranks, |comm| {
         // Without a curve imposed, each rank adds its own part of the fluid, as the CLI does.
         let mut run = match curve {
@@ -87,6 +85,9 @@ fn same_along<V: Vector>(scene: &Scene<V>, steps: usize, ranks: usize, curve: Op
     }
     assert_eq!(*time, alone.time, "{ranks} ranks: time");
     assert_eq!(report.step, alone.step);
+    // The density errors' maximum and 99th percentile are the run's, not a rank's.
+    assert_eq!(report.max_density_error, alone_last.max_density_error, "{ranks} ranks");
+    assert_eq!(report.p99_density_error, alone_last.p99_density_error, "{ranks} ranks");
     assert_eq!(fluid.id, alone.fluid.id, "{ranks} ranks: the order of the particles");
     let bits = |v: &[V]| v.iter().flat_map(|x| (0..V::DIM).map(move |a| x.get(a).to_bits())).collect::<Vec<_>>();
     assert!(bits(&fluid.position) == bits(&alone.fluid.position), "{ranks} ranks: positions differ");
@@ -328,8 +329,13 @@ fn dfsph_agrees<V: Vector>(make: &Make<'_, V>, steps: usize, early: usize, ranks
     })
     .swap_remove(0);
     let solver = |r: &StepReport| r.pressure_solver.unwrap();
+    let peak_tolerance = world.solver.dfsph().unwrap().options.max_peak_density_error;
     for (a, b) in alone_reports.iter().zip(&reports) {
         assert!(solver(a).converged && solver(b).converged, "{ranks} ranks: step {} converges", b.step);
+        // A peak above its tolerance is counted, over every rank.
+        for s in [solver(a), solver(b)] {
+            assert_eq!(s.peak_density_error > peak_tolerance, s.above_peak.total() > 0, "{ranks} ranks: {s:?}");
+        }
         let (ea, eb) = (solver(a).density_error, solver(b).density_error);
         assert!((ea - eb).abs() <= eta, "{ranks} ranks: step {}: mean density errors {ea} and {eb}", b.step);
     }
@@ -396,6 +402,34 @@ fn dfsph_2d_dam_break_agrees_with_one_process_on_two_and_three_ranks() {
     for ranks in [2, 3] {
         dfsph_agrees(&|| scene.build().unwrap(), 300, 60, ranks);
     }
+}
+
+/// A density solve held to two iterations leaves particles above a tight peak tolerance; the
+/// counts are the run's on every rank, summed over them (a collective all ranks enter, since
+/// they agree on the peak), and agree with one process's but for rounding.
+#[test]
+fn the_particles_left_above_the_peak_tolerance_are_counted_over_the_ranks() {
+    let mut scene = Scene::<Vec2>::dam_break(2000);
+    let options = crate::DfsphOptions {
+        max_iterations: 2,
+        max_density_error: 1e-5,
+        max_peak_density_error: 1e-4,
+        ..Default::default()
+    };
+    scene.solver = crate::Solver::Dfsph(options);
+    let steps = 40;
+    let (_, alone, _) = one_process(&|| scene.build().unwrap(), steps, steps, false);
+    let per_rank = on_ranks(3, |comm| {
+        let mut run = Distributed::new(scene.build().unwrap(), comm).unwrap();
+        (0..steps).map(|_| run.step().unwrap().pressure_solver.unwrap()).collect::<Vec<_>>()
+    });
+    let total = |r: &[crate::solver::SolverReport]| r.iter().map(|s| s.above_peak.total()).sum::<u64>();
+    let (one, split) =
+        (total(&alone.iter().map(|r| r.pressure_solver.unwrap()).collect::<Vec<_>>()), total(&per_rank[0]));
+    eprintln!("above the peak tolerance over {steps} steps: one process {one}, three ranks {split}");
+    assert!(one > 0);
+    assert!(per_rank.iter().all(|r| r == &per_rank[0]), "every rank holds the run's counts");
+    assert!((one as f64 - split as f64).abs() <= 0.05 * one as f64, "{split} against {one}");
 }
 
 #[test]

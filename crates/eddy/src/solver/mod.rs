@@ -19,7 +19,7 @@
 pub mod dfsph;
 pub mod wcsph;
 
-pub use dfsph::{Dfsph, SolverReport};
+pub use dfsph::{AbovePeak, Dfsph, SolverReport};
 pub use wcsph::Wcsph;
 
 use rayon::prelude::*;
@@ -187,7 +187,8 @@ impl<V: Vector> PressureSolver<V> {
             .for_each(|((v, &a), &smooth)| *v += a * dt + smooth * eps);
         // A ghost's v* reads the viscous terms of neighbours it may lack: its owner's.
         peers.halo.ghost_vectors(&mut fluid.velocity)?;
-        let (iterations, error, converged) = dfsph.density(fluid, dt, peers)?;
+        let solve = dfsph.density(fluid, dt, peers)?;
+        let (iterations, error, converged) = (solve.iterations, solve.error, solve.converged);
         // An unconverged solve is reported and the step cap halves; one that ends far from any
         // tolerance has diverged and its velocities are garbage: stop.
         if !converged && (error > DIVERGED_DENSITY_ERROR || error.is_nan()) {
@@ -205,6 +206,8 @@ impl<V: Vector> PressureSolver<V> {
         if let Some(report) = report.as_mut() {
             report.density_iterations = iterations;
             report.density_error = error;
+            report.peak_density_error = solve.peak;
+            report.above_peak = solve.above_peak;
             report.converged &= converged;
             if let TimeStep::Adaptive { max, .. } = time_step {
                 dfsph.steer(report, dt, max);

@@ -24,6 +24,79 @@ pub(crate) struct Maxima {
     pub density: f32,
     pub excess: f64,
     pub count: usize,
+    /// How many particles' (ρ − ρ0)/ρ0 falls in each of [`ErrorHistogram`]'s bins.
+    pub errors: ErrorHistogram,
+}
+
+/// Octaves of density error the histogram spans, 2⁻²⁰ (about 10⁻⁶) to 1.
+const OCTAVES: usize = 20;
+/// Bins per octave (each about 9 % wide).
+const PER_OCTAVE: usize = 8;
+/// The bins: one at or below 2⁻²⁰ (compression none or negligible), the octaves', one from 1 up.
+pub(crate) const ERROR_BINS: usize = OCTAVES * PER_OCTAVE + 2;
+
+/// A histogram of the particles' density errors e = (ρ − ρ0)/ρ0 on bins logarithmic in e,
+/// read off the float's exponent and leading mantissa bits (no logarithm per particle), for
+/// the 99th percentile beside the maximum. Integer counts: the same sums in any order, so on
+/// any number of threads or ranks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ErrorHistogram(pub [u32; ERROR_BINS]);
+
+impl Default for ErrorHistogram {
+    fn default() -> Self {
+        Self([0; ERROR_BINS])
+    }
+}
+
+impl ErrorHistogram {
+    /// The bin of error `e`: 0 up to 2⁻²⁰ (and for NaN), then PER_OCTAVE per octave.
+    #[inline(always)]
+    fn bin(e: f32) -> usize {
+        if e.is_nan() || e <= 0.0 {
+            return 0;
+        }
+        let bits = e.to_bits();
+        let exponent = (bits >> 23) as i32 - 127;
+        let fraction = ((bits >> (23 - 3)) & 7) as i32;
+        (((exponent + OCTAVES as i32) * PER_OCTAVE as i32 + fraction + 1).clamp(0, ERROR_BINS as i32 - 1)) as usize
+    }
+
+    /// The upper edge of bin `k` (the largest error it holds).
+    fn upper(k: usize) -> f32 {
+        if k == 0 {
+            return 0.0;
+        }
+        let octave = (k - 1) / PER_OCTAVE;
+        let fraction = (k - 1) % PER_OCTAVE;
+        2f32.powi(octave as i32 - OCTAVES as i32) * (1.0 + (fraction + 1) as f32 / PER_OCTAVE as f32)
+    }
+
+    #[inline(always)]
+    pub(crate) fn add(&mut self, e: f32) {
+        self.0[Self::bin(e)] += 1;
+    }
+
+    pub(crate) fn merge(mut self, other: &Self) -> Self {
+        for (a, b) in self.0.iter_mut().zip(&other.0) {
+            *a += b;
+        }
+        self
+    }
+
+    /// The error below which the fraction `q` of the particles lie, to the bin's upper edge
+    /// (at most 9 % high); 0 for an empty histogram or where that many are not compressed.
+    pub(crate) fn quantile(&self, q: f64) -> f32 {
+        let total: u64 = self.0.iter().map(|&c| c as u64).sum();
+        let wanted = (q * total as f64).ceil() as u64;
+        let mut seen = 0u64;
+        for (k, &c) in self.0.iter().enumerate() {
+            seen += c as u64;
+            if seen >= wanted && total > 0 {
+                return if k == ERROR_BINS - 1 { f32::INFINITY } else { Self::upper(k) };
+            }
+        }
+        0.0
+    }
 }
 
 /// Particles per task of the move.
@@ -167,6 +240,7 @@ impl<V: Vector> World<V> {
             max_speed: new_speed,
             max_acceleration: maxima.acceleration,
             max_density_error: (maxima.density - rest) / rest,
+            p99_density_error: maxima.errors.quantile(0.99),
             mean_density_error: (maxima.excess / n as f64 / rest as f64) as f32,
             wall_contacts: moved.contacts,
             fluid_pairs: self.solver.fluid_pairs(&self.neighborhoods, self.fluid.len()),
@@ -182,20 +256,20 @@ impl<V: Vector> World<V> {
         let (v, a, rho) = (&self.fluid.velocity, &self.fluid.acceleration, &self.fluid.density);
         let ghost = &self.ghost;
         // In chunks with a plain loop inside (see `move_particles`).
-        let (max_speed2, max_accel2, max_rho, sum_excess) = v
+        let inv_rest = 1.0 / rest;
+        let (max_speed2, max_accel2, max_rho, sum_excess, errors) = v
             .par_chunks(MOVE_CHUNK)
             .zip(a.par_chunks(MOVE_CHUNK))
             .zip(rho.par_chunks(MOVE_CHUNK))
             .enumerate()
             .map(|(c, ((v, a), rho))| {
-                let mut out = (0.0f32, 0.0f32, f32::NEG_INFINITY, 0.0f64);
+                let mut out = (0.0f32, 0.0f32, f32::NEG_INFINITY, 0.0f64, ErrorHistogram::default());
                 let mut add = |v: &V, a: &V, rho: f32| {
-                    out = (
-                        out.0.max(v.length_squared()),
-                        out.1.max(a.length_squared()),
-                        out.2.max(rho),
-                        out.3 + (rho - rest).max(0.0) as f64,
-                    );
+                    out.0 = out.0.max(v.length_squared());
+                    out.1 = out.1.max(a.length_squared());
+                    out.2 = out.2.max(rho);
+                    out.3 += (rho - rest).max(0.0) as f64;
+                    out.4.add((rho - rest) * inv_rest);
                 };
                 if ghost.is_empty() {
                     for ((v, a), &rho) in v.iter().zip(a).zip(rho) {
@@ -210,8 +284,8 @@ impl<V: Vector> World<V> {
                 out
             })
             .reduce(
-                || (0.0, 0.0, f32::NEG_INFINITY, 0.0),
-                |x, y| (x.0.max(y.0), x.1.max(y.1), x.2.max(y.2), x.3 + y.3),
+                || (0.0, 0.0, f32::NEG_INFINITY, 0.0, ErrorHistogram::default()),
+                |x, y| (x.0.max(y.0), x.1.max(y.1), x.2.max(y.2), x.3 + y.3, x.4.merge(&y.4)),
             );
         let count = if ghost.is_empty() { self.fluid.len() } else { ghost.iter().filter(|&&g| !g).count() };
         Maxima {
@@ -220,6 +294,7 @@ impl<V: Vector> World<V> {
             density: max_rho,
             excess: sum_excess,
             count,
+            errors,
         }
     }
 
@@ -344,5 +419,45 @@ impl<V: Vector> World<V> {
             });
         }
         Ok(new_speed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_error_histogram_puts_each_error_in_its_bin_and_reads_the_percentile_high_by_under_a_bin() {
+        // Every bin's upper edge lies in the next bin, and each bin holds its own lower edge.
+        for k in 1..ERROR_BINS - 1 {
+            let upper = ErrorHistogram::upper(k);
+            assert_eq!(ErrorHistogram::bin(upper), k + 1, "bin {k}");
+            assert_eq!(ErrorHistogram::bin(upper * (1.0 - 1e-6)), k, "bin {k}");
+        }
+        assert_eq!(ErrorHistogram::bin(-0.01), 0);
+        assert_eq!(ErrorHistogram::bin(f32::NAN), 0);
+        assert_eq!(ErrorHistogram::bin(1e-7), 0);
+        assert_eq!(ErrorHistogram::bin(2.0), ERROR_BINS - 1);
+        // 10,000 errors spread over four decades: the 99th percentile to within a bin above.
+        let errors: Vec<f32> = (0..10_000).map(|k| 1e-5 * 10f32.powf(4.0 * k as f32 / 10_000.0)).collect();
+        let mut h = ErrorHistogram::default();
+        let mut other = ErrorHistogram::default();
+        for (k, &e) in errors.iter().enumerate() {
+            if k % 2 == 0 {
+                h.add(e)
+            } else {
+                other.add(e)
+            }
+        }
+        let h = h.merge(&other);
+        let exact = errors[9_899];
+        let read = h.quantile(0.99);
+        assert!(read >= exact && read <= exact * 1.126, "{read} against {exact}");
+        // Mostly uncompressed particles: 0; an empty histogram: 0.
+        let mut calm = ErrorHistogram::default();
+        (0..995).for_each(|_| calm.add(-1e-3));
+        (0..5).for_each(|_| calm.add(0.05));
+        assert_eq!(calm.quantile(0.99), 0.0);
+        assert_eq!(ErrorHistogram::default().quantile(0.99), 0.0);
     }
 }

@@ -73,8 +73,11 @@ pub struct StepReport {
     pub max_speed: f32,
     /// Largest acceleration of the step (m/s²).
     pub max_acceleration: f32,
-    /// Largest (ρ − ρ0)/ρ0.
+    /// Largest (ρ − ρ0)/ρ0 (of the kernel sums at the step's start).
     pub max_density_error: f32,
+    /// The 99th percentile of the same over the particles, to about 9 % (the upper edge of a
+    /// logarithmic bin; 0 where fewer than 1 % are compressed by more than 10⁻⁶).
+    pub p99_density_error: f32,
     /// Mean over particles of max(ρ − ρ0, 0)/ρ0.
     pub mean_density_error: f32,
     /// Particles pushed back by the box walls in this step.
@@ -179,9 +182,9 @@ pub(crate) trait Halo<V: Vector> {
     /// The fluid's loads on the solids over every rank, from this rank's share (exact sums:
     /// the one-process loads, bit for bit).
     fn loads(&mut self, local: &mut [LoadSum]) -> Result<(), SimError>;
-    /// The particles the sinks removed over every rank, from this rank's count of its owned
-    /// ones.
-    fn removed(&mut self, local: usize) -> Result<usize, SimError>;
+    /// Counts summed over every rank, from this rank's (of its owned particles: the ones the
+    /// sinks removed, those a density solve left above its peak tolerance).
+    fn sums<const N: usize>(&mut self, local: [u64; N]) -> Result<[u64; N], SimError>;
     /// Whether this rank keeps a particle an emitter creates in linear grid cell `cell`: every
     /// rank creates every layer, and the particle is kept by exactly one of them.
     fn keeps_created(&self, cell: usize) -> bool;
@@ -260,7 +263,7 @@ impl<V: Vector> Halo<V> for Alone {
     fn loads(&mut self, _: &mut [LoadSum]) -> Result<(), SimError> {
         Ok(())
     }
-    fn removed(&mut self, local: usize) -> Result<usize, SimError> {
+    fn sums<const N: usize>(&mut self, local: [u64; N]) -> Result<[u64; N], SimError> {
         Ok(local)
     }
     fn keeps_created(&self, _: usize) -> bool {
@@ -758,7 +761,7 @@ impl<V: Vector> World<V> {
             removed = remove.iter().filter(|&&r| r).count();
         }
         // Every rank counts the run's removals.
-        let run_removed = if openings.has_sinks() { halo.removed(removed)? } else { 0 };
+        let run_removed = if openings.has_sinks() { halo.sums([removed as u64])?[0] as usize } else { 0 };
         openings.count_removed(run_removed);
         if removed > 0 {
             if carried > 0 {

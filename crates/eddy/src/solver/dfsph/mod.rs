@@ -100,6 +100,57 @@ pub struct SolverReport {
     pub divergence_error: f32,
     /// Both reached their tolerances within the iteration limit.
     pub converged: bool,
+    /// The largest compression one particle kept after the constant-density solver,
+    /// max(ρ* − ρ0, 0)/ρ0 (two-sided with [`DfsphOptions::negative_pressure`]): what
+    /// [`DfsphOptions::max_peak_density_error`] bounds.
+    pub peak_density_error: f32,
+    /// The particles the constant-density solver left above the peak tolerance (it then
+    /// stopped at its iteration limit), by where they were.
+    pub above_peak: AbovePeak,
+}
+
+/// Where the particles a constant-density solve left above its peak tolerance were, by the
+/// neighbourhoods the solver sees: in a splash (too few neighbours for the divergence solver),
+/// at a free surface (less than a full neighbourhood: a surface, or fluid pulled apart), next
+/// to a wall or body (boundary neighbours), or in the bulk. Counts of particles, summed over steps in a run's summary.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct AbovePeak {
+    /// Too few neighbours for the divergence solver.
+    pub splash: u64,
+    /// Less than a full neighbourhood: at a free surface (or where the fluid is pulled apart).
+    pub free_surface: u64,
+    /// A full neighbourhood with boundary neighbours.
+    pub wall: u64,
+    /// A full fluid neighbourhood.
+    pub bulk: u64,
+}
+
+impl AbovePeak {
+    /// All of them.
+    pub fn total(&self) -> u64 {
+        self.splash + self.free_surface + self.wall + self.bulk
+    }
+
+    /// Adds `other`'s counts.
+    pub fn add(&mut self, other: &AbovePeak) {
+        self.splash += other.splash;
+        self.free_surface += other.free_surface;
+        self.wall += other.wall;
+        self.bulk += other.bulk;
+    }
+}
+
+/// What the constant-density solver of one step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct DensitySolve {
+    pub iterations: u32,
+    /// The mean error it stopped at.
+    pub error: f32,
+    /// The largest error it stopped at.
+    pub peak: f32,
+    /// The mean error within its tolerance.
+    pub converged: bool,
+    pub above_peak: AbovePeak,
 }
 
 /// A pair as the tests compare them: (i, j, g_ij).
@@ -474,7 +525,7 @@ impl<V: Vector> Dfsph<V> {
             });
         let tolerance = self.options.max_divergence_error;
         let stop = Stop { tolerance, peak_tolerance: f32::INFINITY, min_iterations: 1 };
-        let (iterations, error) =
+        let (iterations, error, _) =
             self.solve(fluid, dt, dt, |change, rate| (rate + change).max(floor) * dt / rest, stop, peers)?;
         self.apply(fluid, dt);
         for ((w, &pi), impulse) in self.warm.iter_mut().zip(&self.pi).zip(&mut self.impulse) {
@@ -485,13 +536,13 @@ impl<V: Vector> Dfsph<V> {
     }
 
     /// The constant-density solver on the predicted velocities (`fluid.velocity` = v*) for a
-    /// step of `dt`; sets `fluid.pressure` to π_i ρ_i². Returns (iterations, error, converged).
+    /// step of `dt`; sets `fluid.pressure` to π_i ρ_i².
     pub(crate) fn density<H: Halo<V>>(
         &mut self,
         fluid: &mut Fluid<V>,
         dt: f32,
         peers: &mut Peers<'_, H>,
-    ) -> Result<(u32, f32, bool), SimError> {
+    ) -> Result<DensitySolve, SimError> {
         let n = fluid.len();
         let rest = self.rest_density;
         self.rate(fluid, WALL);
@@ -520,9 +571,32 @@ impl<V: Vector> Dfsph<V> {
         } else {
             (0.0, rest)
         };
-        let stop = Stop { tolerance, peak_tolerance: self.options.max_peak_density_error, min_iterations: 2 };
-        let (iterations, error) =
-            self.solve(fluid, dt, dt2, |change, adv| (adv + change - target).max(floor) / rest, stop, peers)?;
+        let peak_tolerance = self.options.max_peak_density_error;
+        let stop = Stop { tolerance, peak_tolerance, min_iterations: 2 };
+        let error = |change: f32, adv: f32| (adv + change - target).max(floor) / rest;
+        let (iterations, mean, peak) = self.solve(fluid, dt, dt2, error, stop, peers)?;
+        // Every rank sees the same peak, so all of them count (a collective) or none.
+        let mut above_peak = AbovePeak::default();
+        if peak > peak_tolerance {
+            let (change, source, wall) = (&self.change, &self.source, &self.wall);
+            let mut local = [0u64; 4];
+            for i in (0..n).filter(|&i| !peers.is_ghost(i)) {
+                if error(dt2 * change[i], source[i]).abs() > peak_tolerance {
+                    let kind = if self.sparse[i] {
+                        0
+                    } else if !self.full[i] {
+                        1
+                    } else if wall[i] != V::ZERO {
+                        2
+                    } else {
+                        3
+                    };
+                    local[kind] += 1;
+                }
+            }
+            let [splash, free_surface, wall, bulk] = peers.halo.sums(local)?;
+            above_peak = AbovePeak { splash, free_surface, wall, bulk };
+        }
         self.apply(fluid, dt);
         for (w, &pi) in self.warm.iter_mut().zip(&self.pi) {
             w[0] = if warm_start { pi } else { 0.0 };
@@ -541,7 +615,7 @@ impl<V: Vector> Dfsph<V> {
             .zip(&self.pi)
             .zip(&self.impulse)
             .for_each(|(((p, &rho), &pi), &impulse)| *p = (pi + impulse / dt) * rho * rho);
-        Ok((iterations, error, error <= tolerance))
+        Ok(DensitySolve { iterations, error: mean, peak, converged: mean <= tolerance, above_peak })
     }
 
     /// Dρ/Dt of the current velocities into `source`, the walls' term weighted by `walls`
@@ -594,7 +668,7 @@ impl<V: Vector> Dfsph<V> {
     /// step (the one-sided error only raises π) and rock a tank at rest (VALIDATION.md). With
     /// the continuity density the final update stays (and a(π) is recomputed): without it the
     /// carried density drifts (VALIDATION.md, the square droplet).
-    /// Returns (iterations, mean error).
+    /// Returns (iterations, mean error, largest error).
     fn solve<H: Halo<V>>(
         &mut self,
         fluid: &Fluid<V>,
@@ -603,7 +677,7 @@ impl<V: Vector> Dfsph<V> {
         error: impl Fn(f32, f32) -> f32 + Sync,
         stop: Stop,
         peers: &mut Peers<'_, H>,
-    ) -> Result<(u32, f32), SimError> {
+    ) -> Result<(u32, f32, f32), SimError> {
         let Stop { tolerance, peak_tolerance, min_iterations } = stop;
         let n = fluid.len();
         let owned = peers.owned(n);
@@ -664,13 +738,13 @@ impl<V: Vector> Dfsph<V> {
                 || mean >= DIVERGING
                 || mean.is_nan();
             if stop && !self.options.continuity_density {
-                return Ok((iterations, mean));
+                return Ok((iterations, mean, peak));
             }
             std::mem::swap(&mut self.pi, &mut self.next);
             if stop {
                 // The continuity density keeps the last update (see the doc above).
                 self.accelerations();
-                return Ok((iterations, mean));
+                return Ok((iterations, mean, peak));
             }
         }
     }
