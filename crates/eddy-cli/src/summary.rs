@@ -225,6 +225,12 @@ pub struct RankSummary {
     pub boundary: usize,
 }
 
+/// A step's density error as the summary reports it: DFSPH's the compression its density solve
+/// left, WCSPH's the kernel sums' largest.
+pub fn step_density_error(r: &eddy::StepReport) -> f32 {
+    r.pressure_solver.map_or(r.max_density_error, |s| s.peak_density_error)
+}
+
 /// A fraction as a percentage with the digits it needs (0.0005 → "0.05 %").
 fn percent(x: f64) -> String {
     format!("{} %", (x * 1e6).round() / 1e4)

@@ -547,7 +547,7 @@ fn drive_in_pool<V: Vector>(
                 world.step,
                 steps / seconds,
                 n * steps / seconds,
-                r.max_density_error * 100.0
+                crate::summary::step_density_error(&r) * 100.0
             )
         });
     }

@@ -305,7 +305,7 @@ fn rank_loop<V: Vector, C: Communicator>(
                 run.world.time,
                 run.world.step,
                 steps / seconds,
-                r.max_density_error * 100.0
+                crate::summary::step_density_error(&r) * 100.0
             )
         });
     }
