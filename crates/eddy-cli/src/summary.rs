@@ -1,5 +1,6 @@
 //! The run summary: one JSON object (`summary.json`, `--json`) and a short text table.
 
+use eddy::solver::AbovePeak;
 use serde::{Deserialize, Serialize};
 
 /// Seconds of wall-clock time per phase of the run.
@@ -61,24 +62,10 @@ pub struct PressureSolver {
     pub steps_above_peak: u64,
     /// Those particles over the run (particle-steps), by where they were.
     #[serde(default)]
-    pub above_peak: AbovePeakCounts,
+    pub above_peak: AbovePeak,
     /// The solver's tolerances (fractions) and iteration limit, for reading the figures.
     #[serde(default)]
     pub tolerances: Tolerances,
-}
-
-/// Particle-steps a DFSPH density solve left above its peak tolerance, by where they were
-/// ([`eddy::solver::AbovePeak`]).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct AbovePeakCounts {
-    /// Too few neighbours for the divergence solver: in a splash.
-    pub splash: u64,
-    /// Less than a full neighbourhood: at a free surface.
-    pub free_surface: u64,
-    /// A full neighbourhood with boundary neighbours: at a wall or body.
-    pub wall: u64,
-    /// A full fluid neighbourhood.
-    pub bulk: u64,
 }
 
 /// DFSPH's tolerances and iteration limit.
@@ -101,14 +88,9 @@ impl PressureSolver {
         self.divergence_error += report.divergence_error as f64;
         self.unconverged_steps += u64::from(!report.converged);
         self.peak_density_error = self.peak_density_error.max(report.peak_density_error as f64);
-        let a = &report.above_peak;
-        if a.total() > 0 {
+        if report.above_peak.total() > 0 {
             self.steps_above_peak += 1;
-            let counts = &mut self.above_peak;
-            counts.splash += a.splash;
-            counts.free_surface += a.free_surface;
-            counts.wall += a.wall;
-            counts.bulk += a.bulk;
+            self.above_peak.add(&report.above_peak);
         }
     }
 
@@ -171,7 +153,8 @@ pub struct Summary {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kernel_sum_max_density_error: Option<f64>,
     /// WCSPH: the largest over the steps of each step's 99th percentile of (ρ − ρ0)/ρ0 over
-    /// the particles (to about 9 %): how far the bulk is from the maximum's few particles.
+    /// the particles (a histogram bin's upper edge): how far the bulk is from the maximum's few
+    /// particles.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub p99_density_error: Option<f64>,
     /// Steps that rebuilt the neighbour lists.
@@ -231,7 +214,7 @@ pub fn step_density_error(r: &eddy::StepReport) -> f32 {
     r.pressure_solver.map_or(r.max_density_error, |s| s.peak_density_error)
 }
 
-/// A fraction as a percentage with the digits it needs (0.0005 → "0.05 %").
+/// A fraction as a percentage, to four decimals of a percent and no trailing zeros.
 fn percent(x: f64) -> String {
     format!("{} %", (x * 1e6).round() / 1e4)
 }

@@ -511,9 +511,10 @@ impl Simulation {
     /// boundary_pairs, wall_contacts, rebuilt, iterations (the pressure solver's: 0 for the
     /// explicit WCSPH step; DFSPH adds density_iterations, divergence_iterations, their errors,
     /// density_solve_peak_error (the largest compression its density solve left),
-    /// above_peak_tolerance (the particles it left above its peak tolerance) and converged), step_time (s, the step alone, timed on the worker thread:
-    /// a loop's wall time less the sum of these is what driving it from Python costs). Raises eddy.SimulationError (with .step and .hint) when the
-    /// simulation blows up.
+    /// above_peak_tolerance (the particles it left above its peak tolerance) and converged),
+    /// step_time (s, the step alone, timed on the worker thread: a loop's wall time less the
+    /// sum of these is what driving it from Python costs). Raises eddy.SimulationError (with
+    /// .step and .hint) when the simulation blows up.
     fn step<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         // A callback time already passed: the stretch ends after its first step.
         match self.stretch(py, f64::INFINITY, Some((f64::NEG_INFINITY, 1.0)))? {

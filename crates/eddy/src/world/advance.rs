@@ -30,7 +30,7 @@ pub(crate) struct Maxima {
 
 /// Octaves of density error the histogram spans, 2⁻²⁰ (about 10⁻⁶) to 1.
 const OCTAVES: usize = 20;
-/// Bins per octave (each about 9 % wide).
+/// Bins per octave: bin f of an octave [2^k, 2^(k+1)) holds [2^k(1 + f/8), 2^k(1 + (f+1)/8)).
 const PER_OCTAVE: usize = 8;
 /// The bins: one at or below 2⁻²⁰ (compression none or negligible), the octaves', one from 1 up.
 pub(crate) const ERROR_BINS: usize = OCTAVES * PER_OCTAVE + 2;
@@ -83,8 +83,9 @@ impl ErrorHistogram {
         self
     }
 
-    /// The error below which the fraction `q` of the particles lie, to the bin's upper edge
-    /// (at most 9 % high); 0 for an empty histogram or where that many are not compressed.
+    /// The error below which the fraction `q` of the particles lie, as the upper edge of its
+    /// bin (high by at most the bin's width, an eighth of its octave's lower edge); 0 for an
+    /// empty histogram or where that many are not compressed.
     pub(crate) fn quantile(&self, q: f64) -> f32 {
         let total: u64 = self.0.iter().map(|&c| c as u64).sum();
         let wanted = (q * total as f64).ceil() as u64;

@@ -75,8 +75,9 @@ pub struct StepReport {
     pub max_acceleration: f32,
     /// Largest (ρ − ρ0)/ρ0 (of the kernel sums at the step's start).
     pub max_density_error: f32,
-    /// The 99th percentile of the same over the particles, to about 9 % (the upper edge of a
-    /// logarithmic bin; 0 where fewer than 1 % are compressed by more than 10⁻⁶).
+    /// The 99th percentile of the same over the particles, as the upper edge of its bin of
+    /// the step's histogram (eight bins per octave); 0 where fewer than 1 % are compressed by
+    /// more than 2⁻²⁰.
     pub p99_density_error: f32,
     /// Mean over particles of max(ρ − ρ0, 0)/ρ0.
     pub mean_density_error: f32,

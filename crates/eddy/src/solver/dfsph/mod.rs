@@ -112,8 +112,9 @@ pub struct SolverReport {
 /// Where the particles a constant-density solve left above its peak tolerance were, by the
 /// neighbourhoods the solver sees: in a splash (too few neighbours for the divergence solver),
 /// at a free surface (less than a full neighbourhood: a surface, or fluid pulled apart), next
-/// to a wall or body (boundary neighbours), or in the bulk. Counts of particles, summed over steps in a run's summary.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+/// to a wall or body (boundary neighbours), or in the bulk. Counts of particles; a run's
+/// summary sums them over its steps.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct AbovePeak {
     /// Too few neighbours for the divergence solver.
     pub splash: u64,
@@ -578,23 +579,30 @@ impl<V: Vector> Dfsph<V> {
         // Every rank sees the same peak, so all of them count (a collective) or none.
         let mut above_peak = AbovePeak::default();
         if peak > peak_tolerance {
-            let (change, source, wall) = (&self.change, &self.source, &self.wall);
-            let mut local = [0u64; 4];
-            for i in (0..n).filter(|&i| !peers.is_ghost(i)) {
-                if error(dt2 * change[i], source[i]).abs() > peak_tolerance {
-                    let kind = if self.sparse[i] {
-                        0
-                    } else if !self.full[i] {
-                        1
-                    } else if wall[i] != V::ZERO {
-                        2
-                    } else {
-                        3
-                    };
-                    local[kind] += 1;
-                }
-            }
-            let [splash, free_surface, wall, bulk] = peers.halo.sums(local)?;
+            let (change, source, wall, sparse, full) =
+                (&self.change, &self.source, &self.wall, &self.sparse, &self.full);
+            let ghost = peers.ghost;
+            let local = (0..n)
+                .into_par_iter()
+                .with_min_len(1024)
+                .filter(|&i| {
+                    (ghost.is_empty() || !ghost[i]) && error(dt2 * change[i], source[i]).abs() > peak_tolerance
+                })
+                .fold(AbovePeak::default, |mut a, i| {
+                    match (sparse[i], full[i], wall[i] != V::ZERO) {
+                        (true, ..) => a.splash += 1,
+                        (false, false, _) => a.free_surface += 1,
+                        (false, true, true) => a.wall += 1,
+                        (false, true, false) => a.bulk += 1,
+                    }
+                    a
+                })
+                .reduce(AbovePeak::default, |mut a, b| {
+                    a.add(&b);
+                    a
+                });
+            let [splash, free_surface, wall, bulk] =
+                peers.halo.sums([local.splash, local.free_surface, local.wall, local.bulk])?;
             above_peak = AbovePeak { splash, free_surface, wall, bulk };
         }
         self.apply(fluid, dt);
