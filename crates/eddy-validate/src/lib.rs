@@ -14,6 +14,7 @@ pub mod floating;
 pub mod hydrostatic;
 pub mod plot;
 pub mod poiseuille;
+pub mod spheric2;
 pub mod taylor_green;
 
 use std::path::PathBuf;
@@ -194,6 +195,13 @@ pub const CASES: &[Case] = &[
         run: floating::run_3d,
     },
     Case { name: "floating-3d-dfsph", description: "the 3D floating boxes with DFSPH", run: floating::run_3d_dfsph },
+    Case {
+        name: "spheric-2",
+        description:
+            "SPHERIC Test 2, 3D dam break onto a box (Kleefsman et al. 2005): water heights H1–H4, pressures P1, P3",
+        run: spheric2::run,
+    },
+    Case { name: "spheric-2-dfsph", description: "SPHERIC Test 2 with DFSPH", run: spheric2::run_dfsph },
 ];
 
 /// The case called `name`.

@@ -216,6 +216,24 @@ impl Plot {
     }
 }
 
+/// Writes `plots` as one PNG, `columns` plots a row (each 800 × 560 pixels), row by row.
+pub fn write_grid(plots: &[Plot], columns: usize, path: &Path) -> Result<(), ValidateError> {
+    font();
+    let columns = columns.max(1);
+    let rows = plots.len().div_ceil(columns).max(1);
+    let (width, height) = (800 * columns as u32, 560 * rows as u32);
+    let mut pixels = vec![255u8; (width * height * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area();
+        for (area, plot) in root.split_evenly((rows, columns)).into_iter().zip(plots) {
+            draw(area, plot).map_err(ValidateError::Plot)?;
+        }
+    }
+    let image = eddy_render::Image { width, height, pixels };
+    eddy::io::write_atomic(path, |w| image.write_png(w))
+        .map_err(|e| ValidateError::Io(format!("writing {}: {e}", path.display())))
+}
+
 #[cfg(test)]
 mod tests {
     use super::tick;

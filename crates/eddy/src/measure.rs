@@ -1,5 +1,6 @@
 //! Measurements of a running world that validation and tests compare with experiments.
 
+use crate::kernel::KernelPair;
 use crate::vector::Vector;
 use crate::world::World;
 
@@ -74,6 +75,81 @@ pub fn depth_by_volume<V: Vector>(world: &World<V>, ranges: &[(V, V)], level: f3
     }
     if area > 0.0 {
         (volume / area) as f32
+    } else {
+        0.0
+    }
+}
+
+/// The particles within `reach` of the vertical line through `at` (its vertical coordinate
+/// ignored): (squared horizontal distance, height, volume), the fluid's at m/ρ0 and the walls'
+/// at ψ_b/ρ0 (the volume each stands for, so that their kernel sum is about 1 inside the water
+/// and inside a wall).
+fn near_line<V: Vector>(world: &World<V>, at: V, reach: f32) -> Vec<(f32, f32, f32)> {
+    let rho0 = world.params.rest_density;
+    let across = |p: V| -> f32 { (0..V::DIM).filter(|&a| a != 1).map(|a| (p.get(a) - at.get(a)).powi(2)).sum() };
+    let fluid = world.fluid.position.iter().map(|&p| (p, world.fluid.mass / rho0));
+    let walls = world.boundary.position.iter().zip(&world.boundary.psi).map(|(&p, &psi)| (p, psi / rho0));
+    fluid.chain(walls).map(|(p, v)| (across(p), p.get(1), v)).filter(|&(r2, _, _)| r2 < reach * reach).collect()
+}
+
+/// The level (m, the height coordinate) of the water's surface on the vertical line through
+/// `at` (its vertical coordinate ignored), as a wave probe reads it. Along the line, the kernel
+/// sum Σ_j V_j W(x − x_j) of the fluid's and the walls' particles (V_j their volumes, as in
+/// [`near_line`]) is the share of the space around a point that liquid or wall fills; the level
+/// is where it first falls below one half going up from the lowest point at which it reaches
+/// one half (the floor): the top of the water standing on the floor. It is DualSPHysics'
+/// MeasureTool height (a threshold of half the liquid's mass on points along the line), with
+/// the walls counted so that a dry floor reads its own level (the wall's surface, where its sum
+/// is one half) and a layer on it its thickness; water not connected to the floor through
+/// the line (spray, a jet passing over an air gap) and a lid above are not counted. Sampled
+/// every quarter of a spacing and interpolated linearly between the last sample at or above one
+/// half and the first below; NaN if no point of the line is that full.
+pub fn surface_level<V: Vector>(world: &World<V>, at: V) -> f32 {
+    let h = world.params.support_radius;
+    let kernel = world.params.kernel.kernel(h, V::DIM);
+    let near = near_line(world, at, h);
+    let Some(bottom) = near.iter().map(|p| p.1).reduce(f32::min) else {
+        return f32::NAN;
+    };
+    let top = near.iter().map(|p| p.1).fold(bottom, f32::max) + h;
+    let fill = |y: f32| -> f32 { near.iter().map(|&(r2, py, v)| v * kernel.density(r2 + (py - y).powi(2))).sum() };
+    let step = 0.25 * world.params.spacing;
+    let (mut y, mut below, mut wet) = (bottom - h, 0.0f32, false);
+    while y <= top {
+        let f = fill(y);
+        if f >= 0.5 {
+            wet = true;
+        } else if wet {
+            // Between y − step (at or above one half) and y (below).
+            return y - step * (0.5 - f) / (below - f).max(f32::MIN_POSITIVE);
+        }
+        below = f;
+        y += step;
+    }
+    f32::NAN
+}
+
+/// The fluid's pressure (Pa) at the point `at`, as a pressure sensor reads it: the Shepard
+/// (kernel-normalised) average Σ_j V_j p_j W_j / Σ_j V_j W_j over the fluid particles within
+/// the support of `at`, V_j = m/ρ_j — the interpolation PySPH's SPHERIC test 2 uses for its
+/// obstacle's sensors. The normalisation makes it exact for a uniform pressure, and it needs no
+/// pressure on the walls' particles, so a sensor on a wall's face reads the liquid against it.
+/// 0 (atmospheric) when no fluid particle is within the support: a dry sensor.
+pub fn pressure_at<V: Vector>(world: &World<V>, at: V) -> f32 {
+    let h = world.params.support_radius;
+    let kernel = world.params.kernel.kernel(h, V::DIM);
+    let fluid = &world.fluid;
+    let (mut weighted, mut weight) = (0.0f64, 0.0f64);
+    for ((p, &rho), &pressure) in fluid.position.iter().zip(&fluid.density).zip(&fluid.pressure) {
+        let r2 = (*p - at).length_squared();
+        if r2 < h * h && rho > 0.0 {
+            let w = (fluid.mass / rho * kernel.density(r2)) as f64;
+            weighted += w * pressure as f64;
+            weight += w;
+        }
+    }
+    if weight > 0.0 {
+        (weighted / weight) as f32
     } else {
         0.0
     }
@@ -184,5 +260,57 @@ mod tests {
         let ranges = [(Vec3A::new(0.2, 0.0, 0.1), Vec3A::new(0.5, 0.0, 0.9))];
         let depth = depth_by_volume(&world, &ranges, 0.17);
         assert!((depth - 0.23).abs() < 1e-5, "{depth}");
+    }
+
+    /// A wave probe in a tank as sampled reads the fill's level within a fraction of a
+    /// spacing, a dry floor its own level, and a lone particle above the floor nothing; with
+    /// nothing near it, it reads NaN.
+    #[test]
+    fn a_wave_probe_reads_the_fill_level_and_a_dry_floor() {
+        use glam::{Vec2, Vec3A};
+        let dx = 0.05;
+        // 3D: water 0.4 m deep over half of a 1 m tank's floor.
+        let mut world =
+            crate::Scene::<Vec3A>::new(Vec3A::ZERO, Vec3A::ONE, dx, (Vec3A::ZERO, Vec3A::new(0.5, 0.4, 1.0)))
+                .build()
+                .unwrap();
+        let level = surface_level(&world, Vec3A::new(0.25, 0.9, 0.5));
+        assert!((level - 0.4).abs() < 0.25 * dx, "wet: {level}");
+        let dry = surface_level(&world, Vec3A::new(0.8, 0.0, 0.5));
+        assert!(dry.abs() < 0.25 * dx, "dry: {dry}");
+        // A lone particle 0.3 m above the dry floor is spray, not water.
+        world.fluid.position[0] = Vec3A::new(0.8, 0.3, 0.5);
+        assert!(surface_level(&world, Vec3A::new(0.8, 0.0, 0.5)).abs() < 0.25 * dx);
+        assert!(surface_level(&world, Vec3A::new(3.0, 0.0, 0.5)).is_nan());
+        // 2D: the same in a 1 × 1 m tank.
+        let world =
+            crate::Scene::<Vec2>::new(Vec2::ZERO, Vec2::ONE, dx, (Vec2::ZERO, Vec2::new(0.5, 0.3))).build().unwrap();
+        assert!((surface_level(&world, Vec2::new(0.2, 0.0)) - 0.3).abs() < 0.25 * dx);
+        assert!(surface_level(&world, Vec2::new(0.8, 0.0)).abs() < 0.25 * dx);
+    }
+
+    /// A pressure sensor reads a uniform pressure exactly (on a wall's face too, where its
+    /// support holds fluid on one side only), a linear one inside the water to within its
+    /// gradient over a fraction of a spacing, and 0 where it is dry.
+    #[test]
+    fn a_pressure_sensor_reads_the_fluid_around_it() {
+        use glam::Vec3A;
+        let dx = 0.05;
+        let mut world =
+            crate::Scene::<Vec3A>::new(Vec3A::ZERO, Vec3A::ONE, dx, (Vec3A::ZERO, Vec3A::new(0.5, 0.4, 1.0)))
+                .build()
+                .unwrap();
+        world.fluid.pressure.iter_mut().for_each(|p| *p = 1234.5);
+        for at in [Vec3A::new(0.25, 0.2, 0.5), Vec3A::new(0.0, 0.1, 0.5), Vec3A::new(0.25, 0.0, 0.5)] {
+            assert!((pressure_at(&world, at) - 1234.5).abs() < 1e-2, "{at}");
+        }
+        assert_eq!(pressure_at(&world, Vec3A::new(0.8, 0.1, 0.5)), 0.0);
+        // p = ρ0 g (0.4 − y): inside the water within ρ0 g · dx/10.
+        let g = 9.81 * 1000.0;
+        for (p, x) in world.fluid.pressure.iter_mut().zip(&world.fluid.position) {
+            *p = g * (0.4 - x.y);
+        }
+        let p = pressure_at(&world, Vec3A::new(0.25, 0.2, 0.5));
+        assert!((p - g * 0.2).abs() < g * 0.1 * dx, "{p}");
     }
 }
