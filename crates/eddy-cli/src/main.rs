@@ -111,7 +111,8 @@ struct ValidateArgs {
     /// hydrostatic-3d-dfsph, hydrostatic-convergence, dam-break, dam-break-dfsph, poiseuille, couette,
     /// poiseuille-dfsph, couette-dfsph, poiseuille-convergence, taylor-green,
     /// taylor-green-dfsph, square-droplet, cube-droplet, floating, floating-dfsph, floating-3d,
-    /// floating-3d-dfsph, spheric-2, spheric-2-dfsph.
+    /// floating-3d-dfsph, spheric-2, spheric-2-dfsph, buchner, buchner-dfsph, lobovsky,
+    /// lobovsky-dfsph.
     cases: Vec<String>,
     /// Coarse versions with the quick tolerances.
     #[arg(long)]

@@ -12,6 +12,7 @@ pub mod dam_break;
 pub mod droplet;
 pub mod floating;
 pub mod hydrostatic;
+pub mod impact;
 pub mod plot;
 pub mod poiseuille;
 pub mod spheric2;
@@ -202,6 +203,19 @@ pub const CASES: &[Case] = &[
         run: spheric2::run,
     },
     Case { name: "spheric-2-dfsph", description: "SPHERIC Test 2 with DFSPH", run: spheric2::run_dfsph },
+    Case {
+        name: "buchner",
+        description: "2D dam break (Buchner 2002): the first impact's pressure on the far wall",
+        run: impact::run_buchner,
+    },
+    Case { name: "buchner-dfsph", description: "Buchner's dam break with DFSPH", run: impact::run_buchner_dfsph },
+    Case {
+        name: "lobovsky",
+        description:
+            "3D dam break, H = 0.3 m (Lobovský et al. 2014): the first impact on the far wall at three heights",
+        run: impact::run_lobovsky,
+    },
+    Case { name: "lobovsky-dfsph", description: "Lobovský's dam break with DFSPH", run: impact::run_lobovsky_dfsph },
 ];
 
 /// The case called `name`.

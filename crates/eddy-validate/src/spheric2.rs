@@ -29,11 +29,12 @@
 //! copied into `data/` with their sources.
 
 use eddy::glam::Vec3A;
-use eddy::measure::{pressure_at, surface_level};
+use eddy::measure::surface_level;
 use eddy::scene::file::SceneFile;
 use eddy::scene::presets::preset;
 use eddy::{Scene, Solver, World};
 
+use crate::impact::{first_impact, Impact, Sensors, PEAK_WINDOW};
 use crate::plot::{Plot, Series, Style};
 use crate::{interpolate, output, read_csv, Figure, Outcome, Settings, ValidateError};
 
@@ -79,12 +80,8 @@ const QUICK_TOLERANCES: Tolerances = Tolerances { height: 0.10, arrival: 0.25, p
 
 /// The first impact's arrival: where p* first reaches this.
 const ARRIVAL_LEVEL: f64 = 0.5;
-/// The first impact's peak is looked for within this t* after its arrival.
-const PEAK_WINDOW: f64 = 0.5;
 /// The heights are compared over the first 2 s.
 const HEIGHT_WINDOW: f64 = 2.0;
-/// The pressure readings are averaged over 5 ms.
-const SENSOR_INTERVAL: f64 = 5e-3;
 
 /// A run of the case.
 pub struct Spheric2 {
@@ -110,40 +107,26 @@ pub fn scene(solver: Solver, dx: f32) -> Result<Scene<Vec3A>, ValidateError> {
 /// Runs the case at spacing `dx` under `solver` for `duration` s.
 pub fn simulate(solver: Solver, dx: f32, duration: f64) -> Result<Spheric2, ValidateError> {
     let mut world = scene(solver, dx)?.build()?;
-    let g = world.gravity.length() as f64;
-    let scale = (g / COLUMN).sqrt();
-    let rho_g_h = world.params.rest_density as f64 * g * COLUMN;
     let mut heights: [Vec<(f64, f64)>; 4] = Default::default();
-    let mut pressures: [Vec<(f64, f64)>; 2] = Default::default();
     let read_heights = |world: &World<Vec3A>, heights: &mut [Vec<(f64, f64)>; 4]| {
         for (series, &(_, x)) in heights.iter_mut().zip(&PROBES) {
             series.push((world.time, surface_level(world, Vec3A::new(x, 0.0, 0.5)) as f64));
         }
     };
     read_heights(&world, &mut heights);
-    let (mut next_height, mut bin_end) = (0.01, SENSOR_INTERVAL);
-    let mut sums = [0.0f64; 2];
-    let mut bin_time = 0.0f64;
+    let points = SENSORS.iter().map(|&(_, y)| Vec3A::new(FACE, y, 0.5)).collect();
+    let mut sensors = Sensors::new(points, &world, COLUMN);
+    let mut next_height = 0.01;
     while world.time < duration {
         let dt = world.step()?.dt as f64;
-        for (sum, &(_, y)) in sums.iter_mut().zip(&SENSORS) {
-            *sum += dt * pressure_at(&world, Vec3A::new(FACE, y, 0.5)) as f64;
-        }
-        bin_time += dt;
-        if world.time >= bin_end {
-            let mid = world.time - 0.5 * bin_time;
-            for (series, sum) in pressures.iter_mut().zip(&mut sums) {
-                series.push((mid * scale, *sum / bin_time / rho_g_h));
-                *sum = 0.0;
-            }
-            bin_time = 0.0;
-            bin_end += SENSOR_INTERVAL;
-        }
+        sensors.record(&world, dt);
         if world.time >= next_height {
             read_heights(&world, &mut heights);
             next_height += 0.01;
         }
     }
+    let [p1, p3]: [Vec<(f64, f64)>; 2] = sensors.series.try_into().expect("two sensors");
+    let pressures = [p1, p3];
     Ok(Spheric2 { heights, pressures, particles: world.fluid.len() })
 }
 
@@ -166,38 +149,6 @@ pub fn measured_pressures() -> [Vec<(f64, f64)>; 2] {
 pub fn rms_difference(simulated: &[(f64, f64)], measured: &[(f64, f64)], end: f64) -> f64 {
     let d: Vec<f64> = measured.iter().filter(|p| p.0 <= end).map(|&(t, h)| interpolate(simulated, t) - h).collect();
     (d.iter().map(|d| d * d).sum::<f64>() / d.len().max(1) as f64).sqrt()
-}
-
-/// The first impact of a (t*, p*) series.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Impact {
-    /// Where p* first reaches [`ARRIVAL_LEVEL`] (interpolated).
-    pub arrival: f64,
-    /// The largest p* within [`PEAK_WINDOW`] after the arrival.
-    pub peak: f64,
-    /// The mean p* over that window (the impact's impulse over the window's length), the
-    /// series read as a polyline.
-    pub mean: f64,
-}
-
-/// The first impact of a (t*, p*) series sorted by time; `None` if it never arrives.
-pub fn first_impact(series: &[(f64, f64)]) -> Option<Impact> {
-    let k = series.iter().position(|p| p.1 >= ARRIVAL_LEVEL)?;
-    let arrival = match k {
-        0 => series[0].0,
-        _ => {
-            let ((t0, p0), (t1, p1)) = (series[k - 1], series[k]);
-            t0 + (t1 - t0) * (ARRIVAL_LEVEL - p0) / (p1 - p0)
-        }
-    };
-    let end = arrival + PEAK_WINDOW;
-    let peak = series.iter().filter(|p| p.0 >= arrival && p.0 <= end).map(|p| p.1).fold(ARRIVAL_LEVEL, f64::max);
-    // The trapezoid rule on the polyline, at the series' own points and the window's ends.
-    let mut points: Vec<(f64, f64)> = vec![(arrival, interpolate(series, arrival))];
-    points.extend(series.iter().filter(|p| p.0 > arrival && p.0 < end));
-    points.push((end, interpolate(series, end)));
-    let integral: f64 = points.windows(2).map(|w| 0.5 * (w[0].1 + w[1].1) * (w[1].0 - w[0].0)).sum();
-    Some(Impact { arrival, peak, mean: integral / PEAK_WINDOW })
 }
 
 /// Runs the case under WCSPH.
@@ -230,9 +181,11 @@ fn run_with(settings: &Settings, case: &'static str, solver: Solver) -> Result<O
         .map(|(s, m)| rms_difference(s, m, HEIGHT_WINDOW.min(duration)) / COLUMN)
         .collect();
     let worst_height = rms[1].max(rms[3]);
-    let impacts: Vec<Option<Impact>> = run.pressures.iter().map(|s| first_impact(s)).collect();
-    let expected: Vec<Impact> =
-        measured_p.iter().map(|m| first_impact(m).expect("the experiment's sensors see the impact")).collect();
+    let impacts: Vec<Option<Impact>> = run.pressures.iter().map(|s| first_impact(s, ARRIVAL_LEVEL)).collect();
+    let expected: Vec<Impact> = measured_p
+        .iter()
+        .map(|m| first_impact(m, ARRIVAL_LEVEL).expect("the experiment's sensors see the impact"))
+        .collect();
     let tolerances = if settings.quick { QUICK_TOLERANCES } else { FULL_TOLERANCES };
     let error =
         |f: fn(&Impact) -> f64| impacts[0].as_ref().map_or(f64::INFINITY, |i| (f(i) / f(&expected[0]) - 1.0).abs());
@@ -366,24 +319,14 @@ mod tests {
         assert!((wets(&h[2]) - 0.2).abs() < 0.03, "H3 wets at {}", wets(&h[2]));
         let p = measured_pressures();
         assert!(p.iter().all(|s| s.windows(2).all(|w| w[0].0 <= w[1].0)));
-        let i = first_impact(&p[0]).unwrap();
+        let i = first_impact(&p[0], ARRIVAL_LEVEL).unwrap();
         assert!((i.arrival - 1.673).abs() < 0.005 && (i.peak - 2.022).abs() < 1e-9, "{i:?}");
     }
 
-    /// The first impact of a ramp from 0 at t* = 1 to 2 at t* = 2, flat after it: arrival
-    /// where it reaches 0.5 (t* = 1.25), the largest sample within the window (1.4 at t* = 1.7),
-    /// the window's mean by the trapezoid rule ((0.5 + 1.5)/2); a series that stays low has none.
+    /// The heights' RMS difference at the measured times up to the end.
     #[test]
-    fn the_first_impact_of_a_ramp() {
-        let ramp: Vec<(f64, f64)> =
-            (0..=40).map(|k| k as f64 * 0.1).map(|t| (t, (2.0 * (t - 1.0)).clamp(0.0, 2.0))).collect();
-        let i = first_impact(&ramp).unwrap();
-        assert!((i.arrival - 1.25).abs() < 1e-9, "{i:?}");
-        assert!((i.peak - 1.4).abs() < 1e-9, "{i:?}");
-        assert!((i.mean - 1.0).abs() < 1e-9, "{i:?}");
-        assert!(first_impact(&[(0.0, 0.1), (1.0, 0.4)]).is_none());
-        assert!(
-            (rms_difference(&[(0.0, 1.0), (2.0, 1.0)], &[(0.5, 0.0), (1.0, 2.0), (3.0, 5.0)], 2.0) - 1.0).abs() < 1e-12
-        );
+    fn the_rms_difference_of_heights() {
+        let measured = [(0.5, 0.0), (1.0, 2.0), (3.0, 5.0)];
+        assert!((rms_difference(&[(0.0, 1.0), (2.0, 1.0)], &measured, 2.0) - 1.0).abs() < 1e-12);
     }
 }
