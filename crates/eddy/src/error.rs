@@ -207,3 +207,31 @@ pub enum SimError {
 /// The advice given when a weakly compressible run blows up.
 pub(crate) const BLOW_UP_HINT: &str = "Lower the time step (or the CFL number), raise the viscosity, \
      clamp negative pressures, or use the Tait equation of state.";
+
+/// The advice given when a DFSPH run blows up: its pressure is not an equation of state's, and
+/// it blows up where its solves stop short of their tolerances (at the iteration limit).
+pub(crate) const DFSPH_BLOW_UP_HINT: &str = "Lower the time step (solver.cfl or solver.time_step) or \
+     raise solver.max_iterations, so that the density solve converges in every step (the progress \
+     line and the summary count the steps that did not).";
+
+/// The advice for a run of `solver` that blew up.
+pub(crate) fn blow_up_hint(solver: &crate::params::Solver) -> &'static str {
+    match solver {
+        crate::params::Solver::Wcsph(_) => BLOW_UP_HINT,
+        crate::params::Solver::Dfsph(_) => DFSPH_BLOW_UP_HINT,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Solver;
+
+    /// A DFSPH run that blows up is told DFSPH's remedies, not an equation of state's.
+    #[test]
+    fn the_blow_up_advice_fits_the_solver() {
+        assert!(blow_up_hint(&Solver::Wcsph(Default::default())).contains("Tait"));
+        let dfsph = blow_up_hint(&Solver::Dfsph(Default::default()));
+        assert!(dfsph.contains("solver.max_iterations") && !dfsph.contains("Tait"), "{dfsph}");
+    }
+}

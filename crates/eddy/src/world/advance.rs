@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use super::{Halo, Peers, StepReport, World, MAX_DISPLACEMENT};
 use crate::boundary::BoxWalls;
 use crate::emitters::Zone;
-use crate::error::{SimError, BLOW_UP_HINT};
+use crate::error::{blow_up_hint, SimError};
 use crate::forces::shifting::Shift;
 use crate::neighbors::Periodicity;
 use crate::params::TimeStep;
@@ -319,7 +319,7 @@ impl<V: Vector> World<V> {
                 minimum: min,
                 speed: maxima.speed,
                 acceleration: maxima.acceleration,
-                hint: BLOW_UP_HINT,
+                hint: blow_up_hint(&self.params.solver),
             });
         }
         Ok(match self.solver.step_cap() {
@@ -394,7 +394,7 @@ impl<V: Vector> World<V> {
                 time: self.time,
                 particle: moved.bad_id,
                 quantity,
-                hint: BLOW_UP_HINT,
+                hint: blow_up_hint(&self.params.solver),
             });
         }
         let new_speed = moved.max_speed2.sqrt();
@@ -407,7 +407,7 @@ impl<V: Vector> World<V> {
                 speed: new_speed,
                 fraction,
                 limit: MAX_DISPLACEMENT,
-                hint: BLOW_UP_HINT,
+                hint: blow_up_hint(&self.params.solver),
             });
         }
         if moved.escaped > 0 {
