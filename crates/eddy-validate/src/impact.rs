@@ -3,7 +3,8 @@
 //! measures the SPHERIC Test 2 case shares ([`crate::spheric2`]).
 //!
 //! Both experiments release a column 2H long and H high at one end of a tank 5.366 H long
-//! (Buchner: 3H high, 2D; Lobovský: H = 0.3 m, 1.5 H high and H/2 wide, the column as wide as
+//! (Buchner: 3H high, 2D; Lobovský: H = 0.3 m, H/2 wide and, as PySPH's example of it, 1.5 H
+//! high (a lid far above the first impact), the column as wide as
 //! the tank) and measure the pressure on the far wall: Buchner at 0.2 H (two independent
 //! digitisations, PySPH's and jax-sph's), Lobovský at 3, 30 and 80 mm. Buchner's H is not in
 //! the sources; the case runs H = 0.6 m (Colagrossi & Landrini 2003's tank of 3.22 m), the

@@ -73,7 +73,7 @@ struct Tolerances {
 const FULL_TOLERANCES: Tolerances = Tolerances { height: 0.10, arrival: 0.05, peak: Some(0.25), mean: None };
 
 /// The quick run's (0.04 m, 14 spacings over the column's height): the heights as the full
-/// run's; the arrival within 25 % (its error halves with the spacing, VALIDATION.md); and
+/// run's; the arrival within 25 % (its error falls with the spacing, VALIDATION.md); and
 /// the impact's momentum, its mean pressure over the window, within 50 % — a coarse run's
 /// peak is one step's jolt, not the sensor's reading.
 const QUICK_TOLERANCES: Tolerances = Tolerances { height: 0.10, arrival: 0.25, peak: None, mean: Some(0.5) };
@@ -180,7 +180,8 @@ fn run_with(settings: &Settings, case: &'static str, solver: Solver) -> Result<O
         .zip(&measured)
         .map(|(s, m)| rms_difference(s, m, HEIGHT_WINDOW.min(duration)) / COLUMN)
         .collect();
-    let worst_height = rms[1].max(rms[3]);
+    // NaN (a probe that read nothing) is a miss, not a value `max` would drop.
+    let worst_height = if rms[1].is_nan() || rms[3].is_nan() { f64::NAN } else { rms[1].max(rms[3]) };
     let impacts: Vec<Option<Impact>> = run.pressures.iter().map(|s| first_impact(s, ARRIVAL_LEVEL)).collect();
     let expected: Vec<Impact> = measured_p
         .iter()

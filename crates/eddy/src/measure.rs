@@ -263,8 +263,8 @@ mod tests {
     }
 
     /// A wave probe in a tank as sampled reads the fill's level within a fraction of a
-    /// spacing, a dry floor its own level, and a lone particle above the floor nothing; with
-    /// nothing near it, it reads NaN.
+    /// spacing, a dry floor its own level, and neither a lone particle nor a slab of water
+    /// above the dry floor; with nothing near it, it reads NaN.
     #[test]
     fn a_wave_probe_reads_the_fill_level_and_a_dry_floor() {
         use glam::{Vec2, Vec3A};
@@ -282,16 +282,21 @@ mod tests {
         world.fluid.position[0] = Vec3A::new(0.8, 0.3, 0.5);
         assert!(surface_level(&world, Vec3A::new(0.8, 0.0, 0.5)).abs() < 0.25 * dx);
         assert!(surface_level(&world, Vec3A::new(3.0, 0.0, 0.5)).is_nan());
-        // 2D: the same in a 1 × 1 m tank.
-        let world =
-            crate::Scene::<Vec2>::new(Vec2::ZERO, Vec2::ONE, dx, (Vec2::ZERO, Vec2::new(0.5, 0.3))).build().unwrap();
+        // 2D: the same in a 1 × 1 m tank, and a slab of water four layers thick held 0.2 m above
+        // the dry half's floor (a jet passing over an air gap) is not counted; the highest
+        // half-full point there is the slab's top, 0.6 m.
+        let mut scene = crate::Scene::<Vec2>::new(Vec2::ZERO, Vec2::ONE, dx, (Vec2::ZERO, Vec2::new(0.5, 0.3)));
+        scene.fluid.push(crate::boundary::Shape::Box { lo: Vec2::new(0.6, 0.4), hi: Vec2::new(0.95, 0.6) });
+        let world = scene.build().unwrap();
+        assert_eq!(world.fluid.position.iter().filter(|x| x.x > 0.6 && x.y > 0.4).count(), 28);
         assert!((surface_level(&world, Vec2::new(0.2, 0.0)) - 0.3).abs() < 0.25 * dx);
-        assert!(surface_level(&world, Vec2::new(0.8, 0.0)).abs() < 0.25 * dx);
+        let under = surface_level(&world, Vec2::new(0.8, 0.0));
+        assert!(under.abs() < 0.25 * dx, "under the slab: {under}");
     }
 
     /// A pressure sensor reads a uniform pressure exactly (on a wall's face too, where its
     /// support holds fluid on one side only), a linear one inside the water to within its
-    /// gradient over a fraction of a spacing, and 0 where it is dry.
+    /// gradient over a quarter of a spacing, and 0 where it is dry.
     #[test]
     fn a_pressure_sensor_reads_the_fluid_around_it() {
         use glam::Vec3A;
@@ -305,12 +310,15 @@ mod tests {
             assert!((pressure_at(&world, at) - 1234.5).abs() < 1e-2, "{at}");
         }
         assert_eq!(pressure_at(&world, Vec3A::new(0.8, 0.1, 0.5)), 0.0);
-        // p = ρ0 g (0.4 − y): inside the water within ρ0 g · dx/10.
+        // p = ρ0 g (0.4 − y), read inside the water off the lattice's points and planes of
+        // symmetry: within ρ0 g · dx/4.
         let g = 9.81 * 1000.0;
         for (p, x) in world.fluid.pressure.iter_mut().zip(&world.fluid.position) {
             *p = g * (0.4 - x.y);
         }
-        let p = pressure_at(&world, Vec3A::new(0.25, 0.2, 0.5));
-        assert!((p - g * 0.2).abs() < g * 0.1 * dx, "{p}");
+        for at in [Vec3A::new(0.262, 0.213, 0.531), Vec3A::new(0.2, 0.161, 0.47)] {
+            let p = pressure_at(&world, at);
+            assert!((p - g * (0.4 - at.y)).abs() < g * 0.25 * dx, "{at}: {p}");
+        }
     }
 }
