@@ -214,10 +214,7 @@ fn three_d(case: &'static str, solver: Solver) -> Variant {
 fn run_variant(settings: &Settings, v: Variant) -> Result<Outcome, ValidateError> {
     let (dx, duration, window) = if settings.quick { v.quick } else { v.full };
     let runs = RATIOS.iter().map(|&r| (v.float)(v.solver, r, dx, duration, window)).collect::<Result<Vec<_>, _>>()?;
-    let (solver_name, solver_label) = match v.solver {
-        Solver::Wcsph(_) => ("muller2003", "WCSPH"),
-        Solver::Dfsph(_) => ("dfsph", "DFSPH"),
-    };
+    let (solver_name, solver_label) = crate::solver_names(&v.solver);
     let path = output(settings, &format!("{}.png", v.case))?;
     let mut series: Vec<Series> =
         runs.iter().map(|f| Series::new(format!("ρ/ρ0 = {}", f.ratio), f.drafts.clone(), Style::Line)).collect();

@@ -11,9 +11,9 @@
 //! comparison being in t* = t √(g/H) and p* = p/(ρ0 g H), in which an inviscid dam break does
 //! not depend on H.
 //!
-//! A sensor reads [`pressure_at`] (the Shepard average of the fluid's pressure around its
-//! point on the wall's face), averaged over [`SENSOR_INTERVAL`] weighted by the steps'
-//! lengths (`spheric2`'s documentation says why). The first impact ([`first_impact`]) arrives
+//! A sensor reads [`pressure_at`](eddy::measure::pressure_at) (the Shepard average of the
+//! fluid's pressure around its point on the wall's face), averaged over [`SENSOR_INTERVAL`]
+//! weighted by the steps' lengths (`spheric2`'s documentation says why). The first impact ([`first_impact`]) arrives
 //! where p* first reaches a quarter of the measured first peak and peaks at the largest
 //! reading within [`PEAK_WINDOW`] after that; the mean over the window (the impulse over its
 //! length) is reported beside them. The full run checks the lowest sensor's (the first the
@@ -22,7 +22,7 @@
 //! within 50 % (as SPHERIC Test 2's quick run).
 
 use eddy::glam::{Vec2, Vec3A};
-use eddy::measure::pressure_at;
+use eddy::measure::pressures_at;
 use eddy::{Scene, Solver, Vector, World};
 
 use crate::plot::{Plot, Series, Style};
@@ -37,10 +37,13 @@ pub const PEAK_WINDOW: f64 = 0.5;
 /// The pressure readings are averaged over 5 ms.
 pub const SENSOR_INTERVAL: f64 = 5e-3;
 
-/// Pressure sensors at fixed points: each reading the mean of [`pressure_at`] over
-/// [`SENSOR_INTERVAL`], weighted by the steps' lengths, as (t*, p*).
+/// Pressure sensors at fixed points: each reading the mean of
+/// [`pressure_at`](eddy::measure::pressure_at) over [`SENSOR_INTERVAL`], weighted by the
+/// steps' lengths, as (t*, p*); one pass over the fluid a step for all of them.
 pub struct Sensors<V: Vector> {
     points: Vec<V>,
+    /// The step's readings (Pa).
+    readings: Vec<f32>,
     sums: Vec<f64>,
     time: f64,
     end: f64,
@@ -59,6 +62,7 @@ impl<V: Vector> Sensors<V> {
         let n = points.len();
         Self {
             points,
+            readings: vec![0.0; n],
             sums: vec![0.0; n],
             time: 0.0,
             end: world.time + SENSOR_INTERVAL,
@@ -70,8 +74,9 @@ impl<V: Vector> Sensors<V> {
 
     /// Adds the readings after a step of `dt` s.
     pub fn record(&mut self, world: &World<V>, dt: f64) {
-        for (sum, &p) in self.sums.iter_mut().zip(&self.points) {
-            *sum += dt * pressure_at(world, p) as f64;
+        pressures_at(world, &self.points, &mut self.readings);
+        for (sum, &p) in self.sums.iter_mut().zip(&self.readings) {
+            *sum += dt * p as f64;
         }
         self.time += dt;
         if world.time >= self.end {
@@ -128,7 +133,7 @@ pub fn arrival_level(measured: &[(f64, f64)]) -> f64 {
 
 /// A measured (t*, p*) series from `text`'s (t*, p*) columns, the rows `keep` keeps, sorted by
 /// time (digitised points are not all in order).
-fn measured(text: &str, columns: (usize, usize), keep: impl Fn(&[&str]) -> bool) -> Vec<(f64, f64)> {
+pub(crate) fn measured(text: &str, columns: (usize, usize), keep: impl Fn(&[&str]) -> bool) -> Vec<(f64, f64)> {
     let mut points = read_csv(text, columns, keep);
     points.sort_by(|a, b| a.0.total_cmp(&b.0));
     points
@@ -230,7 +235,7 @@ fn buchner_case(settings: &Settings, case: &'static str, solver: Solver) -> Resu
     let sensors = [Sensor {
         name: "wall, 0.2 H",
         checked: true,
-        simulated: series[0].clone(),
+        simulated: series.into_iter().next().expect("one sensor"),
         measured: vec![("Buchner 2002 (PySPH's digitisation)", pysph), ("Buchner 2002 (jax-sph's)", jaxsph)],
     }];
     let title = format!("Buchner 2002, 2D dam break, H/dx = {per_height}");
@@ -276,10 +281,7 @@ fn judge(
     particles: usize,
     sensors: &[Sensor],
 ) -> Result<Outcome, ValidateError> {
-    let (solver_name, label) = match solver {
-        Solver::Wcsph(_) => ("muller2003", "WCSPH"),
-        Solver::Dfsph(_) => ("dfsph", "DFSPH"),
-    };
+    let (solver_name, label) = crate::solver_names(&solver);
     let (arrival_tolerance, second_tolerance) = if settings.quick { QUICK } else { FULL };
     let second_name = if settings.quick { "mean" } else { "peak" };
     let (mut worst_arrival, mut worst_second) = (0.0f64, 0.0f64);

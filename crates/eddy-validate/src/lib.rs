@@ -218,6 +218,14 @@ pub const CASES: &[Case] = &[
     Case { name: "lobovsky-dfsph", description: "Lobovský's dam break with DFSPH", run: impact::run_lobovsky_dfsph },
 ];
 
+/// A solver's name in an [`Outcome`] and its label in a plot.
+pub(crate) fn solver_names(solver: &eddy::Solver) -> (&'static str, &'static str) {
+    match solver {
+        eddy::Solver::Wcsph(_) => ("muller2003", "WCSPH"),
+        eddy::Solver::Dfsph(_) => ("dfsph", "DFSPH"),
+    }
+}
+
 /// The case called `name`.
 pub fn case(name: &str) -> Option<&'static Case> {
     CASES.iter().find(|c| c.name == name)

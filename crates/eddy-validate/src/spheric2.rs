@@ -9,8 +9,9 @@
 //!   H4 (the issue's), H1 and H3 reported beside them;
 //! - the pressures P1 and P3 on the box's face turned to the water (0.021 and 0.101 m above
 //!   the floor, on the middle line), read as PySPH reads them for this case: the Shepard
-//!   average of the fluid's pressure around the sensor point on the face ([`pressure_at`]),
-//!   which needs no pressure on the walls' particles (eddy's boundary particles carry none).
+//!   average of the fluid's pressure around the sensor point on the face
+//!   ([`pressure_at`](eddy::measure::pressure_at)), which needs no pressure on the walls'
+//!   particles (eddy's boundary particles carry none).
 //!   The readings are averaged over 5 ms (0.02 t*, t* = t √(g/H)), weighted by the steps'
 //!   lengths: a fifth of the measured first peak's width (about 0.1 t*), so the mean resolves
 //!   it, and at least three steps of either solver at the full run's spacing. A step's
@@ -34,7 +35,7 @@ use eddy::scene::file::SceneFile;
 use eddy::scene::presets::preset;
 use eddy::{Scene, Solver, World};
 
-use crate::impact::{first_impact, Impact, Sensors, PEAK_WINDOW};
+use crate::impact::{first_impact, measured, Impact, Sensors, PEAK_WINDOW};
 use crate::plot::{Plot, Series, Style};
 use crate::{interpolate, output, read_csv, Figure, Outcome, Settings, ValidateError};
 
@@ -125,8 +126,7 @@ pub fn simulate(solver: Solver, dx: f32, duration: f64) -> Result<Spheric2, Vali
             next_height += 0.01;
         }
     }
-    let [p1, p3]: [Vec<(f64, f64)>; 2] = sensors.series.try_into().expect("two sensors");
-    let pressures = [p1, p3];
+    let pressures = sensors.series.try_into().expect("one series per sensor");
     Ok(Spheric2 { heights, pressures, particles: world.fluid.len() })
 }
 
@@ -137,11 +137,7 @@ pub fn measured_heights() -> [Vec<(f64, f64)>; 4] {
 
 /// The experiment's pressures at each sensor of [`SENSORS`]: (t*, p*), sorted by time.
 pub fn measured_pressures() -> [Vec<(f64, f64)>; 2] {
-    SENSORS.map(|(name, _)| {
-        let mut points = read_csv(PRESSURES, (1, 2), |f| f.first().is_some_and(|s| s.starts_with(name)));
-        points.sort_by(|a, b| a.0.total_cmp(&b.0));
-        points
-    })
+    SENSORS.map(|(name, _)| measured(PRESSURES, (1, 2), |f| f.first().is_some_and(|s| s.starts_with(name))))
 }
 
 /// The RMS difference (m) of `simulated` from `measured` at the measured times up to `end`
@@ -167,10 +163,7 @@ const FULL: (f32, f64) = (0.02, 6.0);
 
 fn run_with(settings: &Settings, case: &'static str, solver: Solver) -> Result<Outcome, ValidateError> {
     let (dx, duration) = if settings.quick { QUICK } else { FULL };
-    let (solver_name, label) = match solver {
-        Solver::Wcsph(_) => ("muller2003", "WCSPH"),
-        Solver::Dfsph(_) => ("dfsph", "DFSPH"),
-    };
+    let (solver_name, label) = crate::solver_names(&solver);
     let run = simulate(solver, dx, duration)?;
     let measured = measured_heights();
     let measured_p = measured_pressures();
@@ -197,8 +190,8 @@ fn run_with(settings: &Settings, case: &'static str, solver: Solver) -> Result<O
         && within(peak_error, tolerances.peak)
         && within(mean_error, tolerances.mean);
 
-    let scale = (9.81f64 / COLUMN).sqrt();
-    let end_star = duration * scale;
+    // The experiment's pressures are plotted over the run's span in t*.
+    let end_star = run.pressures[0].last().map_or(0.0, |p| p.0);
     let mut plots: Vec<Plot> = PROBES
         .iter()
         .zip(&run.heights)

@@ -136,22 +136,33 @@ pub fn surface_level<V: Vector>(world: &World<V>, at: V) -> f32 {
 /// pressure on the walls' particles, so a sensor on a wall's face reads the liquid against it.
 /// 0 (atmospheric) when no fluid particle is within the support: a dry sensor.
 pub fn pressure_at<V: Vector>(world: &World<V>, at: V) -> f32 {
+    let mut reading = [0.0];
+    pressures_at(world, &[at], &mut reading);
+    reading[0]
+}
+
+/// [`pressure_at`] of each of `points` into `readings` (as long as `points`), in one pass over
+/// the fluid.
+pub fn pressures_at<V: Vector>(world: &World<V>, points: &[V], readings: &mut [f32]) {
     let h = world.params.support_radius;
     let kernel = world.params.kernel.kernel(h, V::DIM);
     let fluid = &world.fluid;
-    let (mut weighted, mut weight) = (0.0f64, 0.0f64);
+    let mut sums = vec![(0.0f64, 0.0f64); points.len()];
     for ((p, &rho), &pressure) in fluid.position.iter().zip(&fluid.density).zip(&fluid.pressure) {
-        let r2 = (*p - at).length_squared();
-        if r2 < h * h && rho > 0.0 {
-            let w = (fluid.mass / rho * kernel.density(r2)) as f64;
-            weighted += w * pressure as f64;
-            weight += w;
+        if rho <= 0.0 {
+            continue;
+        }
+        for ((weighted, weight), &at) in sums.iter_mut().zip(points) {
+            let r2 = (*p - at).length_squared();
+            if r2 < h * h {
+                let w = (fluid.mass / rho * kernel.density(r2)) as f64;
+                *weighted += w * pressure as f64;
+                *weight += w;
+            }
         }
     }
-    if weight > 0.0 {
-        (weighted / weight) as f32
-    } else {
-        0.0
+    for (reading, (weighted, weight)) in readings.iter_mut().zip(sums) {
+        *reading = if weight > 0.0 { (weighted / weight) as f32 } else { 0.0 };
     }
 }
 
