@@ -176,8 +176,12 @@ fn world_of<V: Vector>(case: &Case) -> Result<World<V>, BenchError> {
     Ok(scene_of::<V>(case).build()?)
 }
 
+/// The peers' dam break with the peers' viscosity: fluid–fluid only, the walls slip (salva's
+/// and SPlisHSPlasH's harnesses), so both sides time the same work; eddy's default no-slip
+/// walls are timed beside it in BENCHMARKS.md.
 fn scene_of<V: Vector>(case: &Case) -> Scene<V> {
     let mut scene = Scene::<V>::dam_break(case.particles);
+    scene.forces.viscosity_model = eddy::params::ViscosityModel::Muller2003;
     if case.dfsph {
         scene.solver = Solver::Dfsph(Default::default());
     }

@@ -6,9 +6,10 @@
 //! gate takes time to open: compare the experiment at T with the simulation at T − 0.175) is
 //! reported beside the plain comparison; the tolerance applies to the plain one.
 //!
-//! The Müller solver runs a 1 m column (the talk's scene); DFSPH runs the experiment's own
-//! column, a = 2.25 in, with water's viscosity on no-slip walls and water's surface tension
-//! (each step's share of the deviation: VALIDATION.md).
+//! Both run eddy's defaults (water's viscosity on no-slip walls) and set only what describes
+//! the experiment: the Müller solver runs a 1 m column (the talk's scene); DFSPH runs the
+//! experiment's own column, a = 2.25 in, with water's surface tension (each step's share of
+//! the deviation: VALIDATION.md).
 //!
 //! The convergence cases run each solver's case at three resolutions: the front's change
 //! between successive resolutions is the discretisation's share of the deviation, the rest is
@@ -66,7 +67,8 @@ pub struct Setup {
     pub dfsph: bool,
     /// Particles across the column (a/dx).
     pub columns: f32,
-    /// No-slip walls (Morris' viscosity with the walls' velocity), else Müller's free-slip.
+    /// No-slip walls (Morris' viscosity with the walls' velocity, the default), else Müller's
+    /// free-slip.
     pub no_slip: bool,
     /// A gate two spacings thick against the column (x = a), lifted from t = 0 at this speed
     /// in units of √(g·a) (a kinematic body); `None` releases the column at once.
@@ -74,9 +76,9 @@ pub struct Setup {
 }
 
 impl Setup {
-    /// The validation case's setup: DFSPH with no-slip walls, the Müller solver free-slip.
+    /// The validation case's setup: eddy's default no-slip walls, released at once.
     pub fn case(dfsph: bool, columns: f32) -> Self {
-        Self { dfsph, columns, no_slip: dfsph, gate: None }
+        Self { dfsph, columns, no_slip: true, gate: None }
     }
 
     /// The column width a (m).
@@ -127,9 +129,7 @@ pub fn simulate(setup: Setup, draw: bool) -> Result<Front, ValidateError> {
         scene.forces.surface_tension =
             Some(SurfaceTensionOptions { sigma: WATER_SIGMA, model: SurfaceTensionModel::Csf, adhesion: 0.0 });
     }
-    if setup.no_slip {
-        scene.forces.viscosity_model = ViscosityModel::Morris1997;
-    }
+    scene.forces.viscosity_model = if setup.no_slip { ViscosityModel::Morris1997 } else { ViscosityModel::Muller2003 };
     let mut world = scene.build()?;
     let g = world.gravity.length() as f64;
     let scale = (2.0 * g / a as f64).sqrt();

@@ -12,7 +12,9 @@
 //!
 //! The viscosity is μ = 1 Pa·s (1000× water's, Ohnesorge number μ/√(ρσR) ≈ 0.7): it damps
 //! the capillary oscillation within the run; the equilibrium (a circle, Δp = σ/R) does not
-//! depend on it. The support radius is 3 spacings: with 2 a surface particle has too few
+//! depend on it. It acts through Müller's Laplacian, not the default Morris form: the droplet
+//! touches no wall, and Müller's damps the cube's slow drift away from the sphere better
+//! (VALIDATION.md). The support radius is 3 spacings: with 2 a surface particle has too few
 //! neighbours along the surface and the curvature estimate is too noisy to be stable (the
 //! run blows up: VALIDATION.md). Only DFSPH applies: the
 //! Laplace jump (2.6 Pa) is far below a weakly compressible solver's pressure noise, and with
@@ -21,7 +23,7 @@
 use eddy::glam::{Vec2, Vec3A};
 use eddy::io::particles::ParticleFrame;
 use eddy::measure::outline_2d;
-use eddy::params::{DfsphOptions, Solver, SurfaceTensionModel, SurfaceTensionOptions};
+use eddy::params::{DfsphOptions, Solver, SurfaceTensionModel, SurfaceTensionOptions, ViscosityModel};
 use eddy::{Scene, Vector};
 
 use crate::plot::{Plot, Series, Style};
@@ -78,6 +80,7 @@ fn droplet_scene<V: Vector>(cells: usize, viscosity: f32, continuity_density: bo
     scene.forces.surface_tension =
         Some(SurfaceTensionOptions { sigma: SIGMA, model: SurfaceTensionModel::Csf, adhesion: 0.0 });
     scene.forces.viscosity = viscosity;
+    scene.forces.viscosity_model = ViscosityModel::Muller2003;
     scene.forces.xsph = 0.0;
     Ok(scene)
 }

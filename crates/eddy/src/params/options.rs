@@ -176,11 +176,12 @@ impl Default for DfsphOptions {
 /// The discretisation of the physical viscosity (see [`crate::forces::viscosity`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ViscosityModel {
-    /// Müller 2003's Laplacian of the viscosity kernel (fluid–fluid only).
-    #[default]
+    /// Müller 2003's Laplacian of the viscosity kernel (fluid–fluid only: the walls slip).
     Muller2003,
     /// Morris, Fox & Zhu 1997 ("Modeling low Reynolds number incompressible flows using SPH",
-    /// J. Comput. Phys. 136), with no-slip boundary particles.
+    /// J. Comput. Phys. 136), with no-slip boundary particles: the default, since real walls
+    /// do not let water slip.
+    #[default]
     Morris1997,
 }
 
@@ -233,7 +234,7 @@ impl Default for ForceOptions {
     fn default() -> Self {
         Self {
             viscosity: 1e-3,
-            viscosity_model: ViscosityModel::Muller2003,
+            viscosity_model: ViscosityModel::Morris1997,
             xsph: 0.5,
             particle_shifting: 0.0,
             surface_tension: None,
@@ -245,7 +246,7 @@ impl ForceOptions {
     /// The seed talk's forces: Müller's viscosity with dynamic viscosity `viscosity`, nothing
     /// else. Fragile: it needs μ ≈ 50–100 to survive a dam break.
     pub fn seed_exact(viscosity: f32) -> Self {
-        Self { viscosity, xsph: 0.0, ..Self::default() }
+        Self { viscosity, viscosity_model: ViscosityModel::Muller2003, xsph: 0.0, ..Self::default() }
     }
 }
 

@@ -519,7 +519,8 @@ impl SceneFile {
         scene.forces = ForceOptions {
             viscosity: solver.viscosity.unwrap_or(defaults.viscosity),
             viscosity_model: match solver.viscosity_model {
-                None | Some(ViscosityName::Muller2003) => ViscosityModel::Muller2003,
+                None => defaults.viscosity_model,
+                Some(ViscosityName::Muller2003) => ViscosityModel::Muller2003,
                 Some(ViscosityName::Morris1997) => ViscosityModel::Morris1997,
             },
             xsph: solver.xsph.unwrap_or(defaults.xsph),

@@ -76,7 +76,7 @@ pub struct Domain {
 /// `[[domain.moving_wall]]`: one wall of the container sliding along itself, e.g.
 /// `side = "+y"`, `velocity = [0.01, 0.0]` for the top wall moving along x. The wall stays where
 /// it is; its boundary particles carry the velocity into the Morris viscosity (no slip at the
-/// wall's velocity), so the solver needs `viscosity_model = "morris1997"`.
+/// wall's velocity), so the solver needs `viscosity_model = "morris1997"` (the default).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MovingWall {
@@ -538,7 +538,8 @@ pub struct SolverSection {
     /// Dynamic viscosity μ (Pa·s) (default 10⁻³, water).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub viscosity: Option<f32>,
-    /// `"muller2003"` (default) or `"morris1997"` (consistent, no-slip walls).
+    /// `"morris1997"` (default: consistent, no-slip walls) or `"muller2003"` (the seed's
+    /// Laplacian, fluid–fluid only: the walls slip).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub viscosity_model: Option<ViscosityName>,
     /// Monaghan's artificial viscosity α (default 0.05).

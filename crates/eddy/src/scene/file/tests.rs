@@ -271,7 +271,12 @@ fn moving_walls_are_checked() {
         ("side = \"+y\"", "side = \"+x\"", "domain.moving_wall[0].side", "periodic"),
         ("side = \"+y\"", "side = \"+z\"", "domain.moving_wall[0].side", "2D domain"),
         ("side = \"+y\"", "side = \"top\"", "domain.moving_wall", "unknown variant"),
-        ("viscosity_model = \"morris1997\"", "", "solver.viscosity_model", "morris1997"),
+        (
+            "viscosity_model = \"morris1997\"",
+            "viscosity_model = \"muller2003\"",
+            "solver.viscosity_model",
+            "morris1997",
+        ),
         ("velocity = [0.001, 0.0]", "velocity = [0.001]", "domain.moving_wall[0].velocity", "needs 2"),
     ];
     for (from, to, field, message) in cases {
