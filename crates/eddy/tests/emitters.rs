@@ -61,11 +61,19 @@ fn check_channel(scene: &Scene<Vec2>, end: f64) {
     assert!((flux_in - expected).abs() / expected < 0.01, "{flux_in} particles/s, expected {expected}");
     // Between the inlet and the outlet the fluid is at rest density, and the volume flux through
     // the channel's middle, Σ u_k dx² / L over the particles of a slab L long, is the inflow's
-    // |u| A = 0.1 m²/s (the walls' friction shapes the profile, not the flux).
-    let (x, v) = (&world.fluid.position, &world.fluid.velocity);
-    let middle: Vec<usize> = (0..world.fluid.len()).filter(|&k| (0.2..0.4).contains(&x[k].x)).collect();
-    let rho = middle.iter().map(|&k| world.fluid.density[k]).sum::<f32>() / middle.len() as f32;
-    let q = middle.iter().map(|&k| v[k].x).sum::<f32>() * dx * dx / 0.2;
+    // |u| A = 0.1 m²/s (the walls' friction shapes the profile, not the flux): averaged over
+    // 0.1 s, as a particle more or less in the slab is 0.5 % of it.
+    let (mut rho, mut q, mut samples) = (0.0f32, 0.0f32, 0);
+    let until = world.time + 0.1;
+    while world.time < until {
+        world.step().unwrap();
+        let (x, v) = (&world.fluid.position, &world.fluid.velocity);
+        let middle: Vec<usize> = (0..world.fluid.len()).filter(|&k| (0.2..0.4).contains(&x[k].x)).collect();
+        rho += middle.iter().map(|&k| world.fluid.density[k]).sum::<f32>() / middle.len() as f32;
+        q += middle.iter().map(|&k| v[k].x).sum::<f32>() * dx * dx / 0.2;
+        samples += 1;
+    }
+    let (rho, q) = (rho / samples as f32, q / samples as f32);
     eprintln!("middle: ρ = {rho:.2}, volume flux {q:.5} m²/s");
     assert!((rho - 1000.0).abs() < 10.0, "mean density {rho} in the channel's middle");
     assert!((q - 0.1).abs() < 0.002, "volume flux {q} m²/s through the channel's middle, the inflow's is 0.1");
