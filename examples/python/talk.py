@@ -62,6 +62,7 @@ equation_of_state = "linear"
 pressure_force = "muller2003"
 clamp_negative_pressure = false
 viscosity = 80.0
+viscosity_model = "muller2003"
 artificial_viscosity = 0.0
 xsph = 0.0
 time_step = 2e-4
