@@ -113,8 +113,8 @@ fn a_heavy_box_sinks_to_the_floor_and_rests_there() {
     assert!(gap > -1e-3 * dx && gap < dx, "the box rests at {:?}, {gap} above the floor", b.center);
     // At rest: it rocks on that film with the fluid's pressure noise (a few centimetres per
     // second) and, with nothing but the film under it, drifts along the floor with the tank's
-    // residual currents (0.13–0.32 spacings in the last half second, measured with either
-    // viscosity model and μ changed by 1 %), but it neither rises nor sinks, and goes nowhere.
+    // residual currents (VALIDATION.md "The defaults"), but it neither rises nor sinks, and
+    // goes nowhere.
     let (drift, sink) = ((b.center[0] - before[0]).abs(), (b.center[1] - before[1]).abs());
     assert!(sink < 0.25 * dx, "moved {sink} m up or down in the last 0.5 s, from {before:?} to {:?}", b.center);
     assert!(drift < dx, "drifted {drift} m in the last 0.5 s, from {before:?} to {:?}", b.center);

@@ -62,15 +62,18 @@ fn check_channel(scene: &Scene<Vec2>, end: f64) {
     // Between the inlet and the outlet the fluid is at rest density, and the volume flux through
     // the channel's middle, Σ u_k dx² / L over the particles of a slab L long, is the inflow's
     // |u| A = 0.1 m²/s (the walls' friction shapes the profile, not the flux): averaged over
-    // 0.1 s, as a particle more or less in the slab is 0.5 % of it.
+    // 0.1 s, since one particle entering or leaving the slab moves a snapshot by 1/(its count).
     let (mut rho, mut q, mut samples) = (0.0f32, 0.0f32, 0);
     let until = world.time + 0.1;
     while world.time < until {
         world.step().unwrap();
-        let (x, v) = (&world.fluid.position, &world.fluid.velocity);
-        let middle: Vec<usize> = (0..world.fluid.len()).filter(|&k| (0.2..0.4).contains(&x[k].x)).collect();
-        rho += middle.iter().map(|&k| world.fluid.density[k]).sum::<f32>() / middle.len() as f32;
-        q += middle.iter().map(|&k| v[k].x).sum::<f32>() * dx * dx / 0.2;
+        let f = &world.fluid;
+        let (mut density, mut speed, mut count) = (0.0f32, 0.0f32, 0usize);
+        for k in (0..f.len()).filter(|&k| (0.2..0.4).contains(&f.position[k].x)) {
+            (density, speed, count) = (density + f.density[k], speed + f.velocity[k].x, count + 1);
+        }
+        rho += density / count as f32;
+        q += speed * dx * dx / 0.2;
         samples += 1;
     }
     let (rho, q) = (rho / samples as f32, q / samples as f32);

@@ -102,8 +102,8 @@ fn a_submerged_box_is_pushed_up_by_the_weight_of_the_water_it_displaces() {
     }
     assert!(fine.sideways.abs() < 0.02, "sideways {}", fine.sideways);
     // The torque over the buoyancy is the lever arm of its line of action about the box's
-    // centre: within a fifth of a spacing (5 mm). The fluid still sloshes a little: runs that
-    // differ only by μ ± 1 % or the viscosity model read −0.3 to +2.2 mm at 1/40 m.
+    // centre: within a fifth of a spacing, the still-sloshing fluid's spread (VALIDATION.md
+    // "The defaults").
     assert!(fine.turn.abs() < 0.2 * (1.0 / 40.0), "torque {}", fine.turn);
 }
 

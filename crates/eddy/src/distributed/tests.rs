@@ -553,9 +553,8 @@ fn dfsph_options_agree_with_one_process() {
     };
     let mut tension = Scene::<Vec2>::dam_break(4000);
     tension.solver = crate::Solver::Dfsph(base);
-    // Slip walls: with adhesion pulling particles onto no-slip walls the split run drifts from
-    // one process by up to 4× the one-ulp spread at 30 steps (the flow along the walls is
-    // more sensitive there); the no-slip split is checked by the cases above.
+    // Slip walls: adhesion on no-slip walls drifts beyond this test's rounding bound (open,
+    // VALIDATION.md "The defaults"); the no-slip split is checked by the cases above.
     tension.forces.viscosity_model = crate::params::ViscosityModel::Muller2003;
     tension.forces.surface_tension = Some(crate::params::SurfaceTensionOptions {
         sigma: 0.0728,
