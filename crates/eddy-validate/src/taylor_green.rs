@@ -70,6 +70,8 @@ pub fn wcsph() -> Solver {
         pressure_force: PressureForce::Symmetric,
         clamp_negative_pressure: false,
         artificial_viscosity: 0.0,
+        // No walls.
+        wall_hydrostatic: false,
     })
 }
 

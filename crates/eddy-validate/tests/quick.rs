@@ -54,11 +54,11 @@ fn without_particle_shifting_the_taylor_green_vortex_falls_apart() {
 }
 
 /// The 3D tank of the hydrostatic case, `per_depth` particles over its depth, built, with
-/// the DFSPH options `dfsph` (the Müller solver without).
-fn tank_3d(per_depth: f32, dfsph: Option<eddy::DfsphOptions>) -> eddy::World<eddy::glam::Vec3A> {
+/// `solver` (the default without).
+fn tank_3d(per_depth: f32, solver: Option<eddy::Solver>) -> eddy::World<eddy::glam::Vec3A> {
     let (mut scene, _, _) = eddy_validate::hydrostatic::tank::<eddy::glam::Vec3A>(per_depth);
-    if let Some(options) = dfsph {
-        scene.solver = eddy::Solver::Dfsph(options);
+    if let Some(solver) = solver {
+        scene.solver = solver;
     }
     scene.build().unwrap()
 }
@@ -78,18 +78,21 @@ fn the_initial_lattice_transmits_nearly_all_of_a_uniform_pressure() {
 }
 
 #[test]
-fn the_walls_hydrostatic_pressure_is_what_the_3d_dfsph_tank_lacked() {
-    use eddy::DfsphOptions;
+fn the_walls_hydrostatic_pressure_is_what_the_3d_tanks_lacked() {
+    use eddy::{DfsphOptions, Solver, WcsphOptions};
     use eddy_validate::hydrostatic::profile;
     // With the walls' pressure mirrored (p_b = p_i) the walls carry none of the column's weight
     // and the fluid next to them, short of partners, holds it with pairs alone: the settled
     // tank's mid-depth pressure reads high. With p_b = p_i + ρ0 g·(x_b − x_i) the walls carry
-    // their share (VALIDATION.md has the figures).
-    let error = |wall_hydrostatic: bool| {
-        let mut world = tank_3d(20.0, Some(DfsphOptions { wall_hydrostatic, ..Default::default() }));
-        profile(&mut world, 0.5, 0.25, 1.5).unwrap().mid_depth_error
-    };
-    let (mirrored, hydrostatic) = (error(false), error(true));
-    assert!(mirrored > 0.03, "mirrored walls: mid-depth error {mirrored}");
-    assert!(hydrostatic.abs() < 0.02, "hydrostatic walls: mid-depth error {hydrostatic}");
+    // their share, under either solver (VALIDATION.md has the figures).
+    let error = |solver: Solver| profile(&mut tank_3d(20.0, Some(solver)), 0.5, 0.25, 1.5).unwrap().mid_depth_error;
+    let dfsph = |wall_hydrostatic| Solver::Dfsph(DfsphOptions { wall_hydrostatic, ..Default::default() });
+    let (mirrored, hydrostatic) = (error(dfsph(false)), error(dfsph(true)));
+    assert!(mirrored > 0.03, "DFSPH, mirrored walls: mid-depth error {mirrored}");
+    assert!(hydrostatic.abs() < 0.02, "DFSPH, hydrostatic walls: mid-depth error {hydrostatic}");
+    let wcsph = |wall_hydrostatic| Solver::Wcsph(WcsphOptions { wall_hydrostatic, ..Default::default() });
+    let (mirrored, hydrostatic) = (error(wcsph(false)), error(wcsph(true)));
+    eprintln!("WCSPH mid-depth error: mirrored walls {mirrored:+.4}, hydrostatic {hydrostatic:+.4}");
+    assert!(mirrored - hydrostatic > 0.01, "WCSPH: mirrored walls {mirrored}, hydrostatic {hydrostatic}");
+    assert!(hydrostatic.abs() < 0.02, "WCSPH, hydrostatic walls: mid-depth error {hydrostatic}");
 }

@@ -194,6 +194,12 @@ impl Parameters {
                 "",
                 format!("Monaghan α; acts like ν ≈ α·c0·(h/2)/(2(D + 2)) = {artificial:.3e} m²/s"),
             ),
+            Derivation::flag(
+                "wall_hydrostatic",
+                options.wall_hydrostatic,
+                "the walls' pressure is the particle's plus the hydrostatic difference, p_b = p_i + ρ0 g·(x_b − x_i): \
+                 the walls carry their share of a resting column",
+            ),
         ]
     }
 

@@ -77,6 +77,14 @@ pub struct WcsphOptions {
     pub clamp_negative_pressure: bool,
     /// Monaghan's artificial viscosity α (0 = off).
     pub artificial_viscosity: f32,
+    /// The walls' pressure with its hydrostatic part (default false, not yet measured good for
+    /// every case: VALIDATION.md): a wall particle b next to fluid particle i has
+    /// p_b = p_i + ρ0 g·(x_b − x_i) (Adami, Hu & Adams 2012, eq. 27, for a wall at rest; g along
+    /// the axes that are not periodic) instead of the mirrored p_i (Akinci et al. 2012).
+    /// Without it a wall carries no share of the fluid's weight, and a resting tank's pressure
+    /// reads high by the share of the strip next to the walls. Rigid bodies' particles always
+    /// take the extrapolated pressure.
+    pub wall_hydrostatic: bool,
 }
 
 impl Default for WcsphOptions {
@@ -88,6 +96,7 @@ impl Default for WcsphOptions {
             pressure_force: PressureForce::Symmetric,
             clamp_negative_pressure: true,
             artificial_viscosity: 0.05,
+            wall_hydrostatic: false,
         }
     }
 }
@@ -101,6 +110,7 @@ impl WcsphOptions {
             pressure_force: PressureForce::Muller2003,
             clamp_negative_pressure: false,
             artificial_viscosity: 0.0,
+            wall_hydrostatic: false,
         }
     }
 }

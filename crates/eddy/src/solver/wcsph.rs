@@ -18,7 +18,9 @@
 //!   at rest settles at twice the hydrostatic pressure. The symmetric form is consistent.
 //!   Boundary particles mirror the fluid pressure (p_b = p_i, ρ_b = ρ_i, Akinci 2012), which
 //!   gives −Σ_b ψ_b (2p_i/ρ_i²) ∇W for the symmetric form and −Σ_b ψ_b (p_i/ρ_i²) ∇W for the
-//!   paper's.
+//!   paper's; with [`WcsphOptions::wall_hydrostatic`] (and always for rigid bodies' particles)
+//!   they take p_b = p_i + ρ0 g·(x_b − x_i) instead (Adami 2012's extrapolation), and p_i + p_b
+//!   replaces 2p_i.
 //! * the viscosity and XSPH terms of [`crate::forces::viscosity`], evaluated in the same pass
 //!   over the pairs as the pressure force (one pass over the lists, not two);
 //! * a_i = (f_i^p + f_i^v)/ρ_i + g, plus optional Monaghan (1992) artificial viscosity
@@ -110,12 +112,20 @@ impl Wcsph {
         let symmetric = self.options.pressure_force == PressureForce::Symmetric;
         let morris = forces.viscous.morris();
         let periodic = ctx.images.any();
-        // Bodies' particles take the fluid's pressure extrapolated to them (see `wall_term`).
+        // Bodies' particles, and the walls' with `wall_hydrostatic`, take the fluid's pressure
+        // extrapolated to them (see `wall_term`).
         let b = ctx.boundary;
         let bodies = b.moving && b.point.iter().any(|&k| k != STATIC);
-        let body_pressure = bodies.then_some((self.rest_density, self.options.clamp_negative_pressure));
+        let walls = self.options.wall_hydrostatic;
+        let extrapolated = (bodies || walls).then(|| Extrapolation {
+            rest: self.rest_density,
+            clamp: self.options.clamp_negative_pressure,
+            walls,
+            // A periodic axis has no hydrostatic gradient (its pressure is periodic).
+            gravity: V::from_fn(|a| if ctx.images.is_periodic(a) { 0.0 } else { ctx.gravity.get(a) }),
+        });
         let pass =
-            Pass { ctx, viscous: forces.viscous, factors: &self.factors, alpha_c0: self.alpha_c0(), body_pressure };
+            Pass { ctx, viscous: forces.viscous, factors: &self.factors, alpha_c0: self.alpha_c0(), extrapolated };
         let xsph = &mut forces.xsph;
         macro_rules! dispatch {
             ($k:expr, $($s:literal, $p:literal, $m:literal;)*) => {{
@@ -155,9 +165,22 @@ struct Pass<'a, 'c, V: Vector> {
     viscous: ViscousTerms,
     factors: &'a [[f32; 4]],
     alpha_c0: f32,
-    /// With rigid bodies: ρ0 and whether pressures are clamped at zero, for the bodies'
-    /// particles' extrapolated pressure.
-    body_pressure: Option<(f32, bool)>,
+    /// With rigid bodies or `wall_hydrostatic`: how boundary particles' pressure is
+    /// extrapolated from the fluid's.
+    extrapolated: Option<Extrapolation<V>>,
+}
+
+/// The boundary pressure p_b = p_i + ρ0 g·(x_b − x_i) ([`Pass::wall_term`]).
+#[derive(Clone, Copy)]
+struct Extrapolation<V> {
+    /// ρ0.
+    rest: f32,
+    /// Whether pressures are clamped at zero (the extrapolated one too).
+    clamp: bool,
+    /// For the static walls' particles too, not only the bodies'.
+    walls: bool,
+    /// g along the axes that are not periodic.
+    gravity: V,
 }
 
 impl<V: Vector> Pass<'_, '_, V> {
@@ -261,14 +284,16 @@ impl<V: Vector> Pass<'_, '_, V> {
     }
 
     /// The acceleration boundary particle `b` gives fluid particle i (at `xi`, velocity `vi`,
-    /// 1/ρ_i `inv_rho`, p_i/ρ_i² `own`): the mirrored pressure (p_b = p_i, ρ_b = ρ_i, Akinci
+    /// 1/ρ_i `inv_rho`, p_i/ρ_i² `own`): the boundary particle's pressure (ρ_b = ρ_i, Akinci
     /// 2012) with the artificial viscosity, and (when `MORRIS`) the no-slip viscous term; the
-    /// force pass adds them in that order. A rigid body's particle takes the fluid's pressure
-    /// extrapolated hydrostatically to it instead, p_b = p_i + ρ0 g·(x_b − x_i) (Adami, Hu &
-    /// Adams 2012, eq. 27, without the body's acceleration; clamped at zero with the fluid's):
-    /// the pair then carries the pressure at the body's surface, between the two, and the body
-    /// is held up by the weight of the water it displaces, not that of the water down to the
-    /// first fluid layer below it.
+    /// force pass adds them in that order. A rigid body's particle, and with
+    /// [`WcsphOptions::wall_hydrostatic`] a wall's, takes the fluid's pressure extrapolated
+    /// hydrostatically to it, p_b = p_i + ρ0 g·(x_b − x_i) (Adami, Hu & Adams 2012, eq. 27,
+    /// without the wall's acceleration; clamped at zero with the fluid's): the pair then
+    /// carries the pressure at the solid's surface, between the two, so a wall carries its
+    /// share of a resting column's weight and a body is held up by the weight of the water it
+    /// displaces, not that of the water down to the first fluid layer below it. Otherwise the
+    /// pressure is mirrored, p_b = p_i.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn wall_term<K: KernelPair, const SYMMETRIC: bool, const PERIODIC: bool, const MORRIS: bool>(
@@ -286,10 +311,10 @@ impl<V: Vector> Pass<'_, '_, V> {
         let boundary = ctx.boundary;
         let bx = boundary.position[b];
         let d = if PERIODIC { ctx.images.min_image(xi - bx) } else { xi - bx };
-        let wall_pressure = match self.body_pressure {
-            Some((rest, clamp)) if boundary.point[b] != STATIC => {
-                let extrapolated = own - rest * ctx.gravity.dot(d) * inv_rho * inv_rho;
-                let own_b = if clamp { extrapolated.max(0.0) } else { extrapolated };
+        let wall_pressure = match self.extrapolated {
+            Some(e) if e.walls || boundary.point[b] != STATIC => {
+                let extrapolated = own - e.rest * e.gravity.dot(d) * inv_rho * inv_rho;
+                let own_b = if e.clamp { extrapolated.max(0.0) } else { extrapolated };
                 if SYMMETRIC {
                     -(own + own_b)
                 } else {

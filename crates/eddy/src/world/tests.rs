@@ -37,8 +37,8 @@ fn dfsph_pair_forces_match_the_two_sided_force_pass() {
         if morris {
             scene.forces.viscosity_model = ViscosityModel::Morris1997;
         }
-        // Without the walls' hydrostatic push, which the viscous pass also adds (the weakly
-        // compressible pass has none; the tank cases check the push).
+        // Without the walls' hydrostatic push, which DFSPH's viscous pass adds and the weakly
+        // compressible pass folds into its pressure term (zero here); the tank cases check it.
         let options = DfsphOptions { wall_hydrostatic: false, ..Default::default() };
         let mut world = dfsph_world(scene, options, 20);
         assert!(world.params.forces.xsph > 0.0);
@@ -46,7 +46,12 @@ fn dfsph_pair_forces_match_the_two_sided_force_pass() {
         let params = world.params;
         let mut wcsph = Wcsph::new(
             &params,
-            WcsphOptions { artificial_viscosity: 0.0, clamp_negative_pressure: false, ..Default::default() },
+            WcsphOptions {
+                artificial_viscosity: 0.0,
+                clamp_negative_pressure: false,
+                wall_hydrostatic: false,
+                ..Default::default()
+            },
         );
         wcsph.equation_of_state = EquationOfState::Linear { stiffness: 0.0 };
         let mut dfsph = Dfsph::<V>::new(&params, options);

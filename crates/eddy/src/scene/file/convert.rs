@@ -514,6 +514,7 @@ impl SceneFile {
             },
             clamp_negative_pressure: solver.clamp_negative_pressure.unwrap_or(true),
             artificial_viscosity: solver.artificial_viscosity.unwrap_or(0.05),
+            wall_hydrostatic: solver.wall_hydrostatic.unwrap_or(WcsphOptions::default().wall_hydrostatic),
         };
         let defaults = ForceOptions::default();
         scene.forces = ForceOptions {
@@ -557,7 +558,6 @@ impl SceneFile {
             ("negative_pressure", solver.negative_pressure.is_some()),
             ("relaxation", solver.relaxation.is_some()),
             ("continuity_density", solver.continuity_density.is_some()),
-            ("wall_hydrostatic", solver.wall_hydrostatic.is_some()),
         ];
         if solver.method == Method::Muller2003 {
             if let Some((name, _)) = dfsph_fields.iter().find(|(_, set)| *set) {

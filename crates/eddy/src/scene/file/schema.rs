@@ -510,8 +510,8 @@ pub struct SolverSection {
     /// (default false; keeps free-surface rows from packing under surface tension).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub continuity_density: Option<bool>,
-    /// DFSPH: give the walls' mirrored pressure its hydrostatic part, p_b = p_i + ρ0 g·(x_b − x_i)
-    /// (default true).
+    /// Both solvers: give the walls' mirrored pressure its hydrostatic part,
+    /// p_b = p_i + ρ0 g·(x_b − x_i) (default true under DFSPH, false under WCSPH).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wall_hydrostatic: Option<bool>,
     /// `"cubic-spline"` (default), `"muller2003"` (poly6 + spiky) or `"wendland-c2"`.

@@ -181,6 +181,16 @@ fn dfsph_is_selected_and_its_options_checked() {
 }
 
 #[test]
+fn the_walls_hydrostatic_pressure_is_an_option_of_both_solvers() {
+    let wcsph = |overrides: &[String]| match SceneFile::parse("t", TANK, overrides).unwrap().scene::<glam::Vec2>() {
+        Ok(crate::Scene { solver: crate::params::Solver::Wcsph(o), .. }) => o,
+        other => panic!("{other:?}"),
+    };
+    assert!(!wcsph(&[]).wall_hydrostatic, "WCSPH's default mirrors the pressure");
+    assert!(wcsph(&["solver.wall_hydrostatic=true".into()]).wall_hydrostatic);
+}
+
+#[test]
 fn every_preset_runs_with_dfsph() {
     for preset in crate::scene::presets::PRESETS {
         let file = SceneFile::parse(preset.name, preset.text, &["solver.method=dfsph".into()])
