@@ -38,6 +38,12 @@ impl<V: Vector> Periodicity<V> {
         self.period.get(a) > 0.0
     }
 
+    /// `v` with its components along the periodic axes set to zero: a body force such as
+    /// gravity drives a periodic flow but gives no hydrostatic gradient along a periodic axis.
+    pub fn along_open_axes(&self, v: V) -> V {
+        V::from_fn(|a| if self.is_periodic(a) { 0.0 } else { v.get(a) })
+    }
+
     /// The nearest image of a difference of positions (shorter than half a period).
     #[inline(always)]
     pub fn min_image(&self, d: V) -> V {

@@ -77,8 +77,7 @@ pub struct WcsphOptions {
     pub clamp_negative_pressure: bool,
     /// Monaghan's artificial viscosity α (0 = off).
     pub artificial_viscosity: f32,
-    /// The walls' pressure with its hydrostatic part (default false, not yet measured good for
-    /// every case: VALIDATION.md): a wall particle b next to fluid particle i has
+    /// The walls' pressure with its hydrostatic part (default false): a wall particle b next to fluid particle i has
     /// p_b = p_i + ρ0 g·(x_b − x_i) (Adami, Hu & Adams 2012, eq. 27, for a wall at rest; g along
     /// the axes that are not periodic) instead of the mirrored p_i (Akinci et al. 2012).
     /// Without it a wall carries no share of the fluid's weight, and a resting tank's pressure

@@ -122,7 +122,7 @@ impl Wcsph {
             clamp: self.options.clamp_negative_pressure,
             walls,
             // A periodic axis has no hydrostatic gradient (its pressure is periodic).
-            gravity: V::from_fn(|a| if ctx.images.is_periodic(a) { 0.0 } else { ctx.gravity.get(a) }),
+            gravity: ctx.images.along_open_axes(ctx.gravity),
         });
         let pass =
             Pass { ctx, viscous: forces.viscous, factors: &self.factors, alpha_c0: self.alpha_c0(), extrapolated };

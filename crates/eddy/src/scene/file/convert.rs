@@ -503,18 +503,21 @@ impl SceneFile {
             (None, None, Some(stiffness)) => SoundSpeed::Stiffness(stiffness),
             (None, None, None) => SoundSpeed::default(),
         };
+        let w = WcsphOptions::default();
         let wcsph = WcsphOptions {
             equation_of_state: match solver.equation_of_state {
-                None | Some(EosName::Tait) => EosKind::Tait,
+                None => w.equation_of_state,
+                Some(EosName::Tait) => EosKind::Tait,
                 Some(EosName::Linear) => EosKind::Linear,
             },
             pressure_force: match solver.pressure_force {
-                None | Some(PressureForceName::Symmetric) => PressureForce::Symmetric,
+                None => w.pressure_force,
+                Some(PressureForceName::Symmetric) => PressureForce::Symmetric,
                 Some(PressureForceName::Muller2003) => PressureForce::Muller2003,
             },
-            clamp_negative_pressure: solver.clamp_negative_pressure.unwrap_or(true),
-            artificial_viscosity: solver.artificial_viscosity.unwrap_or(0.05),
-            wall_hydrostatic: solver.wall_hydrostatic.unwrap_or(WcsphOptions::default().wall_hydrostatic),
+            clamp_negative_pressure: solver.clamp_negative_pressure.unwrap_or(w.clamp_negative_pressure),
+            artificial_viscosity: solver.artificial_viscosity.unwrap_or(w.artificial_viscosity),
+            wall_hydrostatic: solver.wall_hydrostatic.unwrap_or(w.wall_hydrostatic),
         };
         let defaults = ForceOptions::default();
         scene.forces = ForceOptions {

@@ -70,7 +70,7 @@ impl<V: Vector> Dfsph<V> {
         let h = ctx.params.support_radius;
         let tiny = 1e-9 * h;
         // The push's gravity, along the axes that are not periodic (as the pass that made it).
-        let gravity = V::from_fn(|a| if images.is_periodic(a) { 0.0 } else { ctx.gravity.get(a) });
+        let gravity = images.along_open_axes(ctx.gravity);
         let push = if self.options.wall_hydrostatic { 1.0 / self.rest_density } else { 0.0 };
         let (pi, impulse, sparse, volumes) = (&self.pi, &self.impulse, &self.sparse, &self.volumes);
         let velocity = &self.viscous_velocity;

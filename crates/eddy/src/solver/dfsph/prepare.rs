@@ -92,7 +92,7 @@ impl<V: Vector> Dfsph<V> {
             images,
             // A periodic axis has no hydrostatic pressure gradient (the pressure is periodic: a
             // body force along it, as in a driven channel, is held by the walls' friction).
-            gravity: V::from_fn(|a| if images.is_periodic(a) { 0.0 } else { ctx.gravity.get(a) }),
+            gravity: images.along_open_axes(ctx.gravity),
             h2: h * h,
             tiny: 1e-9 * h,
         };
