@@ -93,6 +93,7 @@ pub(crate) fn simulate_channel(across: usize, channel: Channel, dfsph: bool) -> 
         pressure_force: PressureForce::Symmetric,
         clamp_negative_pressure: false,
         artificial_viscosity: 0.0,
+        wall_artificial_viscosity: true,
         // The drive is along the periodic axis, which has no hydrostatic part.
         wall_hydrostatic: false,
     });

@@ -70,6 +70,7 @@ pub fn wcsph() -> Solver {
         pressure_force: PressureForce::Symmetric,
         clamp_negative_pressure: false,
         artificial_viscosity: 0.0,
+        wall_artificial_viscosity: true,
         // No walls.
         wall_hydrostatic: false,
     })

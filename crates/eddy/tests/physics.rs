@@ -652,3 +652,32 @@ fn particle_shifting_leaves_the_free_surface_alone() {
     assert_eq!(top, 50);
     assert!(deep > 100);
 }
+
+#[test]
+fn the_walls_artificial_viscosity_is_a_drag_along_them_and_can_be_left_out() {
+    // A layer sliding along the plates of a channel periodic along x, without gravity, with a
+    // slip viscosity (Müller's, fluid pairs only) of almost nothing and no XSPH: the only
+    // force along x is Monaghan's term against the walls. It takes the approaching wall
+    // particles (those ahead of a particle), so with it the layer slows; with it left out
+    // for the walls its momentum along x stays as it was, to rounding.
+    let mean_speed_after = |walls: bool| {
+        let (length, height, dx) = (0.2f32, 0.1f32, 0.01f32);
+        let mut scene =
+            Scene::<Vec2>::new(Vec2::ZERO, Vec2::new(length, height), dx, (Vec2::ZERO, Vec2::new(length, height)));
+        scene.periodic = [true, false, false];
+        scene.gravity = Vec2::ZERO;
+        scene.sound_speed = eddy::params::SoundSpeed::Speed(20.0);
+        scene.forces = eddy::ForceOptions::seed_exact(1e-6);
+        scene.solver = Solver::Wcsph(WcsphOptions { wall_artificial_viscosity: walls, ..Default::default() });
+        let mut world = scene.build().unwrap();
+        world.fluid.velocity.fill(Vec2::new(1.0, 0.0));
+        for _ in 0..200 {
+            world.step().unwrap();
+        }
+        let n = world.fluid.len() as f32;
+        world.fluid.velocity.iter().map(|v| v.x).sum::<f32>() / n
+    };
+    let (with, without) = (mean_speed_after(true), mean_speed_after(false));
+    assert!((without - 1.0).abs() < 1e-3, "without the walls' term: {without}");
+    assert!(with < 1.0 - 1e-2, "with it the layer slows: {with}");
+}

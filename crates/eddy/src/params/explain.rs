@@ -195,6 +195,11 @@ impl Parameters {
                 format!("Monaghan α; acts like ν ≈ α·c0·(h/2)/(2(D + 2)) = {artificial:.3e} m²/s"),
             ),
             Derivation::flag(
+                "wall_artificial_viscosity",
+                options.wall_artificial_viscosity,
+                "the artificial viscosity acts on the fluid–wall pairs too, against the wall's velocity",
+            ),
+            Derivation::flag(
                 "wall_hydrostatic",
                 options.wall_hydrostatic,
                 "the walls' pressure is the particle's plus the hydrostatic difference, p_b = p_i + ρ0 g·(x_b − x_i): \

@@ -77,6 +77,12 @@ pub struct WcsphOptions {
     pub clamp_negative_pressure: bool,
     /// Monaghan's artificial viscosity α (0 = off).
     pub artificial_viscosity: f32,
+    /// Apply the artificial viscosity to the fluid–wall pairs too (default true), against the
+    /// wall's velocity. Monaghan's term acts only on approaching pairs, so a particle sliding
+    /// along a wall meets it from the wall particles ahead of it and not from those behind:
+    /// a drag along the wall on top of the physical viscosity's no-slip friction. False
+    /// applies it to fluid–fluid pairs only (rigid bodies' particles keep it).
+    pub wall_artificial_viscosity: bool,
     /// The walls' pressure with its hydrostatic part (default false): a wall particle b next to fluid particle i has
     /// p_b = p_i + ρ0 g·(x_b − x_i) (Adami, Hu & Adams 2012, eq. 27, for a wall at rest; g along
     /// the axes that are not periodic) instead of the mirrored p_i (Akinci et al. 2012).
@@ -95,6 +101,7 @@ impl Default for WcsphOptions {
             pressure_force: PressureForce::Symmetric,
             clamp_negative_pressure: true,
             artificial_viscosity: 0.05,
+            wall_artificial_viscosity: true,
             wall_hydrostatic: false,
         }
     }
@@ -109,6 +116,7 @@ impl WcsphOptions {
             pressure_force: PressureForce::Muller2003,
             clamp_negative_pressure: false,
             artificial_viscosity: 0.0,
+            wall_artificial_viscosity: true,
             wall_hydrostatic: false,
         }
     }

@@ -124,8 +124,16 @@ impl Wcsph {
             // A periodic axis has no hydrostatic gradient (its pressure is periodic).
             gravity: ctx.images.along_open_axes(ctx.gravity),
         });
-        let pass =
-            Pass { ctx, viscous: forces.viscous, factors: &self.factors, alpha_c0: self.alpha_c0(), extrapolated };
+        // Without `wall_artificial_viscosity` the static boundaries' pairs take none.
+        let wall_alpha_c0 = if self.options.wall_artificial_viscosity { self.alpha_c0() } else { 0.0 };
+        let pass = Pass {
+            ctx,
+            viscous: forces.viscous,
+            factors: &self.factors,
+            alpha_c0: self.alpha_c0(),
+            wall_alpha_c0,
+            extrapolated,
+        };
         let xsph = &mut forces.xsph;
         macro_rules! dispatch {
             ($k:expr, $($s:literal, $p:literal, $m:literal;)*) => {{
@@ -165,6 +173,8 @@ struct Pass<'a, 'c, V: Vector> {
     viscous: ViscousTerms,
     factors: &'a [[f32; 4]],
     alpha_c0: f32,
+    /// The same for the static boundaries' pairs (0 without `wall_artificial_viscosity`).
+    wall_alpha_c0: f32,
     /// With rigid bodies or `wall_hydrostatic`: how boundary particles' pressure is
     /// extrapolated from the fluid's.
     extrapolated: Option<Extrapolation<V>>,
@@ -330,7 +340,12 @@ impl<V: Vector> Pass<'_, '_, V> {
         // The artificial viscosity acts on the velocity relative to the wall's.
         let relative = if boundary.moving { vi - boundary.velocity[b] } else { vi };
         let mu_ib = smoothing * relative.dot(d).min(0.0) / (r2 + viscous.eta2);
-        let pressure = d * (factor * boundary.psi[b] * (wall_pressure + self.alpha_c0 * mu_ib * inv_rho));
+        let alpha_c0 = if self.wall_alpha_c0 == self.alpha_c0 || boundary.point[b] == STATIC {
+            self.wall_alpha_c0
+        } else {
+            self.alpha_c0
+        };
+        let pressure = d * (factor * boundary.psi[b] * (wall_pressure + alpha_c0 * mu_ib * inv_rho));
         let friction =
             if MORRIS { viscous.wall(d, r2, factor, WallPoint::of(boundary, b), vi, inv_rho) } else { V::ZERO };
         (pressure, friction)

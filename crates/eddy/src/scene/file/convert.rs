@@ -517,6 +517,7 @@ impl SceneFile {
             },
             clamp_negative_pressure: solver.clamp_negative_pressure.unwrap_or(w.clamp_negative_pressure),
             artificial_viscosity: solver.artificial_viscosity.unwrap_or(w.artificial_viscosity),
+            wall_artificial_viscosity: solver.wall_artificial_viscosity.unwrap_or(w.wall_artificial_viscosity),
             wall_hydrostatic: solver.wall_hydrostatic.unwrap_or(w.wall_hydrostatic),
         };
         let defaults = ForceOptions::default();

@@ -545,6 +545,9 @@ pub struct SolverSection {
     /// Monaghan's artificial viscosity α (default 0.05).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub artificial_viscosity: Option<f32>,
+    /// WCSPH: apply it to the fluid–wall pairs too (default true; false: fluid pairs only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wall_artificial_viscosity: Option<bool>,
     /// XSPH ε (default 0.5).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub xsph: Option<f32>,

@@ -191,6 +191,18 @@ fn the_walls_hydrostatic_pressure_is_an_option_of_both_solvers() {
 }
 
 #[test]
+fn the_walls_artificial_viscosity_is_a_wcsph_option() {
+    let wcsph = |overrides: &[String]| match SceneFile::parse("t", TANK, overrides).unwrap().scene::<glam::Vec2>() {
+        Ok(crate::Scene { solver: crate::params::Solver::Wcsph(o), .. }) => o,
+        other => panic!("{other:?}"),
+    };
+    assert!(wcsph(&[]).wall_artificial_viscosity, "the default applies it to the walls' pairs");
+    assert!(!wcsph(&["solver.wall_artificial_viscosity=false".into()]).wall_artificial_viscosity);
+    let error = SceneFile::parse("t", TANK, &["solver.wall_artificial_viscosity=2".into()]).unwrap_err().to_string();
+    assert!(error.contains("wall_artificial_viscosity"), "{error}");
+}
+
+#[test]
 fn every_preset_runs_with_dfsph() {
     for preset in crate::scene::presets::PRESETS {
         let file = SceneFile::parse(preset.name, preset.text, &["solver.method=dfsph".into()])
