@@ -19,7 +19,8 @@
 //! length) is reported beside them. The full run checks the lowest sensor's (the first the
 //! water reaches; the others are reported) arrival within 5 % and peak within 25 % (the
 //! issue's aims) against each digitisation, the quick run the arrival within 25 % and the mean
-//! within 50 % (as SPHERIC Test 2's quick run).
+//! within 50 % (as SPHERIC Test 2's quick run); Buchner's quick run takes the run of median
+//! arrival among three spacings (`QUICK_PER_HEIGHT`).
 
 use eddy::glam::{Vec2, Vec3A};
 use eddy::measure::pressures_at;
@@ -228,10 +229,27 @@ pub fn run_lobovsky_dfsph(settings: &Settings) -> Result<Outcome, ValidateError>
     lobovsky_case(settings, "lobovsky-dfsph", Solver::Dfsph(Default::default()))
 }
 
+/// The quick run's spacings: at H/20 the sensor's support holds a particle or two, and the
+/// first impact's arrival swings by ±6 points between spacings a few percent apart
+/// (VALIDATION.md), so the quick run judges the run of median arrival among three.
+const QUICK_PER_HEIGHT: [f32; 3] = [19.0, 20.0, 21.0];
+
 fn buchner_case(settings: &Settings, case: &'static str, solver: Solver) -> Result<Outcome, ValidateError> {
-    let per_height = if settings.quick { 20.0 } else { 80.0 };
-    let (series, particles) = buchner(solver, per_height)?;
     let [pysph, jaxsph] = buchner_measured();
+    let (per_height, (series, particles)) = if settings.quick {
+        let level = arrival_level(&pysph);
+        let mut runs = Vec::new();
+        for per_height in QUICK_PER_HEIGHT {
+            let run = buchner(solver, per_height)?;
+            let arrival = first_impact(&run.0[0], level).map_or(f64::INFINITY, |i| i.arrival);
+            runs.push((arrival, per_height, run));
+        }
+        runs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (_, per_height, run) = runs.swap_remove(1);
+        (per_height, run)
+    } else {
+        (80.0, buchner(solver, 80.0)?)
+    };
     let sensors = [Sensor {
         name: "wall, 0.2 H",
         checked: true,
