@@ -229,9 +229,9 @@ pub fn run_lobovsky_dfsph(settings: &Settings) -> Result<Outcome, ValidateError>
     lobovsky_case(settings, "lobovsky-dfsph", Solver::Dfsph(Default::default()))
 }
 
-/// The quick run's spacings: at H/20 the sensor's support holds a particle or two, and the
-/// first impact's arrival swings by ±6 points between spacings a few percent apart
-/// (VALIDATION.md), so the quick run judges the run of median arrival among three.
+/// The quick run's spacings: at H/20 the sensor's support holds a particle or two, so the
+/// first impact's arrival swings between spacings a few percent apart (VALIDATION.md has the
+/// spread), and the quick run judges the run of median arrival among three.
 const QUICK_PER_HEIGHT: [f32; 3] = [19.0, 20.0, 21.0];
 
 fn buchner_case(settings: &Settings, case: &'static str, solver: Solver) -> Result<Outcome, ValidateError> {

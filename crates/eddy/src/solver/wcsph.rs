@@ -340,6 +340,8 @@ impl<V: Vector> Pass<'_, '_, V> {
         // The artificial viscosity acts on the velocity relative to the wall's.
         let relative = if boundary.moving { vi - boundary.velocity[b] } else { vi };
         let mu_ib = smoothing * relative.dot(d).min(0.0) / (r2 + viscous.eta2);
+        // The walls' and obstacles' α c0, or the fluid's for a body's particle (`point` is read
+        // only when the two differ).
         let alpha_c0 = if self.wall_alpha_c0 == self.alpha_c0 || boundary.point[b] == STATIC {
             self.wall_alpha_c0
         } else {

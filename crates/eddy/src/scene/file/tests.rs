@@ -180,22 +180,22 @@ fn dfsph_is_selected_and_its_options_checked() {
     }
 }
 
-#[test]
-fn the_walls_hydrostatic_pressure_is_an_option_of_both_solvers() {
-    let wcsph = |overrides: &[String]| match SceneFile::parse("t", TANK, overrides).unwrap().scene::<glam::Vec2>() {
+/// The WCSPH options the tank scene gives with `overrides`.
+fn wcsph(overrides: &[String]) -> crate::params::WcsphOptions {
+    match SceneFile::parse("t", TANK, overrides).unwrap().scene::<glam::Vec2>() {
         Ok(crate::Scene { solver: crate::params::Solver::Wcsph(o), .. }) => o,
         other => panic!("{other:?}"),
-    };
+    }
+}
+
+#[test]
+fn the_walls_hydrostatic_pressure_is_an_option_of_both_solvers() {
     assert!(!wcsph(&[]).wall_hydrostatic, "WCSPH's default mirrors the pressure");
     assert!(wcsph(&["solver.wall_hydrostatic=true".into()]).wall_hydrostatic);
 }
 
 #[test]
 fn the_walls_artificial_viscosity_is_a_wcsph_option() {
-    let wcsph = |overrides: &[String]| match SceneFile::parse("t", TANK, overrides).unwrap().scene::<glam::Vec2>() {
-        Ok(crate::Scene { solver: crate::params::Solver::Wcsph(o), .. }) => o,
-        other => panic!("{other:?}"),
-    };
     assert!(wcsph(&[]).wall_artificial_viscosity, "the default applies it to the walls' pairs");
     assert!(!wcsph(&["solver.wall_artificial_viscosity=false".into()]).wall_artificial_viscosity);
     let error = SceneFile::parse("t", TANK, &["solver.wall_artificial_viscosity=2".into()]).unwrap_err().to_string();
